@@ -1,0 +1,35 @@
+cmake_minimum_required(VERSION 3.24)
+project(Caisson VERSION 0.1.0 LANGUAGES C CXX)
+
+# Caisson: grain-scale piping erosion around suction buckets (LBM-DEM, PSM coupling).
+# The solver library depends only on toml++, fmt/spdlog, OpenMP (and CUDA when found).
+# Front-ends (catalyst/, gui/) are optional and depend on the solver, never the reverse.
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
+endif()
+
+option(CAISSON_ENABLE_CUDA "Build the CUDA backend when nvcc is found" ON)
+option(CAISSON_ENABLE_CATALYST "Build the ParaView Catalyst adaptor when ParaView is found" ON)
+option(CAISSON_ENABLE_GUI "Build caisson-gui when ImGui/GLFW/OSMesa are found" ON)
+option(CAISSON_BUILD_TESTS "Build the tests" ON)
+option(CAISSON_NATIVE "Tune host code for this CPU (-march=native)" ON)
+
+include(cmake/CaissonCuda.cmake)
+
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(fmt REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
+
+add_subdirectory(solver)
+
+if(CAISSON_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,37 @@
+# The solver library: no VTK, Catalyst or ImGui here.
+add_library(caisson_solver
+  backend/backend.cpp
+  core/toml_reader.cpp
+  core/scene.cpp
+  domain/setup.cpp
+  fluid/fluid_solver.cpp
+  fluid/fluid_cpu.cpp
+  backend/bandwidth_cpu.cpp
+  sim/simulation.cpp
+  validate/registry.cpp
+  validate/result.cpp
+  validate/fluid_cases.cpp
+  bench/lbm_bench.cpp
+)
+target_compile_definitions(caisson_solver PRIVATE
+  CAISSON_PLOT_SCRIPT_DEFAULT="${CMAKE_CURRENT_SOURCE_DIR}/plots/plot_series.py")
+target_include_directories(caisson_solver PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(caisson_solver PUBLIC OpenMP::OpenMP_CXX fmt::fmt spdlog::spdlog PkgConfig::TOMLPP)
+target_compile_options(caisson_solver PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra>)
+if(CAISSON_NATIVE)
+  target_compile_options(caisson_solver PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-march=native>)
+endif()
+if(CAISSON_HAVE_CUDA)
+  target_sources(caisson_solver PRIVATE backend/backend_cuda.cu backend/bandwidth_cuda.cu fluid/fluid_cuda.cu)
+  target_compile_definitions(caisson_solver PUBLIC CAISSON_HAVE_CUDA=1)
+  target_link_libraries(caisson_solver PUBLIC CUDA::cudart)
+  target_compile_options(caisson_solver PRIVATE
+    $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr --extended-lambda -Xptxas=-warn-spills -lineinfo>)
+  set_target_properties(caisson_solver PROPERTIES CUDA_SEPARABLE_COMPILATION OFF POSITION_INDEPENDENT_CODE ON)
+endif()
+
+add_executable(caisson app/main.cpp)
+target_link_libraries(caisson PRIVATE caisson_solver CLI11::CLI11)
+if(CAISSON_NATIVE)
+  target_compile_options(caisson PRIVATE -march=native)
+endif()

@@ -1,0 +1,255 @@
+// The `caisson` command: puts the solver (and, when built, the Catalyst adaptor) together.
+#include <unistd.h>
+#include <chrono>
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+#include "backend/backend.hpp"
+#include "bench/bench.hpp"
+#include "core/error.hpp"
+#include "core/scene.hpp"
+#include "sim/simulation.hpp"
+#include "validate/cases.hpp"
+
+namespace fs = std::filesystem;
+using namespace caisson;
+
+namespace {
+
+struct RunArgs {
+  std::string scene, backend = "cpu", precision = "double", out;
+  long long steps = 0;
+  double time = 0;
+  std::vector<std::string> sets;
+  bool force = false;
+};
+
+void write_file(const fs::path& p, const std::string& text) {
+  std::ofstream o(p);
+  if (!o) throw InputError(fmt::format("{}: cannot write", p.string()));
+  o << text;
+}
+
+class Progress {
+ public:
+  Progress(long long total, double cells) : total_(total), cells_(cells), tty_(isatty(fileno(stderr))) {}
+  void update(long long done, bool final = false) {
+    auto now = std::chrono::steady_clock::now();
+    double since = std::chrono::duration<double>(now - last_).count();
+    if (!final && since < (tty_ ? 0.25 : 10.0)) return;
+    last_ = now;
+    double el = std::chrono::duration<double>(now - t0_).count();
+    double mlups = el > 0 ? cells_ * done / el / 1e6 : 0;
+    double eta = done > 0 ? el * (total_ - done) / done : 0;
+    int width = 30, fill = total_ ? int(width * done / total_) : width;
+    std::string bar(fill, '#');
+    bar.resize(width, '.');
+    fmt::print(stderr, "{}[{}] {:3.0f}%  step {}/{}  {:.1f} MLUPS  ETA {:.0f} s{}", tty_ ? "\r" : "", bar,
+               total_ ? 100.0 * done / total_ : 100.0, done, total_, mlups, eta, tty_ && !final ? "" : "\n");
+    std::fflush(stderr);
+  }
+  double elapsed() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count(); }
+
+ private:
+  long long total_;
+  double cells_;
+  bool tty_;
+  std::chrono::steady_clock::time_point t0_ = std::chrono::steady_clock::now(), last_{};
+};
+
+int cmd_run(const RunArgs& a) {
+  Scene scene = load_scene(a.scene, a.sets);
+  if (a.steps > 0) scene.steps = a.steps, scene.time_s = 0;
+  if (a.time > 0) scene.time_s = a.time, scene.steps = 0;
+  if (scene.total_steps() <= 0) throw InputError(fmt::format("{}: run: give run.steps or run.time_s (or --steps)", a.scene));
+  Backend backend = parse_backend(a.backend);
+  Precision precision = parse_precision(a.precision);
+  require_backend(backend);
+
+  // The run directory is written under a temporary name and moved into place at the end, so an existing
+  // run is never overwritten without --force and a failed start leaves nothing half-written.
+  char stamp[32];
+  std::time_t now = std::time(nullptr);
+  std::strftime(stamp, sizeof stamp, "%Y%m%d-%H%M%S", std::localtime(&now));
+  fs::path out = a.out.empty() ? fs::path("runs") / fmt::format("{}-{}", scene.name, stamp) : fs::path(a.out);
+  if (fs::exists(out) && !a.force)
+    throw InputError(fmt::format("{}: the run directory exists; pass --force to replace it", out.string()));
+  fs::path tmp = out.string() + fmt::format(".partial-{}", getpid());
+  fs::create_directories(tmp);
+  try {
+    Simulation sim(scene, backend, precision);
+    write_file(tmp / "scene.toml", scene_to_toml(scene));
+    std::ofstream mon(tmp / "monitors.csv");
+    mon << monitor_header() << "\n" << monitor_csv(sim.monitors()) << "\n";
+    std::ofstream steer(tmp / "steering.csv");
+    steer << "step,key,value\n";
+    size_t logged = 0;
+    sim.add_observer(0, [&](const StepView& v) {
+      mon << monitor_csv(v.sim.monitors()) << "\n";
+      mon.flush();
+      (void)v;
+    });
+    const long long total = scene.total_steps();
+    const double cells = double(sim.fluid().geometry().interior_cells());
+    spdlog::info("{}: {} x {} x {} cells, {} steps on {} ({}), {}", scene.name, sim.fluid().geometry().nx,
+                 sim.fluid().geometry().ny, sim.fluid().geometry().nz, total, to_string(backend),
+                 device_name(backend), to_string(precision));
+    Progress bar(total, cells);
+    while (sim.step_count() < total) {
+      sim.step();
+      for (; logged < sim.applied_changes().size(); ++logged) {
+        auto& c = sim.applied_changes()[logged];
+        steer << fmt::format("{},{},{:.17g}\n", c.step, c.key, c.value);
+      }
+      bar.update(sim.step_count());
+    }
+    sim.fluid().synchronize();
+    bar.update(sim.step_count(), true);
+    if (sim.step_count() % sim.output_every() != 0) mon << monitor_csv(sim.monitors()) << "\n";
+    mon.close();
+    steer.close();
+    MonitorRow last = sim.monitors();
+    if (!std::isfinite(last.mass_kg) || !std::isfinite(last.max_velocity_m_s))
+      throw InstabilityError(fmt::format("step {}: the fluid state is no longer finite", sim.step_count()));
+    if (fs::exists(out)) fs::remove_all(out);
+    fs::rename(tmp, out);
+    fmt::print("run directory: {}  ({:.2f} s, {:.1f} MLUPS)\n", out.string(), bar.elapsed(),
+               cells * total / bar.elapsed() / 1e6);
+  } catch (...) {
+    std::error_code ec;
+    fs::remove_all(tmp, ec);
+    throw;
+  }
+  return 0;
+}
+
+int cmd_validate(const std::string& name, bool list, bool quick, const std::string& backend,
+                 const std::string& lattice, const std::string& precision, const std::string& collision,
+                 const std::string& json, const std::string& plot) {
+  if (list || name.empty()) {
+    for (auto& c : validation_cases()) fmt::print("{:<18} {}\n", c.name, c.summary);
+    return list ? 0 : 2;
+  }
+  const ValidationCase* c = find_validation_case(name);
+  if (!c) throw InputError(fmt::format("validate {}: unknown case (caisson validate --list names them)", name));
+  ValidateOptions o;
+  o.backend = parse_backend(backend);
+  require_backend(o.backend);
+  o.precision = parse_precision(precision);
+  if (lattice == "D3Q19") o.lattice = LatticeKind::D3Q19;
+  else if (lattice != "D3Q27") throw InputError(fmt::format("--lattice {}: expected D3Q19 or D3Q27", lattice));
+  if (collision == "SRT") o.collision = CollisionKind::SRT;
+  else if (collision != "TRT") throw InputError(fmt::format("--collision {}: expected TRT or SRT", collision));
+  o.quick = quick;
+  ValidationResult r = c->run(o);
+  std::string text = to_json(r);
+  if (!json.empty()) write_file(json, text);
+  else fmt::print("{}", text);
+  if (!plot.empty()) write_plot(r, plot);
+  fmt::print(stderr, "{}: rel. error {:.3g} (tolerance {:.3g}) {}\n", r.case_name, r.rel_error, r.tolerance,
+             r.passed ? "passed" : "FAILED");
+  return r.passed ? 0 : 1;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Caisson: grain-scale piping erosion around suction buckets (LBM-DEM)"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "caisson 0.1.0");
+
+  RunArgs ra;
+  auto* run = app.add_subcommand("run", "run a scene and write its run directory");
+  run->add_option("scene", ra.scene, "scene file (TOML, SI units)")->required();
+  run->add_option("--steps", ra.steps, "end at this total step");
+  run->add_option("--time", ra.time, "end at this simulated time [s]");
+  run->add_option("--backend", ra.backend, "cpu or cuda");
+  run->add_option("--precision", ra.precision, "double or float");
+  run->add_option("--set", ra.sets, "override a scene key: section.key=value")->take_all();
+  run->add_option("--out", ra.out, "run directory (default runs/<scene>-<timestamp>)");
+  run->add_flag("--force", ra.force, "replace an existing run directory");
+
+  std::string info_scene, info_backend = "cpu", info_precision = "double";
+  std::vector<std::string> info_sets;
+  auto* info = app.add_subcommand("info", "print the validated scene in SI and lattice units");
+  info->add_option("scene", info_scene)->required();
+  info->add_option("--backend", info_backend);
+  info->add_option("--precision", info_precision);
+  info->add_option("--set", info_sets)->take_all();
+
+  std::string vname, vbackend = "cpu", vlattice = "D3Q27", vprecision = "double", vcollision = "TRT", vjson, vplot;
+  bool vlist = false, vquick = false;
+  auto* val = app.add_subcommand("validate", "run one validation case and compare with its reference");
+  val->add_option("name", vname);
+  val->add_flag("--list", vlist);
+  val->add_flag("--quick", vquick, "the reduced variant CI runs");
+  val->add_option("--backend", vbackend);
+  val->add_option("--lattice", vlattice);
+  val->add_option("--precision", vprecision);
+  val->add_option("--collision", vcollision, "TRT or SRT");
+  val->add_option("--json", vjson, "write the result JSON here (default: stdout)");
+  val->add_option("--plot", vplot, "write a PNG plot here");
+
+  std::string bname, bbackend = "cpu", blattice, bprecision, bjson;
+  int bsize = 0;
+  long long bsteps = 0;
+  bool blist = false;
+  auto* bench = app.add_subcommand("bench", "run one benchmark and print its figures");
+  bench->add_option("name", bname);
+  bench->add_flag("--list", blist);
+  bench->add_option("--backend", bbackend);
+  bench->add_option("--lattice", blattice);
+  bench->add_option("--precision", bprecision);
+  bench->add_option("--size", bsize, "cells per edge");
+  bench->add_option("--steps", bsteps);
+  bench->add_option("--json", bjson);
+
+  try {
+    try {
+      app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+      int rc = app.exit(e);
+      return rc == 0 ? 0 : 2;
+    }
+    if (*run) return cmd_run(ra);
+    if (*info) {
+      Scene s = load_scene(info_scene, info_sets);
+      parse_precision(info_precision);
+      fmt::print("{}", describe_scene(s, info_backend, info_precision));
+      return 0;
+    }
+    if (*val) return cmd_validate(vname, vlist, vquick, vbackend, vlattice, vprecision, vcollision, vjson, vplot);
+    if (*bench) {
+      if (blist || bname.empty()) {
+        fmt::print("lbm   fluid stream-collide: MLUPS and fraction of copy bandwidth\n");
+        return blist ? 0 : 2;
+      }
+      if (bname != "lbm") throw InputError(fmt::format("bench {}: unknown benchmark (caisson bench --list)", bname));
+      BenchOptions o;
+      o.backend = parse_backend(bbackend);
+      if (!blattice.empty()) {
+        o.lattice_given = true;
+        if (blattice == "D3Q19") o.lattice = LatticeKind::D3Q19;
+        else if (blattice != "D3Q27") throw InputError(fmt::format("--lattice {}: expected D3Q19 or D3Q27", blattice));
+      }
+      if (!bprecision.empty()) o.precision_given = true, o.precision = parse_precision(bprecision);
+      o.size = bsize;
+      o.steps = bsteps;
+      std::string text = bench_lbm(o);
+      if (!bjson.empty()) write_file(bjson, text);
+      return 0;
+    }
+  } catch (const CaissonError& e) {
+    fmt::print(stderr, "caisson: {}\n", e.what());
+    return e.exit_code();
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "caisson: error: {}\n", e.what());
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,13 @@
+#include "backend/bandwidth_impl.hpp"
+#include "backend/exec_cpu.hpp"
+
+namespace caisson {
+double measure_copy_bandwidth_cpu(double bytes) { return measure_copy_bandwidth_with<CpuExec>(bytes); }
+double measure_copy_bandwidth(Backend b, double bytes) {
+  if (b == Backend::Cuda) {
+    require_backend(b);
+    return measure_copy_bandwidth_cuda(bytes);
+  }
+  return measure_copy_bandwidth_cpu(bytes);
+}
+}  // namespace caisson

@@ -1,0 +1,53 @@
+#pragma once
+// CPU launcher: applies a CAISSON_HD functor to every index with OpenMP.
+#include <omp.h>
+#include <vector>
+#include <cstring>
+#include "backend/hd.hpp"
+#include "backend/backend.hpp"
+
+namespace caisson {
+
+struct CpuExec {
+  static constexpr Backend backend = Backend::Cpu;
+
+  template <class F>
+  static void for_each(index_t n, const F& f) {
+#pragma omp parallel for schedule(static)
+    for (index_t i = 0; i < n; ++i) f(i);
+  }
+
+  // Sum of f(i) over i; R must support += and default-construct to zero.
+  template <class R, class F>
+  static R reduce(index_t n, const F& f) {
+    int nt = omp_get_max_threads();
+    std::vector<R> part(nt, R{});
+#pragma omp parallel
+    {
+      R acc{};
+      int t = omp_get_thread_num();
+#pragma omp for schedule(static)
+      for (index_t i = 0; i < n; ++i) acc += f(i);
+      part[t] = acc;
+    }
+    R total{};
+    for (auto& p : part) total += p;  // fixed order: deterministic for a fixed thread count
+    return total;
+  }
+
+  template <class T>
+  static T* alloc(index_t n) {
+    void* p = nullptr;
+    if (n > 0 && posix_memalign(&p, 64, sizeof(T) * n) != 0) throw std::bad_alloc();
+    return static_cast<T*>(p);
+  }
+  template <class T>
+  static void free(T* p) { std::free(p); }
+  template <class T>
+  static void to_host(T* host, const T* dev, index_t n) { std::memcpy(host, dev, sizeof(T) * n); }
+  template <class T>
+  static void to_device(T* dev, const T* host, index_t n) { std::memcpy(dev, host, sizeof(T) * n); }
+  static void synchronize() {}
+};
+
+}  // namespace caisson

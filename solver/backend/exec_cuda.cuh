@@ -1,0 +1,87 @@
+#pragma once
+// CUDA launcher: the same CAISSON_HD functors as CpuExec, one thread per index.
+#include <vector>
+#include "backend/cuda_check.hpp"
+#include "backend/hd.hpp"
+#include "backend/backend.hpp"
+
+namespace caisson {
+
+template <class F>
+__global__ void caisson_for_each_kernel(F f, index_t n) {
+  index_t i = blockIdx.x * static_cast<index_t>(blockDim.x) + threadIdx.x;
+  if (i < n) f(i);
+}
+
+// Two-stage reduction: each block reduces a grid-stride share in shared memory and writes one partial;
+// the partials are summed on the host in block order, so the result is deterministic for a given size.
+// (Hand-written instead of thrust::transform_reduce, whose headers cost ~17 s of nvcc time per use.)
+template <class R, class F, int kThreads>
+__global__ void caisson_reduce_kernel(F f, index_t n, R* partial) {
+  __shared__ alignas(R) unsigned char raw[kThreads * sizeof(R)];
+  R* s = reinterpret_cast<R*>(raw);
+  R acc{};
+  for (index_t i = blockIdx.x * static_cast<index_t>(kThreads) + threadIdx.x; i < n;
+       i += static_cast<index_t>(gridDim.x) * kThreads)
+    acc += f(i);
+  s[threadIdx.x] = acc;
+  __syncthreads();
+  for (int stride = kThreads / 2; stride > 0; stride >>= 1) {
+    if (threadIdx.x < stride) s[threadIdx.x] += s[threadIdx.x + stride];
+    __syncthreads();
+  }
+  if (threadIdx.x == 0) partial[blockIdx.x] = s[0];
+}
+
+struct CudaExec {
+  static constexpr Backend backend = Backend::Cuda;
+  static constexpr int block_size = 256;
+
+  template <class F>
+  static void for_each(index_t n, const F& f) {
+    if (n <= 0) return;
+    index_t blocks = (n + block_size - 1) / block_size;
+    caisson_for_each_kernel<<<static_cast<unsigned>(blocks), block_size>>>(f, n);
+    CAISSON_CUDA_CHECK(cudaGetLastError());
+  }
+
+  template <class R, class F>
+  static R reduce(index_t n, const F& f) {
+    if (n <= 0) return R{};
+    constexpr int threads = 256;
+    index_t want = (n + threads - 1) / threads;
+    const int blocks = static_cast<int>(want < 1024 ? want : 1024);
+    R* partial = nullptr;
+    CAISSON_CUDA_CHECK(cudaMalloc(&partial, sizeof(R) * blocks));
+    caisson_reduce_kernel<R, F, threads><<<blocks, threads>>>(f, n, partial);
+    cudaError_t launch = cudaGetLastError();
+    std::vector<R> host(blocks);
+    cudaError_t copy = cudaMemcpy(host.data(), partial, sizeof(R) * blocks, cudaMemcpyDeviceToHost);
+    cudaFree(partial);
+    CAISSON_CUDA_CHECK(launch);
+    CAISSON_CUDA_CHECK(copy);
+    R total{};
+    for (auto& p : host) total += p;
+    return total;
+  }
+
+  template <class T>
+  static T* alloc(index_t n) {
+    T* p = nullptr;
+    if (n > 0) CAISSON_CUDA_CHECK(cudaMalloc(&p, sizeof(T) * n));
+    return p;
+  }
+  template <class T>
+  static void free(T* p) { if (p) cudaFree(p); }
+  template <class T>
+  static void to_host(T* host, const T* dev, index_t n) {
+    CAISSON_CUDA_CHECK(cudaMemcpy(host, dev, sizeof(T) * n, cudaMemcpyDeviceToHost));
+  }
+  template <class T>
+  static void to_device(T* dev, const T* host, index_t n) {
+    CAISSON_CUDA_CHECK(cudaMemcpy(dev, host, sizeof(T) * n, cudaMemcpyHostToDevice));
+  }
+  static void synchronize() { CAISSON_CUDA_CHECK(cudaDeviceSynchronize()); }
+};
+
+}  // namespace caisson

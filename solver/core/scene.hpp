@@ -1,0 +1,103 @@
+#pragma once
+// A scene: one TOML file in SI units, validated and converted to lattice units here and only here.
+#include <array>
+#include <optional>
+#include <string>
+#include <vector>
+#include "core/vec3.hpp"
+
+namespace toml { inline namespace v3 { class table; } }
+
+namespace caisson {
+
+enum class LatticeKind { D3Q19, D3Q27 };
+enum class CollisionKind { TRT, SRT };
+enum class BcType { NoSlip, FreeSlip, Velocity, Pressure };
+// Domain faces: 0 x-, 1 x+, 2 y-, 3 y+, 4 z-, 5 z+.
+enum class Face { XMinus = 0, XPlus, YMinus, YPlus, ZMinus, ZPlus };
+
+std::string to_string(LatticeKind l);
+std::string to_string(CollisionKind c);
+std::string to_string(BcType b);
+std::string to_string(Face f);
+
+struct BoundarySpec {
+  Face face = Face::XMinus;
+  BcType type = BcType::NoSlip;
+  Vec3 velocity_m_s;         // Velocity: the wall / inlet velocity
+  double pressure_Pa = 0.0;  // Pressure: gauge pressure relative to the reference density
+  bool limited = false;      // a patch of the face only: cells whose centres lie in [from_m, to_m]
+  Vec3 from_m, to_m;
+};
+
+struct ObstacleBox {  // an axis-aligned no-slip box inside the fluid
+  Vec3 min_m, max_m;
+};
+
+struct FluidSpec {
+  double density_kg_m3 = 1000.0;
+  double kinematic_viscosity_m2_s = 1e-6;
+  LatticeKind lattice = LatticeKind::D3Q27;
+  CollisionKind collision = CollisionKind::TRT;
+  double magic = 3.0 / 16.0;
+  bool les = false;
+  double smagorinsky_constant = 0.1;
+  Vec3 body_acceleration_m_s2;  // body force per unit mass on the fluid
+  Vec3 initial_velocity_m_s;
+  double initial_pressure_Pa = 0.0;
+};
+
+// The lattice quantities derived from the SI scene (dx = dt = 1, rho0 = 1 inside the solver).
+struct LatticeScene {
+  int nx = 0, ny = 0, nz = 0;
+  double dx_m = 0, dt_s = 0, rho_kg_m3 = 0;
+  double tau = 0, nu = 0;             // relaxation time, viscosity (lattice)
+  Vec3 body_force;                    // force density (lattice)
+  Vec3 initial_velocity;              // lattice
+  double initial_density = 1.0;
+  double max_velocity = 0;            // the largest velocity the scene prescribes (lattice)
+  double mach() const;                // max_velocity / c_s
+  // Scales: velocity dx/dt, force rho dx^4/dt^2, pressure rho dx^2/dt^2.
+  double velocity_scale() const { return dx_m / dt_s; }
+  double pressure_scale() const { return rho_kg_m3 * dx_m * dx_m / (dt_s * dt_s); }
+  double force_scale() const { return rho_kg_m3 * dx_m * dx_m * dx_m * dx_m / (dt_s * dt_s); }
+  double density_from_pressure(double p_Pa) const { return 1.0 + 3.0 * p_Pa / pressure_scale(); }
+  int cell_of(double x_m) const;      // cell whose centre is nearest, clamped outside by the caller
+};
+
+struct Scene {
+  std::string file;         // where it came from ("<string>" when parsed from text)
+  std::string name;
+  std::string description;
+
+  // [domain]
+  Vec3 size_m;
+  std::array<bool, 3> periodic{{false, false, false}};
+
+  // [resolution]: how dx and dt are chosen (the rule is printed by `caisson info`).
+  std::string dx_rule, dt_rule;
+
+  FluidSpec fluid;
+  std::vector<BoundarySpec> boundaries;  // faces not named and not periodic are no-slip
+  std::vector<ObstacleBox> obstacles;
+
+  // [run] and [output]
+  long long steps = 0;           // 0: use time_s
+  double time_s = 0.0;
+  long long output_every = 100;  // output.every_steps
+  std::vector<std::string> monitors;
+
+  LatticeScene lattice;
+  long long total_steps() const;
+};
+
+// Parse and validate; throws InputError ("file:line: key: problem") on any defect.
+Scene load_scene(const std::string& path, const std::vector<std::string>& overrides = {});
+Scene parse_scene(const std::string& text, const std::string& name_for_errors,
+                  const std::vector<std::string>& overrides = {});
+// The resolved scene as TOML (what `run` writes into the run directory).
+std::string scene_to_toml(const Scene& s);
+// `caisson info`: SI and lattice values, the rules, memory per cell and in total, kernels that run.
+std::string describe_scene(const Scene& s, const std::string& backend, const std::string& precision);
+
+}  // namespace caisson

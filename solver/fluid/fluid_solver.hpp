@@ -1,0 +1,55 @@
+#pragma once
+// The fluid solver on one block, for any lattice, storage precision and backend (chosen at run time;
+// the kernels are compiled for each combination).
+#include <memory>
+#include <vector>
+#include "backend/backend.hpp"
+#include "domain/setup.hpp"
+#include "fluid/kernels.hpp"
+
+namespace caisson {
+
+struct MacroFields {  // host copy, one value per cell of the block including the halo (lattice units)
+  BlockGeometry g;
+  std::vector<double> rho, ux, uy, uz;
+};
+
+class FluidSolver {
+ public:
+  virtual ~FluidSolver() = default;
+  static std::unique_ptr<FluidSolver> create(const FluidSetup& setup, Backend backend, Precision precision);
+
+  virtual void step() = 0;                       // one fused stream-collide step (+ halo exchange)
+  virtual void run(long long steps) { for (long long k = 0; k < steps; ++k) step(); }
+  virtual long long time_step() const = 0;       // number of steps done
+  virtual void synchronize() = 0;
+
+  virtual void set_body_force(const Vec3& f) = 0;
+  virtual void set_boundary(int slot, const BoundarySlot& b) = 0;
+  virtual const BoundarySlot& boundary(int slot) const = 0;
+
+  virtual MacroFields macroscopic() const = 0;
+  virtual FluidSums sums() const = 0;                  // over all fluid cells
+  virtual FluidSums sums(const CellBox& box) const = 0;
+  virtual Force3 boundary_force(int slot) const = 0;   // force of the fluid on a boundary slot (lattice)
+
+  // Raw state, for checkpoints and tests: populations (shifted, in the AA layout of the current parity).
+  virtual std::vector<double> populations() const = 0;
+  virtual void set_populations(const std::vector<double>& f, long long time_step) = 0;
+  // Start (step 0) from the equilibrium of the given density and velocity fields (one value per cell).
+  virtual void set_equilibrium(const MacroFields& m) = 0;
+
+  virtual const BlockGeometry& geometry() const = 0;
+  virtual const FluidSetup& setup() const = 0;
+  virtual Backend backend() const = 0;
+  virtual Precision precision() const = 0;
+  virtual int q() const = 0;
+  virtual double bytes_per_cell_step() const = 0;  // minimum bytes one step moves per fluid cell
+  virtual size_t device_bytes() const = 0;          // memory held on the backend
+};
+
+// Factories for each backend (fluid_cpu.cpp, fluid_cuda.cu).
+std::unique_ptr<FluidSolver> make_fluid_solver_cpu(const FluidSetup& setup, Precision precision);
+std::unique_ptr<FluidSolver> make_fluid_solver_cuda(const FluidSetup& setup, Precision precision);
+
+}  // namespace caisson

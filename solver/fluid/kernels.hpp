@@ -1,0 +1,385 @@
+#pragma once
+// Lattice Boltzmann kernels, written once for both backends (CpuExec and CudaExec launch them).
+//
+// Streaming is the AA pattern (Bailey et al. 2009): one population array, updated in place.
+//   even step: read f_q(x) from slot q of x, collide, write f*_q to slot opposite(q) of x;
+//   odd step:  read f_q(x) from slot opposite(q) of x - c_q, collide, write f*_q to slot q of x + c_q.
+// Populations are stored shifted by their weight (f - w_q) so that float keeps its digits.
+// "post(y, p)", the post-collision population p of cell y from the previous step, lives at
+//   slot p of y + c_p after an odd step (so read during an even step) and at slot opposite(p) of y
+//   after an even step. Boundaries are applied when reading: an incoming population whose source cell is a
+//   boundary cell is rebuilt from post(x, opposite(q)) (bounce-back), with the moving-wall correction, the
+//   anti-bounce-back of a density boundary, or the specular reflection of a free-slip wall.
+#include <cmath>
+#include <cstdint>
+#include "backend/hd.hpp"
+#include "domain/block.hpp"
+#include "fluid/lattice.hpp"
+
+namespace caisson {
+
+template <class T> struct Arith { using type = float; };
+template <> struct Arith<double> { using type = double; };
+
+template <class R>
+struct CollisionParams {
+  R tau = 1;             // relaxation time of the symmetric part (viscosity)
+  R lambda_plus = -1;    // -1/tau
+  R lambda_minus = -1;   // from the magic number (TRT) or = lambda_plus (SRT)
+  R magic = R(3) / 16;
+  bool trt = true;
+  R smag_c2 = 0;         // (C_S Delta)^2 for LES
+  R fx = 0, fy = 0, fz = 0;  // body force density
+};
+
+struct FluidState {  // what the kernels need to find the populations
+  void* f = nullptr;   // populations, structure of arrays: f[q * n + cell]
+  const std::uint8_t* flags = nullptr;
+  BlockGeometry g;
+  index_t n = 0;       // cells including the halo
+  int odd = 0;         // parity of the step about to run
+};
+
+template <class L, class T, class R>
+CAISSON_HD CAISSON_FORCEINLINE void load_populations(const T* __restrict__ f, const std::uint8_t* __restrict__ flags,
+                                                     const BlockGeometry& g, index_t n, index_t i, std::uint8_t fl,
+                                                     int odd, const BoundaryTable& bt, R* fq) {
+  constexpr int Q = L::Q;
+CAISSON_UNROLL
+  for (int q = 0; q < Q; ++q) {
+    if (odd) fq[q] = R(f[L::opposite(q) * n + i - g.offset(L::cx(q), L::cy(q), L::cz(q))]);
+    else fq[q] = R(f[q * n + i]);
+  }
+  if (!(fl & cell::kNearBoundary)) return;
+  std::uint32_t pressure_links = 0;
+  R rho_p = 1;
+CAISSON_UNROLL
+  for (int q = 1; q < Q; ++q) {
+    const index_t s = i - g.offset(L::cx(q), L::cy(q), L::cz(q));
+    const std::uint8_t sf = flags[s];
+    if (cell::streams(sf)) continue;
+    const int qb = L::opposite(q);
+    // post(x, opposite(q)) of the previous step
+    const R own = odd ? R(f[q * n + i]) : R(f[qb * n + s]);
+    const BoundarySlot& b = bt.slot[cell::slot(sf)];
+    const R wq = R(L::w(q));
+    switch (cell::type(sf)) {
+      case cell::Velocity: {
+        const R cu = R(L::cx(q)) * b.ux + R(L::cy(q)) * b.uy + R(L::cz(q)) * b.uz;
+        fq[q] = own + R(6) * wq * R(b.rho) * cu;
+        break;
+      }
+      case cell::Pressure:
+        fq[q] = -own + R(2) * wq * (R(b.rho) - R(1));
+        pressure_links |= (1u << q);
+        rho_p = R(b.rho);
+        break;
+      case cell::FreeSlip: {
+        const int a = b.normal_axis;
+        const int ca = L::c(q, a);
+        if (ca == 0 || (L::cx(q) * L::cx(q) + L::cy(q) * L::cy(q) + L::cz(q) * L::cz(q)) == 1) {
+          fq[q] = own;  // normal to the wall: reflection is bounce-back
+          break;
+        }
+        const int qm = a == 0 ? L::mirror(q, 0) : (a == 1 ? L::mirror(q, 1) : L::mirror(q, 2));
+        // tangential part c_t = c_q - ca e_a; the mirrored population left y = x - c_t
+        const index_t y = i - g.offset(L::cx(q) - (a == 0) * ca, L::cy(q) - (a == 1) * ca, L::cz(q) - (a == 2) * ca);
+        if (!cell::streams(flags[y])) { fq[q] = own; break; }
+        // c_qm is c_q with its normal component reversed; computed, not looked up, so that no table is
+        // indexed at run time (that would put the lattice tables and fq in local memory on the GPU).
+        const int mx = a == 0 ? -L::cx(q) : L::cx(q), my = a == 1 ? -L::cy(q) : L::cy(q),
+                  mz = a == 2 ? -L::cz(q) : L::cz(q);
+        if (odd) fq[q] = R(f[L::opposite(qm) * n + y]);
+        else fq[q] = R(f[qm * n + y + g.offset(mx, my, mz)]);
+        break;
+      }
+      default:  // no-slip wall (and obstacles)
+        fq[q] = own;
+        break;
+    }
+  }
+  if (pressure_links) {
+    // Anti-bounce-back second-order terms with the cell's own velocity estimate.
+    R drho = 0, jx = 0, jy = 0, jz = 0;
+CAISSON_UNROLL
+    for (int q = 0; q < Q; ++q) {
+      drho += fq[q];
+      jx += R(L::cx(q)) * fq[q];
+      jy += R(L::cy(q)) * fq[q];
+      jz += R(L::cz(q)) * fq[q];
+    }
+    const R inv = R(1) / (R(1) + drho);
+    const R ux = jx * inv, uy = jy * inv, uz = jz * inv;
+    const R usq = ux * ux + uy * uy + uz * uz;
+CAISSON_UNROLL
+    for (int q = 1; q < Q; ++q) {
+      if (pressure_links & (1u << q)) {
+        const R cu = R(L::cx(q)) * ux + R(L::cy(q)) * uy + R(L::cz(q)) * uz;
+        fq[q] += R(2) * R(L::w(q)) * rho_p * (R(4.5) * cu * cu - R(1.5) * usq);
+      }
+    }
+  }
+}
+
+// Density and velocity (with the half-force shift) of one cell's populations.
+template <class L, class R>
+CAISSON_HD CAISSON_FORCEINLINE void moments(const R* fq, R fx, R fy, R fz, R& rho, R& ux, R& uy, R& uz) {
+  R drho = 0, jx = 0, jy = 0, jz = 0;
+CAISSON_UNROLL
+  for (int q = 0; q < L::Q; ++q) {
+    drho += fq[q];
+    jx += R(L::cx(q)) * fq[q];
+    jy += R(L::cy(q)) * fq[q];
+    jz += R(L::cz(q)) * fq[q];
+  }
+  rho = R(1) + drho;
+  const R inv = R(1) / rho;
+  ux = (jx + R(0.5) * fx) * inv;
+  uy = (jy + R(0.5) * fy) * inv;
+  uz = (jz + R(0.5) * fz) * inv;
+}
+
+// TRT (or SRT) collision with Guo forcing and optional Smagorinsky LES, in place on fq.
+template <class L, class R, bool LES, bool FORCE>
+CAISSON_HD CAISSON_FORCEINLINE void collide_trt(R* fq, const CollisionParams<R>& p) {
+  constexpr int Q = L::Q;
+  const R fx = FORCE ? p.fx : R(0), fy = FORCE ? p.fy : R(0), fz = FORCE ? p.fz : R(0);
+  R rho, ux, uy, uz;
+  moments<L, R>(fq, fx, fy, fz, rho, ux, uy, uz);
+  const R drho = rho - R(1);
+  const R usq = ux * ux + uy * uy + uz * uz;
+  R lp = p.lambda_plus, lm = p.lambda_minus;
+  if (LES) {
+    // Non-equilibrium momentum flux Q_ab = sum c_a c_b f - (rho/3 delta_ab + rho u_a u_b) (shifted storage).
+    R sxx = 0, syy = 0, szz = 0, sxy = 0, sxz = 0, syz = 0;
+CAISSON_UNROLL
+    for (int q = 1; q < Q; ++q) {
+      const R cx = R(L::cx(q)), cy = R(L::cy(q)), cz = R(L::cz(q));
+      sxx += cx * cx * fq[q]; syy += cy * cy * fq[q]; szz += cz * cz * fq[q];
+      sxy += cx * cy * fq[q]; sxz += cx * cz * fq[q]; syz += cy * cz * fq[q];
+    }
+    const R third = drho / R(3);
+    sxx -= third + rho * ux * ux; syy -= third + rho * uy * uy; szz -= third + rho * uz * uz;
+    sxy -= rho * ux * uy; sxz -= rho * ux * uz; syz -= rho * uy * uz;
+    const R qq = sqrt(sxx * sxx + syy * syy + szz * szz + R(2) * (sxy * sxy + sxz * sxz + syz * syz));
+    // tau_eff = tau + 3 (C_S Delta)^2 |S|, |S| = sqrt(2 Q:Q) / (2 rho c_s^2 tau_eff): the quadratic's root.
+    const R tau_eff = R(0.5) * (p.tau + sqrt(p.tau * p.tau + R(18) * R(1.4142135623730951) * p.smag_c2 * qq / rho));
+    lp = R(-1) / tau_eff;
+    lm = p.trt ? R(-1) / (R(0.5) + p.magic / (tau_eff - R(0.5))) : lp;
+  }
+  const R gp = R(1) + R(0.5) * lp, gm = R(1) + R(0.5) * lm;  // Guo's factors (1 - 1/(2 tau)) per part
+  const R uF = ux * fx + uy * fy + uz * fz;
+  {
+    const R w0 = R(L::w(0));
+    const R feq0 = w0 * (drho - R(1.5) * rho * usq);
+    fq[0] += lp * (fq[0] - feq0) + (FORCE ? gp * w0 * (R(-3) * uF) : R(0));
+  }
+CAISSON_UNROLL
+  for (int q = 1; q < Q; q += 2) {
+    const int qb = q + 1;
+    const R w = R(L::w(q));
+    const R cx = R(L::cx(q)), cy = R(L::cy(q)), cz = R(L::cz(q));
+    const R cu = cx * ux + cy * uy + cz * uz;
+    const R feq_s = w * (drho + rho * (R(4.5) * cu * cu - R(1.5) * usq));
+    const R feq_a = w * rho * R(3) * cu;
+    const R fp = R(0.5) * (fq[q] + fq[qb]);
+    const R fm = R(0.5) * (fq[q] - fq[qb]);
+    R sym = lp * (fp - feq_s);
+    R anti = lm * (fm - feq_a);
+    if (FORCE) {
+      const R cF = cx * fx + cy * fy + cz * fz;
+      sym += gp * w * (R(9) * cu * cF - R(3) * uF);
+      anti += gm * w * R(3) * cF;
+    }
+    fq[q] += sym + anti;
+    fq[qb] += sym - anti;
+  }
+}
+
+template <class L, class T, class R>
+CAISSON_HD CAISSON_FORCEINLINE void store_populations(T* __restrict__ f, const BlockGeometry& g, index_t n, index_t i,
+                                                      int odd, const R* fq) {
+CAISSON_UNROLL
+  for (int q = 0; q < L::Q; ++q) {
+    if (odd) f[q * n + i + g.offset(L::cx(q), L::cy(q), L::cz(q))] = T(fq[q]);
+    else f[L::opposite(q) * n + i] = T(fq[q]);
+  }
+}
+
+// One fused step for one cell: stream (read with boundaries), collide, write back in place.
+template <class L, class T, bool LES, bool FORCE>
+struct StreamCollide {
+  using R = typename Arith<T>::type;
+  T* f;
+  const std::uint8_t* flags;
+  BlockGeometry g;
+  index_t n;
+  int odd;
+  CollisionParams<R> p;
+  BoundaryTable bt;
+  CAISSON_HD void operator()(index_t i) const {
+    const std::uint8_t fl = flags[i];
+    if (cell::type(fl) != cell::Fluid) return;
+    R fq[L::Q];
+    load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
+    collide_trt<L, R, LES, FORCE>(fq, p);
+    store_populations<L, T, R>(f, g, n, i, odd, fq);
+  }
+};
+
+// Set every cell (boundary and halo cells too) to the equilibrium of (rho, u): the state at step 0.
+template <class L, class T>
+struct InitEquilibrium {
+  T* f;
+  index_t n;
+  double rho, ux, uy, uz;
+  CAISSON_HD void operator()(index_t i) const {
+    const double usq = ux * ux + uy * uy + uz * uz;
+    for (int q = 0; q < L::Q; ++q) {
+      const double cu = L::cx(q) * ux + L::cy(q) * uy + L::cz(q) * uz;
+      f[q * n + i] = T(L::w(q) * (rho - 1.0 + rho * (3 * cu + 4.5 * cu * cu - 1.5 * usq)));
+    }
+  }
+};
+
+// Density and velocity of every fluid cell (with the half-force shift); boundary cells get rho = 1, u = 0.
+template <class L, class T>
+struct Macroscopic {
+  using R = typename Arith<T>::type;
+  const T* f;
+  const std::uint8_t* flags;
+  BlockGeometry g;
+  index_t n;
+  int odd;
+  BoundaryTable bt;
+  R fx, fy, fz;
+  double* rho;
+  double* ux;
+  double* uy;
+  double* uz;
+  CAISSON_HD void operator()(index_t i) const {
+    const std::uint8_t fl = flags[i];
+    if (cell::type(fl) != cell::Fluid) { rho[i] = 1; ux[i] = uy[i] = uz[i] = 0; return; }
+    R fq[L::Q];
+    load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
+    R r, a, b, c;
+    moments<L, R>(fq, fx, fy, fz, r, a, b, c);
+    rho[i] = r; ux[i] = a; uy[i] = b; uz[i] = c;
+  }
+};
+
+// Sums over fluid cells for monitors: mass, momentum, kinetic energy, and the largest speed.
+struct FluidSums {
+  double mass = 0, mx = 0, my = 0, mz = 0, kinetic = 0, max_speed = 0, cells = 0;
+  CAISSON_HD FluidSums& operator+=(const FluidSums& o) {
+    mass += o.mass; mx += o.mx; my += o.my; mz += o.mz; kinetic += o.kinetic; cells += o.cells;
+    max_speed = max_speed > o.max_speed ? max_speed : o.max_speed;
+    return *this;
+  }
+};
+
+// A sub-box of the interior, [x0, x1) x [y0, y1) x [z0, z1) in block coordinates.
+struct CellBox {
+  int x0 = 0, y0 = 0, z0 = 0, x1 = 0, y1 = 0, z1 = 0;
+  CAISSON_HD index_t count() const { return index_t(x1 - x0) * (y1 - y0) * (z1 - z0); }
+  CAISSON_HD void coords(index_t k, int& x, int& y, int& z) const {
+    const int w = x1 - x0, h = y1 - y0;
+    x = x0 + int(k % w);
+    y = y0 + int((k / w) % h);
+    z = z0 + int(k / (index_t(w) * h));
+  }
+};
+
+template <class L, class T>
+struct SumRegion {
+  using R = typename Arith<T>::type;
+  const T* f;
+  const std::uint8_t* flags;
+  BlockGeometry g;
+  index_t n;
+  int odd;
+  BoundaryTable bt;
+  R fx, fy, fz;
+  CellBox box;
+  CAISSON_HD FluidSums operator()(index_t k) const {
+    FluidSums s;
+    int x, y, z;
+    box.coords(k, x, y, z);
+    const index_t i = g.index(x, y, z);
+    const std::uint8_t fl = flags[i];
+    if (cell::type(fl) != cell::Fluid) return s;
+    R fq[L::Q];
+    load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
+    // Mass from the exact sum of the stored (shifted) populations, so that conservation is seen to round-off.
+    double drho = 0;
+    for (int q = 0; q < L::Q; ++q) drho += double(fq[q]);
+    R r, ux, uy, uz;
+    moments<L, R>(fq, fx, fy, fz, r, ux, uy, uz);
+    s.mass = 1.0 + drho;
+    s.mx = double(r) * ux; s.my = double(r) * uy; s.mz = double(r) * uz;
+    const double u2 = double(ux) * ux + double(uy) * uy + double(uz) * uz;
+    s.kinetic = 0.5 * double(r) * u2;
+    s.max_speed = sqrt(u2);
+    s.cells = 1;
+    return s;
+  }
+};
+
+struct Force3 {
+  double x = 0, y = 0, z = 0;
+  CAISSON_HD Force3& operator+=(const Force3& o) { x += o.x; y += o.y; z += o.z; return *this; }
+};
+
+// Momentum exchange: the force the fluid exerts on the wall and moving-wall cells of one boundary slot,
+// summed over every link that crosses from a fluid cell into such a cell.
+template <class L, class T>
+struct BoundaryForce {
+  using R = typename Arith<T>::type;
+  const T* f;
+  const std::uint8_t* flags;
+  BlockGeometry g;
+  index_t n;
+  int odd;
+  BoundaryTable bt;
+  int slot;
+  CAISSON_HD Force3 operator()(index_t i) const {
+    Force3 F;
+    const std::uint8_t fl = flags[i];
+    if (cell::type(fl) != cell::Fluid || !(fl & cell::kNearBoundary)) return F;
+    R fq[L::Q];
+    load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
+    for (int q = 1; q < L::Q; ++q) {
+      const index_t s = i - g.offset(L::cx(q), L::cy(q), L::cz(q));
+      const std::uint8_t sf = flags[s];
+      const int t = cell::type(sf);
+      if ((t != cell::Wall && t != cell::Velocity) || cell::slot(sf) != slot) continue;
+      const int qb = L::opposite(q);
+      const double own = odd ? double(f[q * n + i]) : double(f[qb * n + s]);  // f*_qb(x), leaving into the wall
+      // Momentum given to the fluid by the link: c_q f_q(x) - c_qb f*_qb = c_q (f_q + f*_qb), unshifted.
+      const double m = double(fq[q]) + own + 2.0 * L::w(q);
+      F.x -= L::cx(q) * m; F.y -= L::cy(q) * m; F.z -= L::cz(q) * m;
+    }
+    return F;
+  }
+};
+
+// Halo exchange. fill: ghost cell <- all populations of its source cell (before an odd step).
+// give_back: the populations an odd step wrote into a halo cell go to the cell it images (after an odd step).
+struct HaloCopy {
+  index_t dst, src;
+  std::uint32_t mask;  // populations to copy
+};
+template <class L, class T>
+struct HaloExchange {
+  T* f;
+  index_t n;
+  const HaloCopy* list;
+  CAISSON_HD void operator()(index_t k) const {
+    const HaloCopy c = list[k];
+CAISSON_UNROLL
+    for (int q = 0; q < L::Q; ++q)
+      if (c.mask & (1u << q)) f[q * n + c.dst] = f[q * n + c.src];
+  }
+};
+
+}  // namespace caisson

@@ -1,0 +1,78 @@
+#include "sim/simulation.hpp"
+#include <cmath>
+#include <limits>
+#include <fmt/format.h>
+#include "core/error.hpp"
+
+namespace caisson {
+
+namespace {
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+std::string csv_num(double v) { return std::isfinite(v) ? fmt::format("{:.9g}", v) : "nan"; }
+}  // namespace
+
+std::string monitor_header() {
+  return "step,time_s,dP_Pa,embedment_m,mean_contact_force_N,mean_particle_speed_m_s,mean_hydro_force_N,"
+         "max_displacement_m,piping,mass_kg,kinetic_energy_J,max_velocity_m_s";
+}
+std::string monitor_csv(const MonitorRow& r) {
+  return fmt::format("{},{},{},{},{},{},{},{},{},{},{},{}", r.step, csv_num(r.time_s), csv_num(r.dP_Pa),
+                     csv_num(r.embedment_m), csv_num(r.mean_contact_force_N), csv_num(r.mean_particle_speed_m_s),
+                     csv_num(r.mean_hydro_force_N), csv_num(r.max_displacement_m), r.piping, csv_num(r.mass_kg),
+                     csv_num(r.kinetic_energy_J), csv_num(r.max_velocity_m_s));
+}
+
+Simulation::Simulation(const Scene& scene, Backend backend, Precision precision)
+    : scene_(scene), output_every_(scene.output_every) {
+  fluid_ = FluidSolver::create(make_fluid_setup(scene_), backend, precision);
+}
+
+void Simulation::apply_setting(const std::string& key, double value) {
+  if (key == "output.every_steps") {
+    if (value < 1) throw InputError(fmt::format("{}: must be at least 1 (got {})", key, value));
+    output_every_ = (long long)value;
+  } else if (key.rfind("fluid.body_acceleration_m_s2.", 0) == 0 && key.size() == 30) {
+    int axis = key.back() - 'x';
+    if (axis < 0 || axis > 2) throw InputError(fmt::format("{}: unknown axis", key));
+    Vec3 a = scene_.fluid.body_acceleration_m_s2;
+    a[axis] = value;
+    scene_.fluid.body_acceleration_m_s2 = a;
+    const LatticeScene& L = scene_.lattice;
+    fluid_->set_body_force((L.dt_s * L.dt_s / L.dx_m) * a);
+  } else {
+    throw InputError(fmt::format("{}: not a steerable setting (known: output.every_steps, "
+                                 "fluid.body_acceleration_m_s2.x|y|z)", key));
+  }
+  applied_.push_back({step_count(), key, value});
+}
+
+void Simulation::step() {
+  for (auto& [k, v] : control_.take_pending()) apply_setting(k, v);
+  fluid_->step();
+  const long long s = step_count();
+  for (auto& o : observers_)
+    if (s % (o.every > 0 ? o.every : output_every_) == 0) o.f(StepView{*this, s, time_s()});
+}
+
+void Simulation::run(long long steps) {
+  for (long long k = 0; k < steps; ++k) step();
+}
+
+void Simulation::add_observer(long long every, Observer f) { observers_.push_back({every, std::move(f)}); }
+
+MonitorRow Simulation::monitors() const {
+  MonitorRow r{};
+  r.step = step_count();
+  r.time_s = time_s();
+  r.dP_Pa = r.embedment_m = r.mean_contact_force_N = r.mean_particle_speed_m_s = r.mean_hydro_force_N =
+      r.max_displacement_m = kNaN;
+  const LatticeScene& L = scene_.lattice;
+  FluidSums s = fluid_->sums();
+  const double cell_mass = L.rho_kg_m3 * L.dx_m * L.dx_m * L.dx_m;
+  r.mass_kg = s.mass * cell_mass;
+  r.kinetic_energy_J = s.kinetic * cell_mass * L.velocity_scale() * L.velocity_scale();
+  r.max_velocity_m_s = s.max_speed * L.velocity_scale();
+  return r;
+}
+
+}  // namespace caisson

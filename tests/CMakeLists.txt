@@ -1,0 +1,26 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Each test binary gets ctest labels: unit | validation | gpu | long | bench.
+function(caisson_test name label)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE caisson_solver GTest::gtest GTest::gtest_main)
+  gtest_discover_tests(${name} PROPERTIES LABELS "${label}" DISCOVERY_TIMEOUT 60)
+endfunction()
+
+caisson_test(test_lattice unit test_lattice.cpp)
+caisson_test(test_scene unit test_scene.cpp)
+caisson_test(test_fluid validation test_fluid.cpp)
+target_compile_definitions(test_scene PRIVATE CAISSON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+if(CAISSON_HAVE_CUDA)
+  caisson_test(test_fluid_gpu gpu test_fluid_gpu.cpp)
+endif()
+
+# The command line, end to end: exit codes and the files a run writes.
+add_test(NAME cli_bad_scenes COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_bad_scenes.sh $<TARGET_FILE:caisson>
+         ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_bad_scenes PROPERTIES LABELS unit)
+add_test(NAME cli_run_demo COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_run.sh $<TARGET_FILE:caisson>
+         ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_run_demo PROPERTIES LABELS unit)
