@@ -28,6 +28,9 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
 
 add_subdirectory(solver)
+if(CAISSON_ENABLE_GUI)
+  add_subdirectory(gui)
+endif()
 
 if(CAISSON_BUILD_TESTS)
   enable_testing()

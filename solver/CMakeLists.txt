@@ -8,6 +8,7 @@ add_library(caisson_solver
   fluid/fluid_cpu.cpp
   backend/bandwidth_cpu.cpp
   sim/simulation.cpp
+  sim/replay.cpp
   validate/registry.cpp
   validate/result.cpp
   validate/fluid_cases.cpp

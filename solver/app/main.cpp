@@ -13,6 +13,7 @@
 #include "bench/bench.hpp"
 #include "core/error.hpp"
 #include "core/scene.hpp"
+#include "sim/replay.hpp"
 #include "sim/simulation.hpp"
 #include "validate/cases.hpp"
 
@@ -156,6 +157,29 @@ int cmd_validate(const std::string& name, bool list, bool quick, const std::stri
   return r.passed ? 0 : 1;
 }
 
+// Re-runs a recorded run directory with its steering.csv and compares the monitors with monitors.csv.
+int cmd_replay(const std::string& dir, std::string backend, std::string precision) {
+  RunRecord rec = load_run_dir(dir);
+  if (backend.empty()) backend = rec.backend.empty() ? "cpu" : rec.backend;
+  if (precision.empty()) precision = rec.precision.empty() ? "double" : rec.precision;
+  Backend b = parse_backend(backend);
+  require_backend(b);
+  fmt::print("replay {}: {} steps, {} steering changes, {} monitor rows, on {} ({})\n", dir, rec.steps,
+             rec.steering.size(), rec.monitor_rows.size(), backend, precision);
+  ReplayResult r = replay_run(rec, b, parse_precision(precision));
+  if (r.identical) {
+    fmt::print("identical: {} monitor rows equal the recording bit for bit (as recorded in monitors.csv)\n",
+               r.rows_compared);
+    return 0;
+  }
+  fmt::print("DIFFERENT from step {} on:\n", r.first_difference_step);
+  for (auto& d : r.differences) fmt::print("  {}\n", d);
+  if (!rec.backend.empty() && (rec.backend != backend || rec.precision != precision))
+    fmt::print("  (recorded on {} ({}); bit-for-bit equality holds only on the same backend and build)\n",
+               rec.backend, rec.precision);
+  return 1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -209,6 +233,12 @@ int main(int argc, char** argv) {
   bench->add_option("--steps", bsteps);
   bench->add_option("--json", bjson);
 
+  std::string rdir, rbackend, rprecision;
+  auto* replay = app.add_subcommand("replay", "re-run a recorded run with its steering.csv and compare the monitors");
+  replay->add_option("run_dir", rdir, "run directory (scene.toml, monitors.csv, steering.csv)")->required();
+  replay->add_option("--backend", rbackend, "cpu or cuda (default: run_info.toml, else cpu)");
+  replay->add_option("--precision", rprecision, "double or float (default: run_info.toml, else double)");
+
   try {
     try {
       app.parse(argc, argv);
@@ -217,6 +247,7 @@ int main(int argc, char** argv) {
       return rc == 0 ? 0 : 2;
     }
     if (*run) return cmd_run(ra);
+    if (*replay) return cmd_replay(rdir, rbackend, rprecision);
     if (*info) {
       Scene s = load_scene(info_scene, info_sets);
       parse_precision(info_precision);

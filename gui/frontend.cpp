@@ -1,0 +1,405 @@
+#include "gui/frontend.hpp"
+#include <GL/gl.h>
+#include <algorithm>
+#include <cfloat>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <thread>
+#include <fmt/format.h>
+#include <imgui.h>
+#include <backends/imgui_impl_opengl3.h>
+#include <stb_image_write.h>
+#include "gui/colormap.hpp"
+
+namespace caisson::gui {
+
+namespace {
+using Clock = std::chrono::steady_clock;
+
+ImU32 col(Rgb c, int a = 255) { return IM_COL32(c.r, c.g, c.b, a); }
+
+double percentile(std::vector<double> v, double p) {
+  if (v.empty()) return kNaN;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, size_t(p * (v.size() - 1) + 0.5))];
+}
+
+bool all_finite(const std::vector<float>& v) {
+  if (v.empty()) return false;
+  for (float x : v)
+    if (!std::isfinite(x)) return false;
+  return true;
+}
+
+enum Field { kSpeed = 0, kPressure, kSolid };
+
+// The interface's own state; everything it knows of the solver comes from the snapshot in front.
+class Frontend {
+ public:
+  explicit Frontend(Session& s) : s_(s) {
+    s_.acquire();  // the snapshot the session published when it started
+    glGenTextures(1, &tex_);
+    glBindTexture(GL_TEXTURE_2D, tex_);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+    const Snapshot& f = s_.front();
+    if (s.suction().present) set_u(std::isfinite(f.suction_m_s) ? f.suction_m_s : 0.0);
+    body_[0] = f.body_acceleration.x, body_[1] = f.body_acceleration.y, body_[2] = f.body_acceleration.z;
+    every_ = int(f.output_every);
+    run_to_ = f.target_steps;
+    std::snprintf(shot_path_, sizeof shot_path_, "%s", "caisson-gui.png");
+  }
+  ~Frontend() { glDeleteTextures(1, &tex_); }
+
+  void draw(int w, int h, double frame_ms) {
+    const bool fresh = s_.acquire();
+    const Snapshot& f = s_.front();
+    if (fresh || field_ != uploaded_field_) upload_slice(f);
+    layout_ = make_layout(float(w), float(h));
+    frame_ms_ = frame_ms;
+    draw_status(f);
+    draw_steering(f);
+    draw_slice(f);
+    draw_plots(f);
+  }
+  const Layout& layout() const { return layout_; }
+  // A screenshot the user asked for (button): the path, once, after the frame that asked.
+  bool take_screenshot_request(std::string& path) {
+    if (!shot_requested_) return false;
+    shot_requested_ = false;
+    path = shot_path_;
+    return true;
+  }
+
+ private:
+  void window(const char* name, const Rect& r, ImGuiWindowFlags extra = 0) {
+    ImGui::SetNextWindowPos(ImVec2(r.x0, r.y0), ImGuiCond_Always);
+    ImGui::SetNextWindowSize(ImVec2(r.x1 - r.x0, r.y1 - r.y0), ImGuiCond_Always);
+    ImGui::Begin(name, nullptr, ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoResize | ImGuiWindowFlags_NoCollapse |
+                                    ImGuiWindowFlags_NoSavedSettings | extra);
+  }
+
+  void set_u(double u) { u_mm_s_ = u * 1e3, q_l_min_ = s_.suction().q_l_min(u); }
+
+  void draw_status(const Snapshot& f) {
+    window("status", layout_.status, ImGuiWindowFlags_NoTitleBar | ImGuiWindowFlags_NoScrollbar);
+    const char* state = !f.error.empty() ? "ERROR" : f.finished ? "finished" : f.paused ? "paused" : "running";
+    ImGui::Text("%s | step %lld / %lld | t = %.4f s | %.2f MLUPS | %s (%s) %s | frame %.1f ms | %s", state, f.step,
+                f.target_steps, f.time_s, f.mlups, f.backend.c_str(), f.precision.c_str(), f.device.c_str(),
+                frame_ms_, s_.scene().name.c_str());
+    if (!f.error.empty()) {
+      ImGui::SameLine();
+      ImGui::TextColored(ImVec4(1, 0.3f, 0.3f, 1), "%s", f.error.c_str());
+    }
+    ImGui::End();
+  }
+
+  void draw_steering(const Snapshot& f) {
+    window("Steering", layout_.steering);
+    const SuctionInfo& su = s_.suction();
+    if (su.present) {
+      ImGui::TextUnformatted("Suction (inside the bucket)");
+      ImGui::Text("applied  u = %.4g mm/s  =  Q %.4g L/min", f.suction_m_s * 1e3, su.q_l_min(f.suction_m_s));
+      ImGui::Text("measured outflow %.4g L/min (Q equiv. %.4g)", f.outflow_m3_s * 60000.0,
+                  su.q_l_min(f.outflow_m3_s / su.area_m2));
+      ImGui::Text("alpha %.3g, A_bucket %.4g m^2", su.alpha, su.bucket_area_m2);
+      if (ImGui::InputDouble("u [mm/s]", &u_mm_s_, 0.1, 1.0, "%.4f")) q_l_min_ = su.q_l_min(u_mm_s_ * 1e-3), by_q_ = false;
+      if (ImGui::InputDouble("Q [L/min]", &q_l_min_, 0.1, 1.0, "%.4f")) u_mm_s_ = su.u_m_s(q_l_min_) * 1e3, by_q_ = true;
+      ImGui::Checkbox("ramp over", &ramp_);
+      ImGui::SameLine();
+      ImGui::SetNextItemWidth(80);
+      ImGui::InputDouble("s##ramp", &ramp_s_, 0, 0, "%.3g");
+      if (ImGui::Button("Apply suction")) {
+        if (ramp_) {
+          const long long n = std::max(1LL, (long long)std::llround(ramp_s_ / f.dt_s));
+          s_.ramp("suction.velocity_m_s", f.suction_m_s, u_mm_s_ * 1e-3, n);
+        } else if (by_q_) {
+          s_.request("suction.flow_rate_l_min", q_l_min_);
+        } else {
+          s_.request("suction.velocity_m_s", u_mm_s_ * 1e-3);
+        }
+      }
+      ImGui::Separator();
+    }
+    ImGui::TextUnformatted("Run");
+    if (ImGui::Button(f.paused ? "Resume" : "Pause")) f.paused ? s_.resume() : s_.pause();
+    ImGui::SameLine();
+    if (ImGui::Button("Single step")) s_.pause(), s_.step_once();
+    ImGui::SetNextItemWidth(120);
+    ImGui::InputScalar("##runto", ImGuiDataType_S64, &run_to_);
+    ImGui::SameLine();
+    if (ImGui::Button("Run to step")) s_.set_target_steps(run_to_);
+    ImGui::SetNextItemWidth(120);
+    ImGui::InputInt("##every", &every_);
+    ImGui::SameLine();
+    if (ImGui::Button("Output every")) s_.request("output.every_steps", double(std::max(1, every_)));
+    ImGui::InputDouble("g_x [m/s^2]", &body_[0], 0, 0, "%.4g");
+    ImGui::InputDouble("g_y [m/s^2]", &body_[1], 0, 0, "%.4g");
+    ImGui::InputDouble("g_z [m/s^2]", &body_[2], 0, 0, "%.4g");
+    if (ImGui::Button("Apply body acceleration")) {
+      const double cur[3] = {f.body_acceleration.x, f.body_acceleration.y, f.body_acceleration.z};
+      for (int a = 0; a < 3; ++a)
+        if (body_[a] != cur[a]) s_.request(fmt::format("fluid.body_acceleration_m_s2.{}", char('x' + a)), body_[a]);
+    }
+    ImGui::Separator();
+    ImGui::TextUnformatted("Slice (x-z plane)");
+    ImGui::RadioButton("speed", &field_, kSpeed);
+    ImGui::SameLine();
+    ImGui::RadioButton("pressure", &field_, kPressure);
+    ImGui::SameLine();
+    ImGui::RadioButton("solid", &field_, kSolid);
+    int y = f.slice.y;
+    const int ny = s_.scene().lattice.ny;
+    if (ny > 1 && ImGui::SliderInt("y cell", &y, 0, ny - 1)) s_.set_slice_y(y);
+    ImGui::Separator();
+    ImGui::InputText("##shot", shot_path_, sizeof shot_path_);
+    ImGui::SameLine();
+    if (ImGui::Button("Screenshot")) shot_requested_ = true;
+    ImGui::Separator();
+    ImGui::Text("Steering log (%zu changes)", f.changes.size());
+    for (size_t i = f.changes.size() > 8 ? f.changes.size() - 8 : 0; i < f.changes.size(); ++i)
+      ImGui::Text("%lld  %s = %.6g", f.changes[i].step, f.changes[i].key.c_str(), f.changes[i].value);
+    const LatencyStats lat = s_.latency();
+    if (!lat.apply_ms.empty())
+      ImGui::Text("latency to apply: last %.2f ms, max %.2f ms", lat.apply_ms.back(),
+                  *std::max_element(lat.apply_ms.begin(), lat.apply_ms.end()));
+    ImGui::End();
+  }
+
+  void upload_slice(const Snapshot& f) {
+    const Slice& sl = f.slice;
+    if (sl.w == 0) return;
+    const std::vector<float>& v = field_ == kSpeed ? sl.speed_m_s : field_ == kPressure ? sl.pressure_Pa : sl.solid;
+    lo_ = FLT_MAX, hi_ = -FLT_MAX;
+    for (size_t k = 0; k < v.size(); ++k)
+      if (sl.kind[k] == kFluidCell || field_ == kSolid) lo_ = std::min(lo_, v[k]), hi_ = std::max(hi_, v[k]);
+    if (field_ == kSolid) lo_ = 0, hi_ = 1;
+    if (!(hi_ > lo_)) hi_ = lo_ + 1e-12f;
+    rgba_.resize(v.size() * 4);
+    for (size_t k = 0; k < v.size(); ++k) {
+      Rgb c;
+      switch (field_ == kSolid ? int(kFluidCell) : int(sl.kind[k])) {
+        case kFluidCell: c = colormap((v[k] - lo_) / (hi_ - lo_)); break;
+        case kWallCell: c = kWallColour; break;
+        case kSuctionCell: c = kSuctionColour; break;
+        case kVelocityCell: c = kVelocityColour; break;
+        case kPressureCell: c = kPressureColour; break;
+        default: c = {40, 40, 40};
+      }
+      rgba_[4 * k] = c.r, rgba_[4 * k + 1] = c.g, rgba_[4 * k + 2] = c.b, rgba_[4 * k + 3] = 255;
+    }
+    glBindTexture(GL_TEXTURE_2D, tex_);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA, sl.w, sl.h, 0, GL_RGBA, GL_UNSIGNED_BYTE, rgba_.data());
+    tex_w_ = sl.w, tex_h_ = sl.h;
+    uploaded_field_ = field_;
+  }
+
+  void draw_slice(const Snapshot& f) {
+    static const char* names[] = {"flow speed [m/s]", "pressure [Pa]", "solid fraction"};
+    window("Slice", layout_.slice);
+    ImGui::Text("%s at y cell %d (x-z plane, halo ring = boundaries: grey walls, cyan suction, magenta pressure)",
+                names[field_], f.slice.y);
+    if (tex_w_ > 0) {
+      const ImVec2 avail = ImGui::GetContentRegionAvail();
+      const float bar_w = 90;
+      const float scale = std::min((avail.x - bar_w - 20) / tex_w_, avail.y / tex_h_);
+      const ImVec2 size(tex_w_ * scale, tex_h_ * scale);
+      const ImVec2 p = ImGui::GetCursorScreenPos();
+      // rows bottom (z = -1) first in the texture: flip so that z points up
+      ImGui::Image((ImTextureID)(intptr_t)tex_, size, ImVec2(0, 1), ImVec2(1, 0));
+      layout_.slice_image = {p.x, p.y, p.x + size.x, p.y + size.y};
+      ImDrawList* dl = ImGui::GetWindowDrawList();
+      // the bucket wall (obstacle boxes), outlined
+      const LatticeScene& L = s_.scene().lattice;
+      for (auto& ob : s_.scene().obstacles) {
+        const float x0 = p.x + float((ob.min_m.x / L.dx_m + 1) * scale), x1 = p.x + float((ob.max_m.x / L.dx_m + 1) * scale);
+        const float z0 = p.y + size.y - float((ob.min_m.z / L.dx_m + 1) * scale);
+        const float z1 = p.y + size.y - float((std::min(ob.max_m.z / L.dx_m, double(L.nz)) + 1) * scale);
+        dl->AddRect(ImVec2(x0, z1), ImVec2(x1, z0), IM_COL32(255, 255, 255, 255), 0, 0, 2);
+      }
+      // colour bar with its range
+      const float bx = p.x + size.x + 12, by0 = p.y + 14, by1 = p.y + size.y - 14, bw = 22;
+      const int nseg = 64;
+      for (int k = 0; k < nseg; ++k) {
+        const float a = by1 - (by1 - by0) * (k + 1) / nseg, b = by1 - (by1 - by0) * k / nseg;
+        dl->AddRectFilled(ImVec2(bx, std::floor(a)), ImVec2(bx + bw, std::ceil(b)), col(colormap((k + 0.5) / nseg)));
+      }
+      layout_.colour_bar = {bx, by0, bx + bw, by1};
+      dl->AddText(ImVec2(bx, p.y), IM_COL32_WHITE, fmt::format("{:.3g}", hi_).c_str());
+      dl->AddText(ImVec2(bx, by1 + 1), IM_COL32_WHITE, fmt::format("{:.3g}", lo_).c_str());
+    }
+    ImGui::End();
+  }
+
+  // One plot of a monitor against time (sample index), with the suction changes marked.
+  void plot(const char* name, const std::vector<float>& v, const Snapshot& f, float h) {
+    if (!all_finite(v)) return;
+    const std::string overlay = fmt::format("{} = {:.4g}", name, v.back());
+    ImGui::PlotLines(fmt::format("##{}", name).c_str(), v.data(), int(v.size()), 0, overlay.c_str(), FLT_MAX, FLT_MAX,
+                     ImVec2(ImGui::GetContentRegionAvail().x, h));
+    const ImVec2 a = ImGui::GetItemRectMin(), b = ImGui::GetItemRectMax();
+    const auto& t = f.series.t_s;
+    if (t.size() < 2) return;
+    ImDrawList* dl = ImGui::GetWindowDrawList();
+    for (auto& c : f.changes) {
+      if (c.key.rfind("suction.", 0) != 0) continue;
+      const float tc = float(double(c.step) * f.dt_s);
+      const size_t i = std::lower_bound(t.begin(), t.end(), tc) - t.begin();
+      const float x = a.x + (b.x - a.x) * float(std::min(i, t.size() - 1)) / float(t.size() - 1);
+      dl->AddLine(ImVec2(x, a.y), ImVec2(x, b.y), col(kMarkerColour), 1.5f);
+    }
+  }
+
+  void draw_plots(const Snapshot& f) {
+    window("Monitors", layout_.plots);
+    const Series& s = f.series;
+    ImGui::Text("monitors against time, %zu samples to t = %.4g s (orange: suction changes)", s.t_s.size(),
+                s.t_s.empty() ? 0.0 : s.t_s.back());
+    struct P { const char* name; const std::vector<float>* v; };
+    std::vector<P> ps;
+    for (P p : {P{"dP [Pa]", &s.dP_Pa}, P{"embedment [m]", &s.embedment_m}, P{"mean contact force [N]", &s.contact_N},
+                P{"mean particle speed [m/s]", &s.particle_speed_m_s}})
+      if (all_finite(*p.v)) ps.push_back(p);
+    if (ps.empty()) ps = {P{"kinetic energy [J]", &s.kinetic_J}, P{"max velocity [m/s]", &s.max_velocity_m_s}};
+    if (s_.suction().present) {
+      ps.push_back(P{"outflow measured [L/min]", &s.outflow_l_min});
+      ps.push_back(P{"suction applied [m/s]", &s.suction_m_s});
+    }
+    const float h = std::max(30.f, (ImGui::GetContentRegionAvail().y - 4.f * ps.size()) / float(ps.size()) - 2.f);
+    for (auto& p : ps) plot(p.name, *p.v, f, h);
+    ImGui::End();
+  }
+
+  Session& s_;
+  Layout layout_{};
+  GLuint tex_ = 0;
+  int tex_w_ = 0, tex_h_ = 0, field_ = kSpeed, uploaded_field_ = -1, every_ = 1;
+  float lo_ = 0, hi_ = 1;
+  std::vector<unsigned char> rgba_;
+  double u_mm_s_ = 0, q_l_min_ = 0, ramp_s_ = 0.5, body_[3] = {0, 0, 0}, frame_ms_ = 0;
+  bool by_q_ = false, ramp_ = false, shot_requested_ = false;
+  long long run_to_ = 0;
+  char shot_path_[512];
+};
+
+void write_layout(const std::string& path, const Layout& l, int w, int h) {
+  auto r = [](const Rect& x) { return fmt::format("[{:.1f}, {:.1f}, {:.1f}, {:.1f}]", x.x0, x.y0, x.x1, x.y1); };
+  std::ofstream o(path);
+  o << fmt::format(
+      "{{\"width\": {}, \"height\": {}, \"status\": {}, \"steering\": {}, \"slice\": {}, \"plots\": {}, "
+      "\"slice_image\": {}, \"colour_bar\": {}}}\n",
+      w, h, r(l.status), r(l.steering), r(l.slice), r(l.plots), r(l.slice_image), r(l.colour_bar));
+}
+}  // namespace
+
+bool write_screenshot(const std::string& path, int w, int h) {
+  std::vector<unsigned char> px(size_t(w) * h * 4), flipped(px.size());
+  glPixelStorei(GL_PACK_ALIGNMENT, 1);
+  glReadPixels(0, 0, w, h, GL_RGBA, GL_UNSIGNED_BYTE, px.data());
+  for (int y = 0; y < h; ++y)  // GL rows are bottom-up
+    std::memcpy(&flipped[size_t(h - 1 - y) * w * 4], &px[size_t(y) * w * 4], size_t(w) * 4);
+  for (size_t k = 3; k < flipped.size(); k += 4) flipped[k] = 255;
+  return stbi_write_png(path.c_str(), w, h, 4, flipped.data(), w * 4) != 0;
+}
+
+int run_frontend(Session& session, Platform& platform) {
+  const Options& opt = session.options();
+  Frontend fe(session);
+  session.start();
+  std::vector<double> frame_ms, frame_ms_running, interval_ms;
+  auto last = Clock::now();
+  int frames_done = 0, probes = 0;
+  long long probe_serial = -1;
+  double last_frame_ms = 0;
+  bool shot_ok = true;
+  for (;;) {
+    const auto t0 = Clock::now();
+    platform.new_frame();
+    ImGui_ImplOpenGL3_NewFrame();
+    ImGui::NewFrame();
+    int w = 0, h = 0;
+    platform.framebuffer_size(w, h);
+    fe.draw(w, h, last_frame_ms);
+    ImGui::Render();
+    glViewport(0, 0, w, h);
+    glClearColor(kBackground.r / 255.f, kBackground.g / 255.f, kBackground.b / 255.f, 1.f);
+    glClear(GL_COLOR_BUFFER_BIT);
+    ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
+    glFinish();
+    const Snapshot& f = session.front();
+    const auto t1 = Clock::now();
+    last_frame_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
+    frame_ms.push_back(last_frame_ms);
+    if (!f.finished && !f.paused) frame_ms_running.push_back(last_frame_ms);
+    interval_ms.push_back(std::chrono::duration<double, std::milli>(t0 - last).count());
+    last = t0;
+
+    std::string shot;
+    if (fe.take_screenshot_request(shot)) {
+      const bool ok = write_screenshot(shot, w, h);
+      fmt::print("screenshot {}: {}\n", shot, ok ? "written" : "FAILED");
+    }
+    // Headless: the interface itself makes the probe requests, one every few frames, each after the last one
+    // showed up in a snapshot, as a person at a slider would.
+    if (opt.probe_latency > 0 && probes < opt.probe_latency && !f.finished && frames_done % 3 == 0 &&
+        f.serial > probe_serial) {
+      session.request("output.every_steps", double(f.output_every));
+      probes++;
+      probe_serial = f.serial + 1;
+    }
+    frames_done = f.finished ? frames_done + 1 : 0;
+    const bool stuck = !platform.interactive() && !f.error.empty() && f.paused;  // the watchdog stopped it
+    const bool done_headless = !platform.interactive() && ((f.finished && frames_done >= 3) || stuck);
+    const bool done_scripted = platform.interactive() && !opt.screenshot.empty() && f.finished && frames_done >= 3;
+    if (done_headless || done_scripted) {
+      if (!opt.screenshot.empty()) {
+        shot_ok = write_screenshot(opt.screenshot, w, h);
+        fmt::print("screenshot {}: {}\n", opt.screenshot, shot_ok ? "written" : "FAILED");
+      }
+      if (!opt.layout.empty()) write_layout(opt.layout, fe.layout(), w, h);
+      platform.present();
+      break;
+    }
+    platform.present();
+    if (platform.should_close()) break;
+    if (!platform.interactive() && opt.fps > 0) {  // the frame cap (a window follows vsync instead)
+      const auto next = t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / opt.fps));
+      std::this_thread::sleep_until(next);
+    }
+  }
+  const std::string dir = session.finish();
+  const LatencyStats lat = session.latency();
+  const Snapshot& f = session.front();
+  fmt::print("run directory: {}  ({} steps, {} steering changes)\n", dir, f.step, f.changes.size());
+  auto mean = [](const std::vector<double>& v) {
+    double s = 0;
+    for (double x : v) s += x;
+    return v.empty() ? kNaN : s / v.size();
+  };
+  fmt::print("frames: {}; frame time with the solver running: mean {:.2f} ms, p95 {:.2f} ms, max {:.2f} ms "
+             "({} frames); frame interval mean {:.2f} ms ({:.1f} fps)\n",
+             frame_ms.size(), mean(frame_ms_running), percentile(frame_ms_running, 0.95),
+             percentile(frame_ms_running, 1.0), frame_ms_running.size(), mean(interval_ms),
+             1000.0 / mean(interval_ms));
+  if (!lat.apply_ms.empty())
+    fmt::print("steering latency ({} requests): to the applying step boundary median {:.3f} ms, max {:.3f} ms; "
+               "to the first snapshot showing it median {:.3f} ms, max {:.3f} ms\n",
+               lat.apply_ms.size(), percentile(lat.apply_ms, 0.5), percentile(lat.apply_ms, 1.0),
+               percentile(lat.publish_ms, 0.5), percentile(lat.publish_ms, 1.0));
+  if (opt.probe_latency > 0 && int(lat.apply_ms.size()) != opt.probe_latency) {
+    fmt::print(stderr, "caisson-gui: {} of {} probe requests were applied\n", lat.apply_ms.size(), opt.probe_latency);
+    return 1;
+  }
+  if (!f.error.empty()) {
+    fmt::print(stderr, "caisson-gui: {}\n", f.error);
+    return 3;
+  }
+  return shot_ok ? 0 : 1;
+}
+
+}  // namespace caisson::gui
