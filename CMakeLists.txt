@@ -31,6 +31,9 @@ add_subdirectory(solver)
 if(CAISSON_ENABLE_GUI)
   add_subdirectory(gui)
 endif()
+if(CAISSON_ENABLE_CATALYST)
+  add_subdirectory(catalyst)  # sets CAISSON_HAVE_CATALYST
+endif()
 
 if(CAISSON_BUILD_TESTS)
   enable_testing()

@@ -1,0 +1,168 @@
+// The Catalyst adaptor: one vtkCPProcessor, one vtkCPPythonScriptV2Pipeline per script, one data
+// description with an input per channel. Each call asks the pipelines what they need at this step
+// (their triggers and RequestDataDescription), prepares only those channels and fields, and runs them.
+#include "catalyst/adaptor.hpp"
+#include <vtkCPDataDescription.h>
+#include <vtkCPInputDataDescription.h>
+#include <vtkCPProcessor.h>
+#include <vtkCPPythonScriptV2Pipeline.h>
+#include <vtkNew.h>
+#include <vtkObjectFactory.h>
+#include <vtkOutputWindow.h>
+#include <vtkSmartPointer.h>
+#include <chrono>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <iostream>
+#include <fmt/format.h>
+#include "catalyst/channels.hpp"
+#include "sim/simulation.hpp"
+
+namespace caisson::catalyst {
+
+const std::vector<ChannelFactory>& channel_registry() {
+  static const std::vector<ChannelFactory> r = {make_fluid_channel, make_bucket_channel};
+  return r;
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// A Python exception makes CoProcess return 0, but VTK errors inside a pipeline (a PNG that cannot be
+// written, a filter that fails) only reach the output window. This window takes the place of the one
+// ParaView installed (same display mode, so messages look as before) and counts the errors, so that any
+// failure inside a pipeline stops the run.
+class ErrorTrackingWindow : public vtkOutputWindow {
+ public:
+  static ErrorTrackingWindow* New();
+  vtkTypeMacro(ErrorTrackingWindow, vtkOutputWindow);
+  void DisplayErrorText(const char* t) override {
+    errors++;
+    vtkOutputWindow::DisplayErrorText(t);
+  }
+  long long errors = 0;
+};
+vtkStandardNewMacro(ErrorTrackingWindow);
+
+}  // namespace
+
+struct Adaptor::Impl {
+  vtkNew<vtkCPProcessor> processor;
+  vtkNew<vtkCPDataDescription> description;
+  vtkSmartPointer<ErrorTrackingWindow> window;
+  std::vector<std::unique_ptr<Channel>> channels;
+  std::vector<std::string> scripts;
+  AdaptorStats stats;
+  bool finalized = false;
+
+  void check(const char* what, long long errors_before, int ok) {
+    if (ok && window->errors == errors_before) return;
+    throw PipelineError(fmt::format("catalyst: {} failed (the pipeline's Python error is shown above)", what));
+  }
+};
+
+Adaptor::Adaptor(const AdaptorOptions& o, const Simulation& sim) : impl_(std::make_unique<Impl>()) {
+  Impl& m = *impl_;
+  for (const std::string& s : o.scripts)
+    if (!std::filesystem::is_regular_file(s)) throw InputError(fmt::format("--catalyst {}: no such file", s));
+  // The scripts find the run directory here (they write images/ and extracts/ under it).
+  setenv("CAISSON_RUN_DIR", std::filesystem::absolute(o.run_dir).c_str(), 1);
+  m.processor->Initialize(o.run_dir.c_str());
+  m.window = vtkSmartPointer<ErrorTrackingWindow>::New();  // after ParaView installed its own
+  m.window->SetDisplayMode(vtkOutputWindow::GetInstance()->GetDisplayMode());
+  vtkOutputWindow::SetInstance(m.window);
+  for (const std::string& rel : o.scripts) {
+    const std::string s = std::filesystem::absolute(rel).string();  // Catalyst resolves from the run dir
+    vtkNew<vtkCPPythonScriptV2Pipeline> p;
+    const long long e0 = m.window->errors;
+    m.check(fmt::format("loading pipeline {}", s).c_str(), e0, p->Initialize(s.c_str()));
+    m.processor->AddPipeline(p);
+    m.scripts.push_back(s);
+  }
+  for (const ChannelFactory& make : channel_registry()) {
+    m.channels.push_back(make(sim));
+    const std::string name = m.channels.back()->name();
+    m.description->AddInput(name.c_str());
+    ChannelStats& cs = m.stats.channels[name];
+    for (const FieldSpec& f : m.channels.back()->fields()) cs.fields[f.name] = 0;
+  }
+  // ParaView imports the scripts on their first CoProcess, and until then asks for every field. So the
+  // initial state is co-processed now: a script that does not load stops the run before it starts, and
+  // from the next call on each script's RequestDataDescription says what it needs.
+  coprocess(sim);
+}
+
+Adaptor::~Adaptor() {
+  try {
+    finalize();
+  } catch (...) {
+  }
+}
+
+void Adaptor::coprocess(const Simulation& sim) {
+  Impl& m = *impl_;
+  m.stats.calls++;
+  auto t0 = Clock::now();
+  m.description->SetTimeData(sim.time_s(), vtkIdType(sim.step_count()));
+  long long e0 = m.window->errors;
+  const int active = m.processor->RequestDataDescription(m.description);
+  m.check("a pipeline's RequestDataDescription", e0, 1);
+  m.stats.seconds_request += since(t0);
+  if (!active) return;
+  m.stats.active_calls++;
+
+  auto t1 = Clock::now();
+  for (auto& ch : m.channels) {
+    vtkCPInputDataDescription* in = m.description->GetInputDescriptionByName(ch->name().c_str());
+    if (!in || !in->GetIfGridIsNecessary()) continue;
+    auto tc = Clock::now();
+    std::vector<std::string> wanted;
+    for (const FieldSpec& f : ch->fields())
+      if (in->IsFieldNeeded(f.name.c_str(), f.association)) wanted.push_back(f.name);
+    in->SetGrid(ch->prepare(sim, wanted));
+    if (const int* ext = ch->whole_extent()) in->SetWholeExtent(const_cast<int*>(ext));
+    ChannelStats& cs = m.stats.channels[ch->name()];
+    cs.prepared++;
+    for (const std::string& f : wanted) cs.fields[f]++;
+    cs.seconds += since(tc);
+  }
+  m.stats.seconds_prepare += since(t1);
+
+  auto t2 = Clock::now();
+  e0 = m.window->errors;
+  const int ok = m.processor->CoProcess(m.description);
+  m.stats.seconds_execute += since(t2);
+  m.check(fmt::format("a pipeline at step {}", sim.step_count()).c_str(), e0, ok);
+}
+
+void Adaptor::finalize() {
+  Impl& m = *impl_;
+  if (m.finalized) return;
+  m.finalized = true;
+  const long long e0 = m.window->errors;
+  const int ok = m.processor->Finalize();
+  m.check("finalising the pipelines", e0, ok);
+}
+
+const AdaptorStats& Adaptor::stats() const { return impl_->stats; }
+
+std::string Adaptor::summary() const {
+  const AdaptorStats& s = impl_->stats;
+  const double a = s.active_calls > 0 ? double(s.active_calls) : 1.0;
+  std::string out = fmt::format(
+      "catalyst: {} calls, {} active; per active call: request {:.2f} ms, prepare {:.2f} ms, pipelines {:.2f} ms\n",
+      s.calls, s.active_calls, 1e3 * s.seconds_request / std::max<double>(1.0, double(s.calls)),
+      1e3 * s.seconds_prepare / a, 1e3 * s.seconds_execute / a);
+  for (auto& [name, cs] : s.channels) {
+    out += fmt::format("catalyst: channel {} prepared {} times ({:.2f} ms each); fields:", name, cs.prepared,
+                       cs.prepared ? 1e3 * cs.seconds / double(cs.prepared) : 0.0);
+    for (auto& [f, n] : cs.fields) out += fmt::format(" {}={}", f, n);
+    out += "\n";
+  }
+  return out;
+}
+
+}  // namespace caisson::catalyst

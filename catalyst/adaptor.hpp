@@ -1,0 +1,67 @@
+#pragma once
+// In-situ visualisation through ParaView Catalyst (legacy API of ParaView 5.11).
+// The simulation sees three calls: construct (initialise), coprocess (every k steps), finalize; no VTK
+// type appears here, so the solver and main.cpp stay free of VTK. Channels (fluid, bucket, ...) live in
+// channels.hpp; each active call prepares only the channels and fields the pipelines asked for.
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+#include "core/error.hpp"
+
+namespace caisson {
+class Simulation;
+}
+
+namespace caisson::catalyst {
+
+// A pipeline script failed (at load or while it ran): exit code 2, the Python error is on stderr.
+class PipelineError : public InputError {
+ public:
+  using InputError::InputError;
+};
+
+struct AdaptorOptions {
+  std::vector<std::string> scripts;  // Catalyst v2 Python scripts, one pipeline each
+  std::string run_dir;               // passed to the scripts as CAISSON_RUN_DIR (images/, extracts/)
+};
+
+struct ChannelStats {
+  long long prepared = 0;                      // active calls that built this channel
+  std::map<std::string, long long> fields;     // field name -> times prepared (0: never asked for)
+  double seconds = 0;                          // time spent preparing it
+};
+
+struct AdaptorStats {
+  long long calls = 0;          // coprocess() calls
+  long long active_calls = 0;   // calls on which some pipeline wanted to run
+  double seconds_request = 0;   // asking the pipelines what they need
+  double seconds_prepare = 0;   // building channels (including the solver's host copies)
+  double seconds_execute = 0;   // the pipelines themselves (vtkCPProcessor::CoProcess)
+  std::map<std::string, ChannelStats> channels;
+};
+
+class Adaptor {
+ public:
+  explicit Adaptor(const AdaptorOptions& options, const Simulation& sim);  // throws PipelineError
+  ~Adaptor();  // finalises if finalize() was not called
+  Adaptor(const Adaptor&) = delete;
+  Adaptor& operator=(const Adaptor&) = delete;
+
+  // One co-processing call at the simulation's current step; throws PipelineError when a script fails.
+  void coprocess(const Simulation& sim);
+  void finalize();
+  const AdaptorStats& stats() const;
+  std::string summary() const;  // a few lines: calls, cost per call, what each channel prepared
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Rendering needs an X display in Debian's ParaView. Without DISPLAY this re-executes the program under
+// `xvfb-run -a` (once; CAISSON_UNDER_XVFB marks the second start) and does not return; it throws
+// CapabilityError (exit 4) when there is neither a display nor xvfb-run. Returns when a display exists.
+void ensure_display(int argc, char** argv);
+
+}  // namespace caisson::catalyst
