@@ -16,6 +16,9 @@
 #include "sim/replay.hpp"
 #include "sim/simulation.hpp"
 #include "validate/cases.hpp"
+#ifdef CAISSON_HAVE_CATALYST
+#include "catalyst/adaptor.hpp"
+#endif
 
 namespace fs = std::filesystem;
 using namespace caisson;
@@ -28,6 +31,8 @@ struct RunArgs {
   double time = 0;
   std::vector<std::string> sets;
   bool force = false;
+  std::vector<std::string> catalyst;  // Catalyst pipeline scripts
+  long long catalyst_every = 0;       // 0: output.every_steps
 };
 
 void write_file(const fs::path& p, const std::string& text) {
@@ -95,13 +100,40 @@ int cmd_run(const RunArgs& a) {
       mon.flush();
       (void)v;
     });
+    std::string insitu_error;  // set when a Catalyst pipeline fails: the run stops, its outputs are kept
+#ifdef CAISSON_HAVE_CATALYST
+    std::unique_ptr<catalyst::Adaptor> insitu;
+    if (!a.catalyst.empty()) {
+      insitu = std::make_unique<catalyst::Adaptor>(catalyst::AdaptorOptions{a.catalyst, tmp.string()}, sim);
+      sim.add_observer(a.catalyst_every, [&](const StepView& v) {
+        if (!insitu_error.empty()) return;
+        try {
+          insitu->coprocess(v.sim);
+        } catch (const catalyst::PipelineError& e) {
+          insitu_error = e.what();
+        }
+      });
+    }
+    auto finish_insitu = [&] {
+      if (!insitu) return;
+      try {
+        insitu->finalize();
+      } catch (const catalyst::PipelineError& e) {
+        if (insitu_error.empty()) insitu_error = e.what();
+      }
+      fmt::print(stderr, "{}", insitu->summary());
+      insitu.reset();
+    };
+#else
+    auto finish_insitu = [] {};
+#endif
     const long long total = scene.total_steps();
     const double cells = double(sim.fluid().geometry().interior_cells());
     spdlog::info("{}: {} x {} x {} cells, {} steps on {} ({}), {}", scene.name, sim.fluid().geometry().nx,
                  sim.fluid().geometry().ny, sim.fluid().geometry().nz, total, to_string(backend),
                  device_name(backend), to_string(precision));
     Progress bar(total, cells);
-    while (sim.step_count() < total) {
+    while (sim.step_count() < total && insitu_error.empty()) {
       sim.step();
       for (; logged < sim.applied_changes().size(); ++logged) {
         auto& c = sim.applied_changes()[logged];
@@ -111,6 +143,16 @@ int cmd_run(const RunArgs& a) {
     }
     sim.fluid().synchronize();
     bar.update(sim.step_count(), true);
+    finish_insitu();
+    if (!insitu_error.empty()) {  // keep what the run wrote up to here (monitors, images), exit 2
+      mon.close();
+      steer.close();
+      if (fs::exists(out)) fs::remove_all(out);
+      fs::rename(tmp, out);
+      fmt::print(stderr, "caisson: {}\ncaisson: the run stopped at step {}; its outputs so far are in {}\n",
+                 insitu_error, sim.step_count(), out.string());
+      return 2;
+    }
     if (sim.step_count() % sim.output_every() != 0) mon << monitor_csv(sim.monitors()) << "\n";
     mon.close();
     steer.close();
@@ -127,6 +169,19 @@ int cmd_run(const RunArgs& a) {
     throw;
   }
   return 0;
+}
+
+// --catalyst needs a build with the adaptor and, to render, an X display or xvfb-run (catalyst/README.md).
+void check_catalyst(const RunArgs& a, int argc, char** argv) {
+  if (a.catalyst.empty()) return;
+  if (a.catalyst_every < 0) throw InputError("--catalyst-every: must be 0 (output.every_steps) or more");
+#ifdef CAISSON_HAVE_CATALYST
+  catalyst::ensure_display(argc, argv);  // may re-execute this program under xvfb-run
+#else
+  (void)argc, (void)argv;
+  throw CapabilityError("--catalyst: this caisson was built without the Catalyst adaptor "
+                        "(ParaView was not found when it was configured)");
+#endif
 }
 
 int cmd_validate(const std::string& name, bool list, bool quick, const std::string& backend,
@@ -197,6 +252,9 @@ int main(int argc, char** argv) {
   run->add_option("--set", ra.sets, "override a scene key: section.key=value")->take_all();
   run->add_option("--out", ra.out, "run directory (default runs/<scene>-<timestamp>)");
   run->add_flag("--force", ra.force, "replace an existing run directory");
+  run->add_option("--catalyst", ra.catalyst, "ParaView Catalyst pipeline script (repeatable)")
+      ->allow_extra_args(false);
+  run->add_option("--catalyst-every", ra.catalyst_every, "call the pipelines every N steps (default output.every_steps)");
 
   std::string info_scene, info_backend = "cpu", info_precision = "double";
   std::vector<std::string> info_sets;
@@ -246,7 +304,7 @@ int main(int argc, char** argv) {
       int rc = app.exit(e);
       return rc == 0 ? 0 : 2;
     }
-    if (*run) return cmd_run(ra);
+    if (*run) return check_catalyst(ra, argc, argv), cmd_run(ra);
     if (*replay) return cmd_replay(rdir, rbackend, rprecision);
     if (*info) {
       Scene s = load_scene(info_scene, info_sets);
