@@ -91,6 +91,10 @@ class Frontend {
     ImGui::Text("%s | step %lld / %lld | t = %.4f s | %.2f MLUPS | %s (%s) %s | frame %.1f ms | %s", state, f.step,
                 f.target_steps, f.time_s, f.mlups, f.backend.c_str(), f.precision.c_str(), f.device.c_str(),
                 frame_ms_, s_.scene().name.c_str());
+    if (f.yield_ms > 0.05) {
+      ImGui::SameLine();
+      ImGui::Text("| solver yields %.1f ms/step for the frame rate", f.yield_ms);
+    }
     if (!f.error.empty()) {
       ImGui::SameLine();
       ImGui::TextColored(ImVec4(1, 0.3f, 0.3f, 1), "%s", f.error.c_str());
@@ -297,6 +301,15 @@ void write_layout(const std::string& path, const Layout& l, int w, int h) {
 }
 }  // namespace
 
+void apply_style() {
+  ImGui::StyleColorsDark();
+  ImGuiStyle& st = ImGui::GetStyle();
+  const ImVec4 bg(kBackground.r / 255.f, kBackground.g / 255.f, kBackground.b / 255.f, 1.f);
+  st.Colors[ImGuiCol_WindowBg] = bg;
+  st.Colors[ImGuiCol_ChildBg] = bg;
+  st.WindowRounding = 0;
+}
+
 bool write_screenshot(const std::string& path, int w, int h) {
   std::vector<unsigned char> px(size_t(w) * h * 4), flipped(px.size());
   glPixelStorei(GL_PACK_ALIGNMENT, 1);
@@ -310,12 +323,17 @@ bool write_screenshot(const std::string& path, int w, int h) {
 int run_frontend(Session& session, Platform& platform) {
   const Options& opt = session.options();
   Frontend fe(session);
+  const auto started = Clock::now();
   session.start();
-  std::vector<double> frame_ms, frame_ms_running, interval_ms;
+  std::vector<double> frame_ms, frame_ms_running, frame_ms_idle, interval_ms;
   auto last = Clock::now();
   int frames_done = 0, probes = 0;
   long long probe_serial = -1;
   double last_frame_ms = 0;
+  // Frame-rate guard: when the frame interval grows past 30 ms (the solver taking the interface's CPU), the
+  // solver thread is asked to sleep a little after each step; when frames are quick again, less.
+  double interval_ema = 0, yield = 0;
+  const bool guard = session.options().fps_guard || (platform.interactive() && session.options().backend == "cpu");
   bool shot_ok = true;
   for (;;) {
     const auto t0 = Clock::now();
@@ -335,9 +353,18 @@ int run_frontend(Session& session, Platform& platform) {
     const auto t1 = Clock::now();
     last_frame_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
     frame_ms.push_back(last_frame_ms);
-    if (!f.finished && !f.paused) frame_ms_running.push_back(last_frame_ms);
-    interval_ms.push_back(std::chrono::duration<double, std::milli>(t0 - last).count());
+    const double interval = std::chrono::duration<double, std::milli>(t0 - last).count();
+    if (frame_ms.size() > 3) {  // the first frames build fonts and shaders
+      interval_ms.push_back(interval);
+      (!f.finished && !f.paused ? frame_ms_running : frame_ms_idle).push_back(last_frame_ms);
+    }
     last = t0;
+    interval_ema = interval_ema == 0 ? interval : 0.8 * interval_ema + 0.2 * interval;
+    if (guard && !f.finished && !f.paused) {
+      if (interval_ema > 30.0) yield = std::min(50.0, yield * 1.1 + 0.2);
+      else if (interval_ema < 24.0) yield = std::max(0.0, yield * 0.9 - 0.02);
+      session.set_yield_ms(yield);
+    }
 
     std::string shot;
     if (fe.take_screenshot_request(shot)) {
@@ -354,7 +381,7 @@ int run_frontend(Session& session, Platform& platform) {
     }
     frames_done = f.finished ? frames_done + 1 : 0;
     const bool stuck = !platform.interactive() && !f.error.empty() && f.paused;  // the watchdog stopped it
-    const bool done_headless = !platform.interactive() && ((f.finished && frames_done >= 3) || stuck);
+    const bool done_headless = !platform.interactive() && ((f.finished && frames_done >= 3 && int(frame_ms.size()) >= opt.min_frames) || stuck);
     const bool done_scripted = platform.interactive() && !opt.screenshot.empty() && f.finished && frames_done >= 3;
     if (done_headless || done_scripted) {
       if (!opt.screenshot.empty()) {
@@ -375,7 +402,10 @@ int run_frontend(Session& session, Platform& platform) {
   const std::string dir = session.finish();
   const LatencyStats lat = session.latency();
   const Snapshot& f = session.front();
-  fmt::print("run directory: {}  ({} steps, {} steering changes)\n", dir, f.step, f.changes.size());
+  const double wall = std::chrono::duration<double>(Clock::now() - started).count();
+  const double cells = double(session.scene().lattice.nx) * session.scene().lattice.ny * session.scene().lattice.nz;
+  fmt::print("run directory: {}  ({} steps, {} steering changes; {:.2f} s, {:.2f} MLUPS overall)\n", dir, f.step,
+             f.changes.size(), wall, cells * f.step / wall / 1e6);
   auto mean = [](const std::vector<double>& v) {
     double s = 0;
     for (double x : v) s += x;
@@ -386,6 +416,9 @@ int run_frontend(Session& session, Platform& platform) {
              frame_ms.size(), mean(frame_ms_running), percentile(frame_ms_running, 0.95),
              percentile(frame_ms_running, 1.0), frame_ms_running.size(), mean(interval_ms),
              1000.0 / mean(interval_ms));
+  if (frame_ms_idle.size() > 10)
+    fmt::print("frame time with the solver idle: mean {:.2f} ms, p95 {:.2f} ms ({} frames)\n", mean(frame_ms_idle),
+               percentile(frame_ms_idle, 0.95), frame_ms_idle.size());
   if (!lat.apply_ms.empty())
     fmt::print("steering latency ({} requests): to the applying step boundary median {:.3f} ms, max {:.3f} ms; "
                "to the first snapshot showing it median {:.3f} ms, max {:.3f} ms\n",

@@ -18,6 +18,9 @@ class Platform {  // one GL context, current on the calling (interface) thread
   virtual void framebuffer_size(int& w, int& h) = 0;
 };
 
+// ImGui's dark style with the window background set to kBackground (what the pixel tests call empty).
+void apply_style();
+
 // Reads the current framebuffer (after rendering, before presenting) and writes a PNG; rows top first.
 bool write_screenshot(const std::string& path, int w, int h);
 

@@ -50,7 +50,7 @@ int main(int argc, char** argv) {
     IMGUI_CHECKVERSION();
     ImGui::CreateContext();
     ImGui::GetIO().IniFilename = nullptr;
-    ImGui::StyleColorsDark();
+    gui::apply_style();
     if (!ImGui_ImplOpenGL3_Init("#version 330")) throw CapabilityError("ImGui: the OpenGL 3 renderer did not start");
     fmt::print("caisson-gui-headless: {} ({}), {}x{}\n", (const char*)glGetString(GL_VERSION),
                (const char*)glGetString(GL_RENDERER), opt.width, opt.height);

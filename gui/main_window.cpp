@@ -72,7 +72,7 @@ int main(int argc, char** argv) {
     IMGUI_CHECKVERSION();
     ImGui::CreateContext();
     ImGui::GetIO().IniFilename = nullptr;
-    ImGui::StyleColorsDark();
+    gui::apply_style();
     ImGui_ImplGlfw_InitForOpenGL(platform.window(), true);
     if (!ImGui_ImplOpenGL3_Init("#version 330")) throw CapabilityError("ImGui: the OpenGL 3 renderer did not start");
     int rc = 0;

@@ -35,6 +35,8 @@ int parse_options(int argc, char** argv, Options& o) {
   app.add_option("--probe-latency", o.probe_latency,
                  "headless: the interface makes N steering requests (output.every_steps, unchanged) and times them");
   app.add_option("--layout", o.layout, "headless: write the panel rectangles (JSON) here");
+  app.add_flag("--fps-guard", o.fps_guard, "headless: keep the frame interval under 30 ms by throttling the solver");
+  app.add_option("--min-frames", o.min_frames, "headless: render at least this many frames");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -213,6 +215,7 @@ void Session::publish() {
   s.time_s = sim_->time_s();
   s.dt_s = L.dt_s;
   s.mlups = mlups_;
+  s.yield_ms = yield_ms_;
   s.paused = sim_->control().paused();
   s.finished = finished_;
   s.backend = to_string(backend_);
@@ -302,8 +305,10 @@ void Session::loop() {
       const auto t0 = Clock::now();
       sim_->step();
       recorder_->after_step();
+      if (const double y = yield_ms_; y > 0)
+        std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(y));
       const auto t1 = Clock::now();
-      speed_steps_++;
+      speed_steps_++;  // MLUPS over wall time while running, the guard's sleeps included
       speed_s_ += std::chrono::duration<double>(t1 - t0).count();
       const auto& applied = sim_->applied_changes();
       if (applied.size() > n0) {

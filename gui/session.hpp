@@ -31,6 +31,8 @@ struct Options {
   double fps = 60;          // the interface's frame cap (headless; the window follows vsync)
   int probe_latency = 0;    // headless: the interface makes this many steering requests and times them
   std::string layout;       // headless: write the panel rectangles here (JSON) for tests
+  bool fps_guard = false;   // throttle the solver when frames get slow (always on in a window with --backend cpu)
+  int min_frames = 0;       // headless: render at least this many frames (frame time with the solver idle)
 };
 // Parses caisson-gui's command line; returns -1 to go on, else the exit code (help, bad arguments).
 int parse_options(int argc, char** argv, Options& o);
@@ -65,7 +67,7 @@ struct Slice {  // x-z plane at one y, including the halo ring (boundaries), row
 
 struct Snapshot {
   long long serial = 0, step = 0, target_steps = 0, output_every = 0;
-  double time_s = 0, dt_s = 0, mlups = 0, build_ms = 0;
+  double time_s = 0, dt_s = 0, mlups = 0, build_ms = 0, yield_ms = 0;
   bool paused = false, finished = false;
   std::string backend, precision, device, error;
   double suction_m_s = kNaN, outflow_m3_s = kNaN;
@@ -99,6 +101,10 @@ class Session {
   void ramp(const std::string& key, double from, double to, long long steps, long long every = 10);
   void set_target_steps(long long s) { target_ = s; }
   void set_slice_y(int y) { slice_y_ = y; }
+  // The solver thread sleeps this long after every step, so that a CPU solver sharing the cores with the
+  // interface leaves it enough time for its frame rate (set by the interface's frame-rate guard).
+  void set_yield_ms(double ms) { yield_ms_ = ms; }
+  double yield_ms() const { return yield_ms_; }
   LatencyStats latency() const;
 
   const Scene& scene() const { return scene_; }
@@ -132,6 +138,7 @@ class Session {
   std::atomic<bool> stop_{false};
   std::atomic<long long> target_{0};
   std::atomic<int> slice_y_{-1};
+  std::atomic<double> yield_ms_{0};
   bool finished_ = false;
 
   struct Ramp { bool active = false; std::string key; double from = 0, to = 0; long long start = -1, steps = 0, every = 10; };

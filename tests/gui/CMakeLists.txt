@@ -1,0 +1,15 @@
+# caisson-gui tests (only when the front-end is built): the session without GL, and the headless front-end
+# end to end with its frame checked on pixels.
+caisson_test(test_gui_steering unit test_gui_steering.cpp)
+target_link_libraries(test_gui_steering PRIVATE caisson_gui_session)
+target_compile_definitions(test_gui_steering PRIVATE CAISSON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+if(CAISSON_HAVE_GUI_HEADLESS AND TARGET caisson-gui)
+  pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
+  add_executable(check_frame check_frame.cpp)
+  target_include_directories(check_frame PRIVATE ${PROJECT_SOURCE_DIR})
+  target_link_libraries(check_frame PRIVATE PkgConfig::STB)
+  add_test(NAME gui_headless COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/gui_headless.sh $<TARGET_FILE:caisson-gui>
+           $<TARGET_FILE:caisson-gui-headless> $<TARGET_FILE:caisson> $<TARGET_FILE:check_frame> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(gui_headless PROPERTIES LABELS unit TIMEOUT 240)
+endif()

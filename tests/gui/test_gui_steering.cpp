@@ -1,0 +1,107 @@
+// caisson-gui's steering session (no GL): the solver on its own thread, a scripted change of the suction
+// velocity at step k, seen in the measured outflow through the suction patch from step k on (and not before),
+// logged in steering.csv; interface requests are applied at a step boundary and their latency measured.
+#include <gtest/gtest.h>
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+#include <unistd.h>
+#include <fmt/format.h>
+#include "gui/session.hpp"
+
+using namespace caisson;
+namespace fs = std::filesystem;
+
+namespace {
+const std::string kDemo = std::string(CAISSON_SOURCE_DIR) + "/data/scenes/demo.toml";
+constexpr long long kStep = 40, kSteps = 140;
+constexpr double kU0 = 5.61e-3, kU1 = 11.22e-3;  // the demo's suction (C3), then doubled
+
+struct Outcome {
+  gui::Series series;
+  std::vector<AppliedChange> changes;
+  std::string dir;
+  gui::LatencyStats latency;
+};
+
+Outcome run(const std::vector<std::string>& sets, const std::string& name, int interface_requests = 0) {
+  gui::Options o;
+  o.scene = kDemo;
+  o.steps = kSteps;
+  o.sets = sets;
+  o.out = (fs::temp_directory_path() / fmt::format("caisson-test-gui-{}-{}", name, ::getpid())).string();
+  o.force = true;
+  gui::Session s(o);
+  s.start();
+  int made = 0;
+  long long last_serial = 0;
+  for (;;) {  // this thread plays the interface: it only reads snapshots and makes requests
+    if (s.acquire()) {
+      const gui::Snapshot& f = s.front();
+      if (f.finished) break;
+      if (made < interface_requests && f.serial > last_serial + 1) {
+        s.request("output.every_steps", double(f.output_every));
+        made++, last_serial = f.serial;
+      }
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  Outcome out{s.front().series, s.front().changes, s.finish(), s.latency()};
+  return out;
+}
+}  // namespace
+
+TEST(GuiSession, ScriptedSuctionChangeShowsInTheOutflowFromStepK) {
+  const std::string k = std::to_string(kStep);
+  Outcome base = run({"output.every_steps=1@0"}, "base");
+  Outcome steered = run({"output.every_steps=1@0", fmt::format("suction.velocity_m_s={}@{}", kU1, k)}, "steered");
+  // one sample per step: index = step
+  ASSERT_EQ(base.series.outflow_l_min.size(), size_t(kSteps + 1));
+  ASSERT_EQ(steered.series.outflow_l_min.size(), size_t(kSteps + 1));
+  const auto& qb = base.series.outflow_l_min;
+  const auto& qs = steered.series.outflow_l_min;
+  const auto& us = steered.series.suction_m_s;
+  for (long long s = 0; s <= kStep; ++s) {
+    EXPECT_EQ(qs[s], qb[s]) << "the outflow changed before the change, at step " << s;
+    EXPECT_NEAR(us[s], kU0, 1e-9) << s;
+  }
+  for (long long s = kStep + 1; s <= kSteps; ++s) {
+    EXPECT_GT(qs[s], qb[s] * 1.05) << "the outflow did not follow the doubled suction at step " << s;
+    EXPECT_NEAR(us[s], kU1, 1e-9) << s;
+  }
+  // Once the fluid has followed (100 steps on), the measured outflow is the prescribed one within 15 %, and
+  // doubling the suction doubled it within 15 %.
+  const double area = 0.0505 * 0.006, q1 = kU1 * area * 60000.0;
+  EXPECT_NEAR(qs[kSteps] / q1, 1.0, 0.15) << "measured " << qs[kSteps] << " L/min, prescribed " << q1;
+  EXPECT_NEAR(qs[kSteps] / qb[kSteps], 2.0, 0.3);
+
+  // steering.csv has the change at step k, in full precision
+  std::ifstream in(fs::path(steered.dir) / "steering.csv");
+  std::vector<std::string> lines;
+  for (std::string l; std::getline(in, l);) lines.push_back(l);
+  ASSERT_EQ(lines.size(), 3u);
+  EXPECT_EQ(lines[1], "0,output.every_steps,1");
+  EXPECT_EQ(lines[2], fmt::format("{},suction.velocity_m_s,{:.17g}", kStep, kU1));
+  fs::remove_all(base.dir);
+  fs::remove_all(steered.dir);
+}
+
+TEST(GuiSession, InterfaceRequestsApplyAtStepBoundariesAndAreTimed) {
+  Outcome o = run({}, "latency", 5);
+  ASSERT_EQ(o.latency.apply_ms.size(), 5u);
+  ASSERT_EQ(o.latency.publish_ms.size(), 5u);
+  ASSERT_EQ(o.changes.size(), 5u);
+  for (size_t i = 0; i < o.changes.size(); ++i) {
+    EXPECT_EQ(o.changes[i].key, "output.every_steps");
+    if (i) EXPECT_GT(o.changes[i].step, o.changes[i - 1].step);  // one request per snapshot, so distinct steps
+  }
+  const double worst = *std::max_element(o.latency.apply_ms.begin(), o.latency.apply_ms.end());
+  const double shown = *std::max_element(o.latency.publish_ms.begin(), o.latency.publish_ms.end());
+  std::printf("steering latency over 5 requests: to the applying step boundary max %.3f ms, to a snapshot max %.3f ms\n",
+              worst, shown);
+  EXPECT_LT(worst, 1000.0);  // a step of the demo takes milliseconds; a second means the request was stuck
+  EXPECT_LT(shown, 2000.0);
+  fs::remove_all(o.dir);
+}
