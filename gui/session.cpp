@@ -34,7 +34,7 @@ int parse_options(int argc, char** argv, Options& o) {
   app.add_option("--fps", o.fps, "frame-rate cap of the headless interface");
   app.add_option("--probe-latency", o.probe_latency,
                  "headless: the interface makes N steering requests (output.every_steps, unchanged) and times them");
-  app.add_option("--layout", o.layout, "headless: write the panel rectangles (JSON) here");
+  app.add_option("--layout", o.layout, "write the panel rectangles (JSON) here with the last frame (for tests)");
   app.add_flag("--fps-guard", o.fps_guard, "headless: keep the frame interval under 30 ms by throttling the solver");
   app.add_option("--min-frames", o.min_frames, "headless: render at least this many frames");
   try {

@@ -13,3 +13,11 @@ if(CAISSON_HAVE_GUI_HEADLESS AND TARGET caisson-gui)
            $<TARGET_FILE:caisson-gui-headless> $<TARGET_FILE:caisson> $<TARGET_FILE:check_frame> ${PROJECT_SOURCE_DIR})
   set_tests_properties(gui_headless PROPERTIES LABELS unit TIMEOUT 240)
 endif()
+
+# The window executable too, where an X server can be faked (xvfb-run; llvmpipe through GLX).
+find_program(XVFB_RUN xvfb-run)
+if(XVFB_RUN AND TARGET caisson-gui AND TARGET check_frame)
+  add_test(NAME gui_window_xvfb COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/gui_window.sh ${XVFB_RUN}
+           $<TARGET_FILE:caisson-gui> $<TARGET_FILE:check_frame> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(gui_window_xvfb PROPERTIES LABELS unit TIMEOUT 120)
+endif()
