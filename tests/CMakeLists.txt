@@ -31,3 +31,6 @@ target_compile_definitions(test_replay PRIVATE CAISSON_SOURCE_DIR="${PROJECT_SOU
 if(CAISSON_HAVE_GUI)
   add_subdirectory(gui)
 endif()
+
+# In-situ visualisation (ParaView Catalyst), when the adaptor is built.
+add_subdirectory(catalyst)
