@@ -92,7 +92,10 @@ Adaptor::Adaptor(const AdaptorOptions& o, const Simulation& sim) : impl_(std::ma
   // ParaView imports the scripts on their first CoProcess, and until then asks for every field. So the
   // initial state is co-processed now: a script that does not load stops the run before it starts, and
   // from the next call on each script's RequestDataDescription says what it needs.
+  auto t0 = Clock::now();
   coprocess(sim);
+  m.stats.seconds_first = since(t0);
+  m.stats.seconds_request = m.stats.seconds_prepare = m.stats.seconds_execute = 0;
 }
 
 Adaptor::~Adaptor() {
@@ -151,11 +154,14 @@ const AdaptorStats& Adaptor::stats() const { return impl_->stats; }
 
 std::string Adaptor::summary() const {
   const AdaptorStats& s = impl_->stats;
-  const double a = s.active_calls > 0 ? double(s.active_calls) : 1.0;
+  // The first call (at start-up) imports and builds the pipelines; the later ones are the running cost.
+  const double later = std::max<double>(1.0, double(s.active_calls - 1));
   std::string out = fmt::format(
-      "catalyst: {} calls, {} active; per active call: request {:.2f} ms, prepare {:.2f} ms, pipelines {:.2f} ms\n",
-      s.calls, s.active_calls, 1e3 * s.seconds_request / std::max<double>(1.0, double(s.calls)),
-      1e3 * s.seconds_prepare / a, 1e3 * s.seconds_execute / a);
+      "catalyst: {} calls, {} active; first call {:.0f} ms (imports the scripts); later active calls "
+      "{:.2f} ms each (prepare {:.2f} ms, pipelines {:.2f} ms); asking {:.3f} ms per call\n",
+      s.calls, s.active_calls, 1e3 * s.seconds_first,
+      1e3 * (s.seconds_request + s.seconds_prepare + s.seconds_execute) / later, 1e3 * s.seconds_prepare / later,
+      1e3 * s.seconds_execute / later, 1e3 * s.seconds_request / std::max<double>(1.0, double(s.calls - 1)));
   for (auto& [name, cs] : s.channels) {
     out += fmt::format("catalyst: channel {} prepared {} times ({:.2f} ms each); fields:", name, cs.prepared,
                        cs.prepared ? 1e3 * cs.seconds / double(cs.prepared) : 0.0);

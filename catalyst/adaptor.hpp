@@ -35,9 +35,12 @@ struct ChannelStats {
 struct AdaptorStats {
   long long calls = 0;          // coprocess() calls
   long long active_calls = 0;   // calls on which some pipeline wanted to run
+  // Times of the calls after the first (the running cost) ...
   double seconds_request = 0;   // asking the pipelines what they need
   double seconds_prepare = 0;   // building channels (including the solver's host copies)
   double seconds_execute = 0;   // the pipelines themselves (vtkCPProcessor::CoProcess)
+  // ... and all of the first one (at construction: ParaView imports the scripts, which build their pipelines).
+  double seconds_first = 0;
   std::map<std::string, ChannelStats> channels;
 };
 

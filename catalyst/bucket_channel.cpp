@@ -29,6 +29,7 @@ class BucketChannel : public Channel {
   explicit BucketChannel(const Simulation& sim) {
     const Scene& s = sim.scene();
     vtkNew<vtkPoints> pts;
+    pts->SetDataTypeToDouble();
     vtkNew<vtkCellArray> quads;
     vtkNew<vtkIntArray> id;
     id->SetName("box_id");
