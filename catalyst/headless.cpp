@@ -40,7 +40,10 @@ void ensure_display(int argc, char** argv) {
         "(install the Debian packages xvfb and xauth, or run on a machine with a display)");
   std::error_code ec;
   const std::string self = std::filesystem::read_symlink("/proc/self/exe", ec).string();
-  std::vector<std::string> args = {xvfb, "-a", "-s", "-screen 0 1280x1024x24", ec ? argv[0] : self};
+  // -a picks the first free display from -n on; starting from a number of our own keeps runs that start
+  // together (ctest -j, several users) from racing for the same one.
+  const std::string first = std::to_string(100 + getpid() % 20000);
+  std::vector<std::string> args = {xvfb, "-a", "-n", first, "-s", "-screen 0 1280x1024x24", ec ? argv[0] : self};
   for (int i = 1; i < argc; ++i) args.emplace_back(argv[i]);
   std::vector<char*> cargs;
   for (auto& a : args) cargs.push_back(a.data());
