@@ -3,6 +3,11 @@ add_library(caisson_solver
   backend/backend.cpp
   core/toml_reader.cpp
   core/scene.cpp
+  core/scene_particles.cpp
+  grains/dem_system.cpp
+  grains/grains_cpu.cpp
+  grains/bed.cpp
+  grains/bed_command.cpp
   domain/setup.cpp
   fluid/fluid_solver.cpp
   fluid/fluid_cpu.cpp
@@ -12,7 +17,9 @@ add_library(caisson_solver
   validate/registry.cpp
   validate/result.cpp
   validate/fluid_cases.cpp
+  validate/dem_cases.cpp
   bench/lbm_bench.cpp
+  bench/dem_bench.cpp
 )
 target_compile_definitions(caisson_solver PRIVATE
   CAISSON_PLOT_SCRIPT_DEFAULT="${CMAKE_CURRENT_SOURCE_DIR}/plots/plot_series.py")
@@ -23,7 +30,7 @@ if(CAISSON_NATIVE)
   target_compile_options(caisson_solver PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-march=native>)
 endif()
 if(CAISSON_HAVE_CUDA)
-  target_sources(caisson_solver PRIVATE backend/backend_cuda.cu backend/bandwidth_cuda.cu fluid/fluid_cuda.cu)
+  target_sources(caisson_solver PRIVATE backend/backend_cuda.cu backend/bandwidth_cuda.cu fluid/fluid_cuda.cu grains/grains_cuda.cu)
   target_compile_definitions(caisson_solver PUBLIC CAISSON_HAVE_CUDA=1)
   target_link_libraries(caisson_solver PUBLIC CUDA::cudart)
   target_compile_options(caisson_solver PRIVATE

@@ -11,6 +11,8 @@
 #include <spdlog/spdlog.h>
 #include "backend/backend.hpp"
 #include "bench/bench.hpp"
+#include "bench/dem_bench.hpp"
+#include "grains/bed.hpp"
 #include "core/error.hpp"
 #include "core/scene.hpp"
 #include "sim/replay.hpp"
@@ -292,6 +294,14 @@ int main(int argc, char** argv) {
   bench->add_option("--json", bjson);
 
   std::string rdir, rbackend, rprecision;
+  std::string bed_scene, bed_out, bed_backend = "cpu";
+  std::vector<std::string> bed_sets;
+  auto* bed = app.add_subcommand("bed", "generate and settle the particle bed of a scene, report its porosity");
+  bed->add_option("scene", bed_scene, "scene file with [particles] and [dem]")->required();
+  bed->add_option("--out", bed_out, "bed file to write (default <scene name>_bed.csv)");
+  bed->add_option("--backend", bed_backend, "cpu or cuda");
+  bed->add_option("--set", bed_sets, "override a scene key: section.key=value")->take_all();
+
   auto* replay = app.add_subcommand("replay", "re-run a recorded run with its steering.csv and compare the monitors");
   replay->add_option("run_dir", rdir, "run directory (scene.toml, monitors.csv, steering.csv)")->required();
   replay->add_option("--backend", rbackend, "cpu or cuda (default: run_info.toml, else cpu)");
@@ -312,11 +322,22 @@ int main(int argc, char** argv) {
       fmt::print("{}", describe_scene(s, info_backend, info_precision));
       return 0;
     }
+    if (*bed) return run_bed_command(bed_scene, bed_out, bed_backend, bed_sets);
     if (*val) return cmd_validate(vname, vlist, vquick, vbackend, vlattice, vprecision, vcollision, vjson, vplot);
     if (*bench) {
       if (blist || bname.empty()) {
         fmt::print("lbm   fluid stream-collide: MLUPS and fraction of copy bandwidth\n");
+        fmt::print("dem   grains: particle-steps per second on a dense packing of 1e4, 1e5, 1e6 spheres\n");
         return blist ? 0 : 2;
+      }
+      if (bname == "dem") {
+        BenchOptions o;
+        o.backend = parse_backend(bbackend);
+        o.size = bsize;  // spheres (0: 1e4, 1e5 and 1e6)
+        o.steps = bsteps;
+        std::string text = bench_dem(o);
+        if (!bjson.empty()) write_file(bjson, text);
+        return 0;
       }
       if (bname != "lbm") throw InputError(fmt::format("bench {}: unknown benchmark (caisson bench --list)", bname));
       BenchOptions o;

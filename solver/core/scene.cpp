@@ -276,6 +276,7 @@ Scene build(const toml::table& root, const std::string& file) {
     if (m != "mass" && m != "kinetic_energy" && m != "max_velocity" && m != "flow_rate_x")
       r.fail("output.monitors", "unknown monitor \"" + m + "\" (known: mass, kinetic_energy, max_velocity, flow_rate_x)");
 
+  read_particle_sections(r, s);
   r.reject_unknown();
   return s;
 }

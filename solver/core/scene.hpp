@@ -4,6 +4,7 @@
 #include <optional>
 #include <string>
 #include <vector>
+#include "core/scene_particles.hpp"
 #include "core/vec3.hpp"
 
 namespace toml { inline namespace v3 { class table; } }
@@ -80,6 +81,7 @@ struct Scene {
   FluidSpec fluid;
   std::vector<BoundarySpec> boundaries;  // faces not named and not periodic are no-slip
   std::vector<ObstacleBox> obstacles;
+  ParticleSpec particles;  // [particles], [dem], [bed] (core/scene_particles.hpp)
 
   // [run] and [output]
   long long steps = 0;           // 0: use time_s

@@ -40,4 +40,10 @@ ValidationResult validate_pressure_channel(const ValidateOptions& o);
 ValidationResult validate_mass_conservation(const ValidateOptions& o);
 ValidationResult validate_les_shear(const ValidateOptions& o);
 
+// Particle cases (validate/dem_cases.cpp).
+ValidationResult validate_dem_impact(const ValidateOptions& o);
+ValidationResult validate_dem_oblique(const ValidateOptions& o);
+ValidationResult validate_dem_incline(const ValidateOptions& o);
+ValidationResult validate_dem_pour(const ValidateOptions& o);
+
 }  // namespace caisson

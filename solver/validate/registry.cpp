@@ -13,6 +13,14 @@ const std::vector<ValidationCase>& validation_cases() {
        validate_pressure_channel},
       {"periodic-mass", "mass in a periodic box over 1e4 steps", validate_mass_conservation},
       {"les-shear", "Smagorinsky in uniform shear: nu_eff = nu + (C_S Delta)^2 |S|", validate_les_shear},
+      {"dem-impact", "head-on sphere-sphere and sphere-wall impact: rebound ratio e, contact time T_C",
+       validate_dem_impact},
+      {"dem-oblique", "oblique sphere-wall impact: sliding-regime rebound and where the regime changes",
+       validate_dem_oblique},
+      {"dem-incline", "sphere on an incline: rolls with a = 5/7 g sin(theta) below the slip angle, slips above",
+       validate_dem_incline},
+      {"dem-pour", "poured bed of 2000 spheres comes to rest at porosity 0.36..0.42, overlaps below 1% of D",
+       validate_dem_pour},
   };
   return cases;
 }

@@ -1,0 +1,298 @@
+#pragma once
+// DemSystem for one executor. Included by grains_cpu.cpp (CpuExec) and grains_cuda.cu (CudaExec), each of
+// which first defines CellSort<Exec>: sort (cell key, particle id) pairs by key, stably (ids ascending
+// within a cell), so that both backends visit contacts in the same order and agree to round-off.
+#include <algorithm>
+#include <cmath>
+#include <fmt/format.h>
+#include "backend/buffer.hpp"
+#include "core/error.hpp"
+#include "grains/dem_system.hpp"
+#include "grains/kernels.hpp"
+
+namespace caisson {
+
+template <class Exec>
+struct CellSort;  // void sort(const int* keys, const int* ids, int* keys_out, int* ids_out, int n, int bits)
+
+template <class Exec>
+class DemSystemT final : public DemSystem {
+ public:
+  DemSystemT(const DemConfig& c, const Spheres& s) : cfg_(c), n_(static_cast<int>(s.size())), boxes_(c.boxes) {
+    check_dem_config(c, s, "dem");
+    law_ = make_contact_law(c.collision_time, c.restitution, c.friction, c.poisson);
+    std::vector<double> m(n_), im(n_), iI(n_);
+    double rmax = 0;
+    for (int i = 0; i < n_; ++i) {
+      const double r = s.radius[i];
+      m[i] = s.density[i] * (4.0 / 3.0) * 3.14159265358979323846 * r * r * r;
+      im[i] = 1.0 / m[i];
+      iI[i] = 1.0 / (0.4 * m[i] * r * r);  // solid sphere
+      rmax = std::max(rmax, r);
+    }
+    build_grid(std::max(c.cell_size, 2 * rmax));
+    radius_.upload(s.radius);
+    mass_.upload(m);
+    inv_mass_.upload(im);
+    inv_inertia_.upload(iI);
+    x_.upload(s.position);
+    v_.upload(s.velocity);
+    w_.upload(s.angular_velocity);
+    const std::vector<Vec3> zero(n_);
+    for (auto* b : {&f_, &t_, &disp_, &f_ext_, &f_hydro_, &t_hydro_}) b->upload(zero);
+    coordination_.resize(n_);
+    contact_force_.resize(n_);
+    max_overlap_.resize(n_);
+    box_force_.resize(index_t(n_) * kMaxBoxes);
+    const std::vector<int> empty(size_t(n_) * kHistorySlots, kNoPartner);
+    hp_[0].upload(empty);
+    hp_[1].upload(empty);
+    hx_[0].upload(std::vector<Vec3>(empty.size()));
+    hx_[1].upload(std::vector<Vec3>(empty.size()));
+    keys_.resize(n_), ids_.resize(n_), skeys_.resize(n_), sids_.resize(n_);
+    cell_start_.resize(grid_.cells() + 1);
+    overflow_.upload(std::vector<int>{0});
+    set_planes(c.planes);
+    // Forces at t = 0 (no motion yet, so the springs do not stretch).
+    if (n_ > 0) launch(n_, CellKeys{x_.data(), grid_, keys_.data(), ids_.data()});
+    forces(0.0);
+    if (any_free_box()) update_box_forces();
+    check_overflow();
+  }
+
+  void advance(int steps) override {
+    const double dt = cfg_.dt;
+    for (int s = 0; s < steps; ++s) {
+      // The closing half kick of one step and the opening half kick of the next use the same force:
+      // fused into one kick of dt (leapfrog form of velocity Verlet).
+      const double kick = s == 0 ? 0.5 * dt : dt;
+      if (n_ > 0)
+        launch(n_, KickDrift{arrays(), kick, dt, grid_, keys_.data(), ids_.data()});
+      move_boxes(kick, dt);
+      forces(dt);
+      if (any_free_box()) update_box_forces();
+      ++steps_;
+    }
+    if (steps > 0) {
+      if (n_ > 0) launch(n_, Kick{arrays(), 0.5 * dt});
+      kick_boxes(0.5 * dt);
+      check_overflow();
+    }
+  }
+  long long step_count() const override { return steps_; }
+
+  void set_hydrodynamic(const std::vector<Vec3>& f, const std::vector<Vec3>& t) override {
+    require_size(f.size(), "hydrodynamic force");
+    require_size(t.size(), "hydrodynamic torque");
+    // The total force of the last evaluation changes with the input: keep F consistent for the next kick.
+    adjust_force(f_hydro_, f, f_);
+    adjust_force(t_hydro_, t, t_);
+  }
+  void set_external(const std::vector<Vec3>& f) override {
+    require_size(f.size(), "external force");
+    adjust_force(f_ext_, f, f_);
+  }
+  void set_gravity(const Vec3& g) override {
+    cfg_.gravity = g;
+    forces_at_rest();
+  }
+  void set_box(int k, const BoxWall& b) override {
+    if (k < 0 || k >= int(boxes_.size())) throw InputError(fmt::format("dem: no box {}", k));
+    boxes_[k] = b;
+    forces_at_rest();
+  }
+  void set_planes(const std::vector<PlaneWall>& planes) override {
+    if (planes.size() > size_t(kMaxPlanes))
+      throw InputError(fmt::format("dem: {} planes (at most {})", planes.size(), kMaxPlanes));
+    cfg_.planes = planes;
+  }
+
+  Spheres state() const override {
+    Spheres s;
+    radius_.download(s.radius);
+    x_.download(s.position);
+    v_.download(s.velocity);
+    w_.download(s.angular_velocity);
+    std::vector<double> m;
+    mass_.download(m);
+    s.density.resize(n_);
+    for (int i = 0; i < n_; ++i)
+      s.density[i] = m[i] / ((4.0 / 3.0) * 3.14159265358979323846 * std::pow(s.radius[i], 3));
+    return s;
+  }
+  std::vector<Vec3> forces() const override { return f_.download(); }
+  std::vector<Vec3> displacements() const override { return disp_.download(); }
+  std::vector<int> coordination() const override { return coordination_.download(); }
+  std::vector<double> contact_force_sums() const override { return contact_force_.download(); }
+
+  std::vector<ContactRecord> contacts() const override {
+    // Re-evaluates the contacts of the current state into scratch arrays (state and history untouched).
+    Buffer<ContactRecord, Exec> rec(index_t(n_) * kHistorySlots);
+    Buffer<Vec3, Exec> sf(n_), st(n_), sb(index_t(n_) * kMaxBoxes), shx(index_t(n_) * kHistorySlots);
+    Buffer<int, Exec> sc(n_), shp(index_t(n_) * kHistorySlots), sov(1);
+    Buffer<double, Exec> sfs(n_), smo(n_);
+    ParticleArrays p = const_cast<DemSystemT*>(this)->arrays();
+    p.f = sf.data(), p.t = st.data(), p.coordination = sc.data(), p.contact_force = sfs.data(),
+    p.max_overlap = smo.data();
+    if (n_ > 0) {
+      ContactForces k = kernel(p, 0.0);
+      k.hist_partner_new = shp.data(), k.hist_xi_new = shx.data(), k.box_force = sb.data(), k.overflow = sov.data();
+      k.record = rec.data();
+      launch(n_, k);
+    }
+    std::vector<ContactRecord> all = rec.download(), out;
+    for (auto& c : all)
+      if (c.i >= 0 && (c.j < 0 || c.i < c.j)) out.push_back(c);
+    return out;
+  }
+
+  DemSums sums() const override {
+    return reduce<DemSums>(n_, SumParticles{const_cast<DemSystemT*>(this)->arrays()});
+  }
+  const BoxWall& box(int k) const override { return boxes_.at(k); }
+  Vec3 box_force(int k) const override {
+    BoxForces b = reduce<BoxForces>(n_, SumBoxForces{box_force_.data()});
+    return b.f[k];
+  }
+  const DemConfig& config() const override { return cfg_; }
+  size_t size() const override { return size_t(n_); }
+  Backend backend() const override { return Exec::backend; }
+
+ private:
+  // Small systems on the CPU run serially: an OpenMP fork costs more than their whole step.
+  template <class F>
+  static void launch(index_t n, const F& f) {
+    if constexpr (Exec::backend == Backend::Cpu) {
+      if (n < 4096) {
+        for (index_t i = 0; i < n; ++i) f(i);
+        return;
+      }
+    }
+    Exec::for_each(n, f);
+  }
+  template <class R, class F>
+  static R reduce(index_t n, const F& f) {
+    if constexpr (Exec::backend == Backend::Cpu) {
+      if (n < 4096) {
+        R total{};
+        for (index_t i = 0; i < n; ++i) total += f(i);
+        return total;
+      }
+    }
+    return Exec::template reduce<R>(n, f);
+  }
+
+  void build_grid(double cell) {
+    for (int a = 0; a < 3; ++a) {
+      const double L = cfg_.hi[a] - cfg_.lo[a];
+      grid_.lo[a] = cfg_.lo[a];
+      if (cfg_.periodic[a]) {
+        grid_.n[a] = int(std::floor(L / cell));
+        if (grid_.n[a] < 3)
+          throw InputError(fmt::format("dem: periodic axis {} is {:.4g} long, less than 3 cells of {:.4g} (the "
+                                       "largest diameter)", "xyz"[a], L, cell));
+        grid_.inv_cell[a] = grid_.n[a] / L;
+        grid_.periodic[a] = 1;
+        grid_.period[a] = L;
+      } else {
+        grid_.n[a] = std::max(1, int(std::ceil(L / cell)));
+        grid_.inv_cell[a] = 1.0 / cell;
+      }
+    }
+    if (double(grid_.n[0]) * grid_.n[1] * grid_.n[2] > 2e8)
+      throw InputError(fmt::format("dem: the cell grid {} x {} x {} is too large", grid_.n[0], grid_.n[1], grid_.n[2]));
+  }
+
+  ParticleArrays arrays() {
+    return ParticleArrays{x_.data(), v_.data(), w_.data(), f_.data(), t_.data(), disp_.data(), radius_.data(),
+                          mass_.data(), inv_mass_.data(), inv_inertia_.data(), f_ext_.data(), f_hydro_.data(),
+                          t_hydro_.data(), coordination_.data(), contact_force_.data(), max_overlap_.data()};
+  }
+
+  WallSet wall_set() const {
+    WallSet w;
+    w.nplanes = int(cfg_.planes.size());
+    for (int k = 0; k < w.nplanes; ++k) w.plane[k] = cfg_.planes[k];
+    w.nboxes = int(boxes_.size());
+    for (int k = 0; k < w.nboxes; ++k) w.box[k] = BoxGeom{boxes_[k].lo, boxes_[k].hi, Vec3{0, 0, boxes_[k].velocity_z}};
+    return w;
+  }
+
+  ContactForces kernel(const ParticleArrays& p, double dt) const {
+    const int cur = hist_;
+    auto* self = const_cast<DemSystemT*>(this);
+    return ContactForces{p, self->sids_.data(), self->cell_start_.data(), self->hp_[cur].data(), self->hx_[cur].data(),
+                         self->hp_[1 - cur].data(), self->hx_[1 - cur].data(), self->box_force_.data(),
+                         self->overflow_.data(), nullptr, grid_, wall_set(), law_, cfg_.gravity, cfg_.fluid_density, dt};
+  }
+
+  // Sort by cell, find the cells' first particles, evaluate every contact; the new history becomes current.
+  void forces(double dt) {
+    if (n_ == 0) return;
+    CellSort<Exec>::sort(keys_.data(), ids_.data(), skeys_.data(), sids_.data(), n_, key_bits());
+    launch(grid_.cells() + 1, CellStart{skeys_.data(), n_, cell_start_.data()});
+    launch(n_, kernel(arrays(), dt));
+    hist_ = 1 - hist_;
+  }
+  // Forces again at the current positions without stretching the springs (after an input change).
+  void forces_at_rest() {
+    if (n_ == 0) return;
+    launch(n_, CellKeys{x_.data(), grid_, keys_.data(), ids_.data()});
+    forces(0.0);
+  }
+  void adjust_force(Buffer<Vec3, Exec>& input, const std::vector<Vec3>& value, Buffer<Vec3, Exec>& total) {
+    std::vector<Vec3> old = input.download(), tot = total.download();
+    for (int i = 0; i < n_; ++i) tot[i] = tot[i] + (value[i] - old[i]);
+    input.upload(value);
+    total.upload(tot);
+  }
+  int key_bits() const {
+    int b = 1;
+    while ((1LL << b) < grid_.cells()) ++b;
+    return b;
+  }
+  void require_size(size_t n, const char* what) const {
+    if (n != size_t(n_)) throw InputError(fmt::format("dem: {} for {} particles, expected {}", what, n, n_));
+  }
+
+  bool any_free_box() const {
+    for (auto& b : boxes_)
+      if (b.free_z) return true;
+    return false;
+  }
+  void update_box_forces() {
+    BoxForces b = reduce<BoxForces>(n_, SumBoxForces{box_force_.data()});
+    for (size_t k = 0; k < boxes_.size(); ++k) box_fz_[k] = b.f[k].z;
+  }
+  void kick_boxes(double kick) {
+    for (size_t k = 0; k < boxes_.size(); ++k)
+      if (boxes_[k].free_z) boxes_[k].velocity_z += kick * (box_fz_[k] + boxes_[k].applied_force_z) / boxes_[k].mass;
+  }
+  void move_boxes(double kick, double dt) {
+    kick_boxes(kick);
+    for (auto& b : boxes_) b.lo.z += dt * b.velocity_z, b.hi.z += dt * b.velocity_z;
+  }
+  void check_overflow() {
+    std::vector<int> o = overflow_.download();
+    if (o[0])
+      throw InstabilityError(fmt::format(
+          "dem step {}: a particle has more than {} contacts (history slots); overlaps are far too large", steps_,
+          kHistorySlots));
+  }
+
+  DemConfig cfg_;
+  int n_;
+  ContactLaw law_;
+  GridGeom grid_;
+  std::vector<BoxWall> boxes_;
+  double box_fz_[kMaxBoxes] = {0, 0, 0, 0};
+  Buffer<double, Exec> radius_, mass_, inv_mass_, inv_inertia_, contact_force_, max_overlap_;
+  Buffer<Vec3, Exec> x_, v_, w_, f_, t_, disp_, f_ext_, f_hydro_, t_hydro_, box_force_;
+  Buffer<int, Exec> coordination_, keys_, ids_, skeys_, sids_, cell_start_, overflow_;
+  Buffer<int, Exec> hp_[2];   // history: partner ids, [i * kHistorySlots + slot]; current is hist_
+  Buffer<Vec3, Exec> hx_[2];  // history: tangential springs
+  int hist_ = 0;
+  long long steps_ = 0;
+};
+
+}  // namespace caisson

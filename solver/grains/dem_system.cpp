@@ -1,0 +1,66 @@
+// DemSystem: the backend choice and the checks every configuration passes before it runs.
+#include "grains/dem_system.hpp"
+#include <cmath>
+#include <fmt/format.h>
+#include "core/error.hpp"
+
+namespace caisson {
+
+std::unique_ptr<DemSystem> DemSystem::create(const DemConfig& c, const Spheres& s, Backend b) {
+  require_backend(b);
+  if (b == Backend::Cuda) return make_dem_cuda(c, s);
+  return make_dem_cpu(c, s);
+}
+
+#ifndef CAISSON_HAVE_CUDA
+std::unique_ptr<DemSystem> make_dem_cuda(const DemConfig&, const Spheres&) {
+  throw CapabilityError("dem: this build has no CUDA backend");
+}
+#endif
+
+void add_domain_planes(DemConfig& c, bool top) {
+  for (int a = 0; a < 3; ++a) {
+    if (c.periodic[a]) continue;
+    Vec3 n;
+    n[a] = 1;
+    c.planes.push_back({c.lo, n});
+    if (a == 2 && !top) continue;
+    n[a] = -1;
+    c.planes.push_back({c.hi, n});
+  }
+}
+
+void check_dem_config(const DemConfig& c, const Spheres& s, const std::string& where) {
+  auto fail = [&](const std::string& what) { throw InputError(fmt::format("{}: {}", where, what)); };
+  if (!(c.collision_time > 0)) fail(fmt::format("collision time must be positive (got {})", c.collision_time));
+  if (!(c.dt > 0)) fail(fmt::format("time step must be positive (got {})", c.dt));
+  if (c.dt > c.collision_time / 10 * (1 + 1e-12))
+    fail(fmt::format("DEM time step {:.4g} exceeds T_C / 10 = {:.4g} (collision time {:.4g}); add sub-steps or "
+                     "lengthen the collision time", c.dt, c.collision_time / 10, c.collision_time));
+  if (!(c.restitution > 0 && c.restitution <= 1)) fail(fmt::format("restitution must be in (0, 1] (got {})", c.restitution));
+  if (!(c.friction >= 0)) fail(fmt::format("friction must not be negative (got {})", c.friction));
+  if (!(c.poisson > -1 && c.poisson < 1)) fail(fmt::format("Poisson ratio must be in (-1, 1) (got {})", c.poisson));
+  if (c.planes.size() > size_t(kMaxPlanes)) fail(fmt::format("{} planes (at most {})", c.planes.size(), kMaxPlanes));
+  if (c.boxes.size() > size_t(kMaxBoxes)) fail(fmt::format("{} boxes (at most {})", c.boxes.size(), kMaxBoxes));
+  for (auto& b : c.boxes) {
+    for (int a = 0; a < 3; ++a)
+      if (!(b.hi[a] > b.lo[a])) fail("a box must have hi above lo on every axis");
+    if (b.free_z && !(b.mass > 0)) fail("a box free along z needs a positive mass");
+  }
+  for (auto& p : c.planes)
+    if (std::abs(std::sqrt(dot(p.normal, p.normal)) - 1) > 1e-9) fail("a plane normal must be a unit vector");
+  for (int a = 0; a < 3; ++a)
+    if (!(c.hi[a] > c.lo[a])) fail("the domain must have hi above lo on every axis");
+  const size_t n = s.size();
+  if (s.density.size() != n || s.position.size() != n || s.velocity.size() != n || s.angular_velocity.size() != n)
+    fail("the particle arrays differ in length");
+  if (n > size_t(1) << 30) fail("too many particles");
+  for (size_t i = 0; i < n; ++i) {
+    if (!(s.radius[i] > 0) || !std::isfinite(s.radius[i])) fail(fmt::format("particle {}: radius {} is not positive", i, s.radius[i]));
+    if (!(s.density[i] > 0) || !std::isfinite(s.density[i])) fail(fmt::format("particle {}: density {} is not positive", i, s.density[i]));
+    for (int a = 0; a < 3; ++a)
+      if (!std::isfinite(s.position[i][a])) fail(fmt::format("particle {}: position is not finite", i));
+  }
+}
+
+}  // namespace caisson

@@ -1,0 +1,88 @@
+#pragma once
+// The discrete element model of spheres, planes and rigid boxes on one backend (CPU reference or CUDA,
+// the same kernels: grains/kernels.hpp). Units are whatever the caller uses consistently.
+#include <array>
+#include <memory>
+#include <string>
+#include <vector>
+#include "backend/backend.hpp"
+#include "grains/dem_types.hpp"
+
+namespace caisson {
+
+struct Spheres {  // host copy of the particle state (one entry per particle, id = index)
+  std::vector<double> radius, density;
+  std::vector<Vec3> position, velocity, angular_velocity;
+  size_t size() const { return radius.size(); }
+  void add(const Vec3& x, double r, double rho, const Vec3& v = {}, const Vec3& w = {}) {
+    position.push_back(x), radius.push_back(r), density.push_back(rho), velocity.push_back(v),
+        angular_velocity.push_back(w);
+  }
+};
+
+struct BoxWall {  // a rigid axis-aligned box: fixed, or free to move along z under an applied force
+  Vec3 lo, hi;
+  bool free_z = false;
+  double mass = 0;             // free_z: mass of the box
+  double applied_force_z = 0;  // free_z: external force on it (no gravity acts on the bucket)
+  double velocity_z = 0;       // current vertical velocity (a fixed box may be driven at a set velocity)
+};
+
+struct DemConfig {
+  // Material and contact law (MODEL.md): collision time T_C, restitution e, Coulomb mu_p, Poisson nu_p.
+  double collision_time = 0, restitution = 0.9, friction = 0.5, poisson = 0.25;
+  double dt = 0;             // one DEM step; must be <= T_C / 10
+  Vec3 gravity;
+  double fluid_density = 0;  // buoyancy rho_f V g against gravity; 0 for none
+  // Domain: the cell grid covers [lo, hi] (particles outside are still found, in the border cells);
+  // periodic axes wrap with period hi - lo.
+  Vec3 lo, hi;
+  std::array<bool, 3> periodic{{false, false, false}};
+  std::vector<PlaneWall> planes;
+  std::vector<BoxWall> boxes;
+  double cell_size = 0;      // 0: the largest diameter
+};
+
+// Adds the domain faces of the non-periodic axes as planes (optionally without the top face z+).
+void add_domain_planes(DemConfig& c, bool top = true);
+// Throws InputError with `where` in the message when the configuration cannot run (dt > T_C/10, ...).
+void check_dem_config(const DemConfig& c, const Spheres& s, const std::string& where);
+
+class DemSystem {
+ public:
+  virtual ~DemSystem() = default;
+  static std::unique_ptr<DemSystem> create(const DemConfig& c, const Spheres& s, Backend b);
+
+  // n DEM steps of dt with the hydrodynamic force and torque held (one fluid step sub-cycled n times).
+  virtual void advance(int steps) = 0;
+  void step() { advance(1); }
+  virtual long long step_count() const = 0;
+  double time() const { return step_count() * config().dt; }
+
+  // Inputs held constant until changed (one value per particle).
+  virtual void set_hydrodynamic(const std::vector<Vec3>& force, const std::vector<Vec3>& torque) = 0;
+  virtual void set_external(const std::vector<Vec3>& force) = 0;
+  virtual void set_gravity(const Vec3& g) = 0;
+  virtual void set_box(int k, const BoxWall& b) = 0;  // move / change a box (e.g. add the wall's load)
+  virtual void set_planes(const std::vector<PlaneWall>& planes) = 0;
+
+  // Host copies.
+  virtual Spheres state() const = 0;
+  virtual std::vector<Vec3> forces() const = 0;        // total force on each particle
+  virtual std::vector<Vec3> displacements() const = 0; // accumulated since the start
+  virtual std::vector<int> coordination() const = 0;
+  virtual std::vector<double> contact_force_sums() const = 0;
+  virtual std::vector<ContactRecord> contacts() const = 0;  // each pair once (i < j), walls included
+  virtual DemSums sums() const = 0;
+  virtual const BoxWall& box(int k) const = 0;
+  virtual Vec3 box_force(int k) const = 0;  // force of the spheres on box k (last step)
+
+  virtual const DemConfig& config() const = 0;
+  virtual size_t size() const = 0;
+  virtual Backend backend() const = 0;
+};
+
+std::unique_ptr<DemSystem> make_dem_cpu(const DemConfig& c, const Spheres& s);
+std::unique_ptr<DemSystem> make_dem_cuda(const DemConfig& c, const Spheres& s);
+
+}  // namespace caisson

@@ -1,0 +1,327 @@
+// Grains (DEM) on the CPU: contact coefficients of the seed, analytic impacts, the incline, conservation,
+// a poured bed, the scene keys and the bed file.
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <random>
+#include <gtest/gtest.h>
+#include "core/error.hpp"
+#include "core/scene.hpp"
+#include "grains/bed.hpp"
+#include "grains/dem_system.hpp"
+#include "validate/cases.hpp"
+
+using namespace caisson;
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+void expect_pass(const ValidationResult& r) {
+  std::printf("  %s: rel_error %.3e (tolerance %.3e), %.2f s\n", r.case_name.c_str(), r.rel_error, r.tolerance,
+              r.wall_seconds);
+  for (auto& [k, v] : r.metrics) std::printf("    %s = %.6g\n", k.c_str(), v);
+  EXPECT_TRUE(r.passed) << r.case_name << " rel_error " << r.rel_error << " > " << r.tolerance;
+}
+std::string tmp_path(const std::string& name) { return ::testing::TempDir() + name; }
+}  // namespace
+
+// CASES.md: the seed's parameters give these stiffnesses (largest sphere, D = 3.3 mm, rho 2650, T_C = 88 x 1e-5 s).
+TEST(GrainsLaw, SeedCoefficients) {
+  const ContactLaw L = make_contact_law(88e-5, 0.926, 0.16, 0.245);
+  const double r = 1.65e-3, m = 2650 * 4.0 / 3.0 * kPi * r * r * r;
+  const ContactCoefficients pp = contact_coefficients(L, pair_mass(m, m));
+  const ContactCoefficients pw = contact_coefficients(L, m);
+  EXPECT_NEAR(pp.kn, 318, 0.5);
+  EXPECT_NEAR(pw.kn, 636, 1.0);
+  EXPECT_NEAR(pp.kt, 273, 1.0);
+  EXPECT_NEAR(pw.kt, 547, 1.0);
+  EXPECT_NEAR(pp.dn, 4.35e-3, 0.01e-3);
+  EXPECT_NEAR(pw.dn, 8.71e-3, 0.01e-3);
+  EXPECT_NEAR(pp.dt, 4.04e-3, 0.01e-3);
+  EXPECT_NEAR(pw.dt, 8.08e-3, 0.01e-3);
+  EXPECT_NEAR(L.kappa, 2 * (1 - 0.245) / (2 - 0.245), 1e-15);
+}
+
+TEST(GrainsValidation, HeadOnImpact) { expect_pass(validate_dem_impact(ValidateOptions{})); }
+TEST(GrainsValidation, ObliqueImpact) {
+  ValidateOptions o;
+  o.quick = true;
+  expect_pass(validate_dem_oblique(o));
+}
+TEST(GrainsValidation, Incline) { expect_pass(validate_dem_incline(ValidateOptions{})); }
+
+TEST(Grains, TimeStepAboveTenthOfCollisionTimeIsAnError) {
+  DemConfig c;
+  c.collision_time = 1e-3;
+  c.dt = 1.01e-4;
+  c.lo = {0, 0, 0};
+  c.hi = {1, 1, 1};
+  Spheres s;
+  s.add({0.5, 0.5, 0.5}, 0.01, 1000);
+  EXPECT_THROW(DemSystem::create(c, s, Backend::Cpu), InputError);
+  c.dt = 1e-4;
+  EXPECT_NO_THROW(DemSystem::create(c, s, Backend::Cpu));
+}
+
+// A dense gas in a periodic box without gravity, with friction and damping: total momentum (linear and,
+// spin included, angular) stays at its initial value to round-off.
+namespace {
+Spheres random_gas(int n, double side, double r, unsigned seed, double speed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0, 1);
+  Spheres s;
+  const int per = int(std::ceil(std::cbrt(double(n))));
+  const double a = side / per;
+  for (int k = 0; k < n; ++k) {
+    Vec3 x{(k % per + 0.5) * a, (k / per % per + 0.5) * a, (k / per / per + 0.5) * a};
+    s.add(x, r * (0.9 + 0.2 * u(rng)), 2650, speed * Vec3{u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5},
+          (speed / r) * Vec3{u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5});
+  }
+  return s;
+}
+DemConfig periodic_box(double side, double e, double mu) {
+  DemConfig c;
+  c.collision_time = 1e-3;
+  c.restitution = e;
+  c.friction = mu;
+  c.poisson = 0.245;
+  c.dt = 1e-3 / 40;
+  c.lo = {0, 0, 0};
+  c.hi = {side, side, side};
+  c.periodic = {true, true, true};
+  return c;
+}
+}  // namespace
+
+TEST(Grains, MomentumConservedInPeriodicBox) {
+  const double side = 0.03, r = 1.5e-3;
+  Spheres s = random_gas(343, side, r, 3, 0.5);
+  auto dem = DemSystem::create(periodic_box(side, 0.8, 0.3), s, Backend::Cpu);
+  const DemSums s0 = dem->sums();
+  double pscale = 0;
+  for (size_t i = 0; i < s.size(); ++i)
+    pscale += 2650 * 4.0 / 3.0 * kPi * std::pow(s.radius[i], 3) * length(s.velocity[i]);
+  dem->advance(4000);
+  const DemSums s1 = dem->sums();
+  const auto contacts = dem->contacts();
+  std::printf("  momentum drift %.3e of sum |p| = %.3e; %zu contacts now\n", length(s1.momentum - s0.momentum) / pscale,
+              pscale, contacts.size());
+  EXPECT_LT(length(s1.momentum - s0.momentum), 1e-13 * pscale);
+  EXPECT_LT(s1.kinetic(), 0.5 * s0.kinetic());  // many inelastic, frictional collisions: it cools
+  EXPECT_GT(contacts.size(), 0u);
+}
+
+// An elastic (e = 1) frictionless gas: no energy gained over 1e5 steps beyond 1e-3 relative. The energy is
+// kinetic plus the springs' 1/2 k_n delta^2 (from the contact list), T_C = 88 steps as in the seed.
+namespace {
+double total_energy(const DemSystem& dem) {
+  double e = dem.sums().kinetic();
+  for (auto& c : dem.contacts()) e += 0.5 * length(c.normal_force) * c.overlap;
+  return e;
+}
+}  // namespace
+TEST(Grains, ElasticGasGainsNoEnergy) {
+  const double side = 0.012, r = 1.2e-3;
+  Spheres s = random_gas(27, side, r, 5, 0.2);
+  DemConfig c = periodic_box(side, 1.0, 0.0);
+  c.dt = c.collision_time / 88;
+  auto dem = DemSystem::create(c, s, Backend::Cpu);
+  const double e0 = total_energy(*dem);
+  double emax = e0;
+  for (int k = 0; k < 100; ++k) {
+    dem->advance(1000);
+    emax = std::max(emax, total_energy(*dem));
+  }
+  const double e1 = total_energy(*dem);
+  std::printf("  E0 %.6e, E(1e5 steps) %.6e, largest sample %.6e (rel %.3e)\n", e0, e1, emax, (emax - e0) / e0);
+  EXPECT_EQ(dem->step_count(), 100000);
+  EXPECT_LT((emax - e0) / e0, 1e-3);
+  EXPECT_GT(e1 / e0, 0.99);  // and none lost either
+}
+
+TEST(Grains, HistoryOverflowIsReported) {
+  // 20 tiny spheres piled onto one big one with large overlaps: more contacts than history slots.
+  DemConfig c;
+  c.collision_time = 1e-3;
+  c.dt = 1e-4;
+  c.lo = {-0.1, -0.1, -0.1};
+  c.hi = {0.1, 0.1, 0.1};
+  Spheres s;
+  s.add({0, 0, 0}, 0.01, 1000);
+  for (int k = 0; k < 20; ++k) {
+    const double a = 2 * kPi * k / 20;
+    s.add({0.0105 * std::cos(a), 0.0105 * std::sin(a), 0}, 0.001, 1000);
+  }
+  try {
+    DemSystem::create(c, s, Backend::Cpu);
+    FAIL() << "no overflow reported";
+  } catch (const InstabilityError& e) {
+    EXPECT_NE(std::string(e.what()).find("history slots"), std::string::npos);
+  }
+}
+
+TEST(Grains, BoxWallStopsSphereAndFreeBoxIsPushed) {
+  DemConfig c;
+  c.collision_time = 1e-3;
+  c.restitution = 0.5;
+  c.dt = 2e-5;
+  c.lo = {-0.02, -0.02, -0.02};
+  c.hi = {0.02, 0.02, 0.02};
+  BoxWall b;
+  b.lo = {0.0, -0.01, -0.01};
+  b.hi = {0.01, 0.01, 0.01};
+  b.free_z = false;
+  c.boxes.push_back(b);
+  Spheres s;
+  s.add({-0.002, 0, 0}, 0.001, 1000, {0.1, 0, 0});  // hits the x- face of the box
+  auto dem = DemSystem::create(c, s, Backend::Cpu);
+  dem->advance(2000);
+  const Spheres st = dem->state();
+  EXPECT_NEAR(st.velocity[0].x, -0.05, 0.0015);  // rebound with e = 0.5
+  // A free box under an upward applied force lifts off a sphere resting below it... here: a box with mass is
+  // pushed along z by a sphere hitting its bottom face; momentum is exchanged.
+  DemConfig c2 = c;
+  c2.restitution = 1.0;
+  c2.boxes[0].free_z = true;
+  c2.boxes[0].mass = 2650 * 4.0 / 3.0 * kPi * 1e-9;  // the sphere's own mass
+  Spheres s2;
+  s2.add({0.005, 0, -0.012}, 0.001, 2650, {0, 0, 0.1});
+  auto dem2 = DemSystem::create(c2, s2, Backend::Cpu);
+  dem2->advance(2000);
+  // Equal masses, elastic: the sphere stops and the box takes its velocity.
+  EXPECT_NEAR(dem2->box(0).velocity_z, 0.1, 0.002);
+  EXPECT_NEAR(dem2->state().velocity[0].z, 0.0, 0.002);
+}
+
+TEST(Grains, SubCyclingHoldsHydrodynamicForce) {
+  // A force held over sub-steps acts like any body force: a free sphere accelerates at F/m.
+  DemConfig c;
+  c.collision_time = 1e-3;
+  c.dt = 1e-4;
+  c.lo = {-1, -1, -1};
+  c.hi = {1, 1, 1};
+  Spheres s;
+  s.add({0, 0, 0}, 0.01, 1000);
+  auto dem = DemSystem::create(c, s, Backend::Cpu);
+  const double m = 1000 * 4.0 / 3.0 * kPi * 1e-6;
+  dem->set_hydrodynamic({Vec3{m * 2.0, 0, 0}}, {Vec3{0, 0, 0}});
+  for (int k = 0; k < 10; ++k) dem->advance(10);  // 10 fluid steps of 10 DEM steps
+  EXPECT_NEAR(dem->state().velocity[0].x, 2.0 * 0.01, 1e-12);
+  EXPECT_NEAR(dem->state().position[0].x, 0.5 * 2.0 * 0.01 * 0.01, 1e-12);
+}
+
+TEST(GrainsValidation, PourQuick) {  // 1000 spheres; the full 2000-sphere pour is test_grains_long
+  ValidateOptions o;
+  o.quick = true;
+  expect_pass(validate_dem_pour(o));
+}
+
+// ---- scenes and bed files ----
+namespace {
+const char* kBedScene = R"(
+[scene]
+name = "t"
+[domain]
+size_m = [0.03, 0.012, 0.05]
+periodic = [false, true, false]
+[resolution]
+dx_m = 1.5e-3
+dt_s = 1e-4
+[fluid]
+density_kg_m3 = 1179.0
+kinematic_viscosity_m2_s = 2.12e-5
+[particles]
+density_kg_m3 = 2650
+diameter_min_m = 2.7e-3
+diameter_max_m = 3.3e-3
+count = 100
+[dem]
+friction = 0.16
+restitution = 0.926
+poisson_ratio = 0.245
+collision_time_steps = 8.8
+substeps = 4
+[run]
+steps = 10
+)";
+}
+
+TEST(GrainsScene, KeysAreReadAndChecked) {
+  Scene s = parse_scene(kBedScene, "bed.toml");
+  EXPECT_TRUE(s.particles.present);
+  EXPECT_EQ(s.particles.count, 100);
+  EXPECT_NEAR(s.particles.dem.collision_time_s, 8.8e-4, 1e-15);
+  EXPECT_NEAR(s.particles.dem.dt_s, 2.5e-5, 1e-18);
+  // dt / substeps above T_C / 10
+  try {
+    parse_scene(kBedScene, "bed.toml", {"dem.substeps=1"});
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("dem.substeps"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(parse_scene(kBedScene, "bed.toml", {"dem.restitution=1.5"}), InputError);
+  EXPECT_THROW(parse_scene(kBedScene, "bed.toml", {"particles.diameter_max_m=1e-3"}), InputError);
+  EXPECT_THROW(parse_scene(kBedScene, "bed.toml", {"dem.frictoin=0.3"}), InputError);   // unknown key
+  EXPECT_THROW(parse_scene(kBedScene, "bed.toml", {"particles.fill_height_m=0.01"}), InputError);  // two of three
+}
+
+TEST(GrainsBed, FileRoundTripAndErrors) {
+  Spheres s;
+  s.add({0.001, 0.002, 0.003}, 1.5e-3, 2650);
+  s.add({0.00404, 0.002, 0.003}, 1.6e-3, 2650);  // overlap 0.6e-4 over D 3e-3: 2%
+  const std::string f = tmp_path("bed_ok.csv");
+  write_bed_file(f, s, {"test = 1"});
+  Spheres back = read_bed_file(f, 0.03);
+  ASSERT_EQ(back.size(), 2u);
+  EXPECT_EQ(back.position[1].x, 0.00404);
+  EXPECT_EQ(back.radius[1], 1.6e-3);
+  // Overlapping more than the tolerance: InputError naming the pair.
+  try {
+    read_bed_file(f, 0.01);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("overlap"), std::string::npos) << e.what();
+  }
+  // Malformed: wrong first line, bad header, a bad number, a missing column, a negative radius.
+  auto write = [&](const std::string& name, const std::string& text) {
+    std::ofstream(tmp_path(name)) << text;
+    return tmp_path(name);
+  };
+  const std::string head = "# caisson-bed 1\nx_m,y_m,z_m,radius_m,density_kg_m3\n";
+  const std::pair<std::string, std::string> bad[] = {
+      {"b1.csv", "x_m,y_m,z_m,radius_m,density_kg_m3\n0,0,0,1,1\n"},
+      {"b2.csv", "# caisson-bed 2\nx_m,y_m,z_m,radius_m,density_kg_m3\n"},
+      {"b3.csv", "# caisson-bed 1\nx,y,z,r,rho\n0,0,0,1,1\n"},
+      {"b4.csv", head + "0,0,abc,1e-3,2650\n"},
+      {"b5.csv", head + "0,0,0,1e-3\n"},
+      {"b6.csv", head + "0,0,0,-1e-3,2650\n"},
+      {"b7.csv", head},
+  };
+  for (auto& [name, text] : bad) {
+    const std::string p = write(name, text);
+    try {
+      read_bed_file(p, 0.02);
+      ADD_FAILURE() << name << " was accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(p + ":"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_THROW(read_bed_file(tmp_path("does_not_exist.csv"), 0.02), InputError);
+}
+
+TEST(GrainsBed, SmallBedSettlesAroundTheWall) {
+  Scene s = parse_scene(kBedScene, "bed.toml", {"particles.count=150", "bed.dt_s=4e-5"});
+  s.obstacles.push_back(ObstacleBox{Vec3{0.012, 0, 0.006}, Vec3{0.018, 0.012, 0.05}});
+  BedReport rep;
+  Spheres bed = generate_bed(s, Backend::Cpu, rep);
+  std::printf("  placed %lld, removed at the wall %lld, kept %lld, porosity %.3f, max overlap %.3g, %.1f s\n",
+              rep.placed, rep.removed_at_wall, rep.spheres, rep.porosity, rep.max_overlap, rep.wall_seconds);
+  EXPECT_TRUE(rep.first.settled);
+  EXPECT_TRUE(rep.second.settled);
+  EXPECT_GT(rep.removed_at_wall, 0);
+  EXPECT_LT(rep.max_overlap, 0.01);
+  for (size_t i = 0; i < bed.size(); ++i) {  // no sphere inside the wall box
+    const Vec3& x = bed.position[i];
+    Vec3 q{std::clamp(x.x, 0.012, 0.018), std::clamp(x.y, 0.0, 0.012), std::clamp(x.z, 0.006, 0.05)};
+    EXPECT_GT(length(q - x), bed.radius[i] * 0.98) << "sphere " << i;
+  }
+}
