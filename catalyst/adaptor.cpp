@@ -58,9 +58,11 @@ struct Adaptor::Impl {
   AdaptorStats stats;
   bool finalized = false;
 
-  void check(const char* what, long long errors_before, int ok) {
+  void check(const std::string& what, long long errors_before, int ok) {
     if (ok && window->errors == errors_before) return;
-    throw PipelineError(fmt::format("catalyst: {} failed (the pipeline's Python error is shown above)", what));
+    std::string names;
+    for (const std::string& s : scripts) names += (names.empty() ? "" : ", ") + std::filesystem::path(s).filename().string();
+    throw PipelineError(fmt::format("catalyst: {} failed (pipelines: {}; the error is shown above)", what, names));
   }
 };
 
@@ -78,9 +80,9 @@ Adaptor::Adaptor(const AdaptorOptions& o, const Simulation& sim) : impl_(std::ma
     const std::string s = std::filesystem::absolute(rel).string();  // Catalyst resolves from the run dir
     vtkNew<vtkCPPythonScriptV2Pipeline> p;
     const long long e0 = m.window->errors;
-    m.check(fmt::format("loading pipeline {}", s).c_str(), e0, p->Initialize(s.c_str()));
-    m.processor->AddPipeline(p);
     m.scripts.push_back(s);
+    m.check(fmt::format("loading pipeline {}", s), e0, p->Initialize(s.c_str()));
+    m.processor->AddPipeline(p);
   }
   for (const ChannelFactory& make : channel_registry()) {
     m.channels.push_back(make(sim));
@@ -138,7 +140,10 @@ void Adaptor::coprocess(const Simulation& sim) {
   e0 = m.window->errors;
   const int ok = m.processor->CoProcess(m.description);
   m.stats.seconds_execute += since(t2);
-  m.check(fmt::format("a pipeline at step {}", sim.step_count()).c_str(), e0, ok);
+  m.check(m.stats.calls == 1 ? fmt::format("loading the pipelines or running them on the initial state (step {})",
+                                         sim.step_count())
+                             : fmt::format("a pipeline at step {}", sim.step_count()),
+          e0, ok);
 }
 
 void Adaptor::finalize() {
@@ -172,3 +177,8 @@ std::string Adaptor::summary() const {
 }
 
 }  // namespace caisson::catalyst
+
+extern "C" caisson::catalyst::Adaptor* caisson_catalyst_new(const caisson::catalyst::AdaptorOptions& options,
+                                                             const caisson::Simulation& sim) {
+  return new caisson::catalyst::Adaptor(options, sim);
+}

@@ -44,18 +44,22 @@ struct AdaptorStats {
   std::map<std::string, ChannelStats> channels;
 };
 
+// The adaptor lives in a shared library (libcaisson_catalyst.so) that `caisson` loads only for a run with
+// --catalyst (loader.hpp): linking ParaView into the executable would add seconds to every start. So the
+// members are virtual (called through the vtable, no link-time symbols) and the library exports
+// caisson_catalyst_new(); tests may link the library and construct an Adaptor directly.
 class Adaptor {
  public:
   explicit Adaptor(const AdaptorOptions& options, const Simulation& sim);  // throws PipelineError
-  ~Adaptor();  // finalises if finalize() was not called
+  virtual ~Adaptor();  // finalises if finalize() was not called
   Adaptor(const Adaptor&) = delete;
   Adaptor& operator=(const Adaptor&) = delete;
 
   // One co-processing call at the simulation's current step; throws PipelineError when a script fails.
-  void coprocess(const Simulation& sim);
-  void finalize();
-  const AdaptorStats& stats() const;
-  std::string summary() const;  // a few lines: calls, cost per call, what each channel prepared
+  virtual void coprocess(const Simulation& sim);
+  virtual void finalize();
+  virtual const AdaptorStats& stats() const;
+  virtual std::string summary() const;  // a few lines: calls, cost per call, what each channel prepared
 
  private:
   struct Impl;
@@ -68,3 +72,7 @@ class Adaptor {
 void ensure_display(int argc, char** argv);
 
 }  // namespace caisson::catalyst
+
+// The library's entry point (what loader.hpp looks up): a new Adaptor, or a thrown PipelineError.
+extern "C" caisson::catalyst::Adaptor* caisson_catalyst_new(const caisson::catalyst::AdaptorOptions& options,
+                                                             const caisson::Simulation& sim);

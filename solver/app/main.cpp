@@ -8,7 +8,6 @@
 #include <iostream>
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
-#include <spdlog/spdlog.h>
 #include "backend/backend.hpp"
 #include "bench/bench.hpp"
 #include "bench/dem_bench.hpp"
@@ -19,7 +18,7 @@
 #include "sim/simulation.hpp"
 #include "validate/cases.hpp"
 #ifdef CAISSON_HAVE_CATALYST
-#include "catalyst/adaptor.hpp"
+#include "catalyst/loader.hpp"
 #endif
 
 namespace fs = std::filesystem;
@@ -106,7 +105,7 @@ int cmd_run(const RunArgs& a) {
 #ifdef CAISSON_HAVE_CATALYST
     std::unique_ptr<catalyst::Adaptor> insitu;
     if (!a.catalyst.empty()) {
-      insitu = std::make_unique<catalyst::Adaptor>(catalyst::AdaptorOptions{a.catalyst, tmp.string()}, sim);
+      insitu = catalyst::load_adaptor(catalyst::AdaptorOptions{a.catalyst, tmp.string()}, sim);
       sim.add_observer(a.catalyst_every, [&](const StepView& v) {
         if (!insitu_error.empty()) return;
         try {
@@ -131,7 +130,7 @@ int cmd_run(const RunArgs& a) {
 #endif
     const long long total = scene.total_steps();
     const double cells = double(sim.fluid().geometry().interior_cells());
-    spdlog::info("{}: {} x {} x {} cells, {} steps on {} ({}), {}", scene.name, sim.fluid().geometry().nx,
+    fmt::print(stderr, "{}: {} x {} x {} cells, {} steps on {} ({}), {}\n", scene.name, sim.fluid().geometry().nx,
                  sim.fluid().geometry().ny, sim.fluid().geometry().nz, total, to_string(backend),
                  device_name(backend), to_string(precision));
     Progress bar(total, cells);

@@ -5,7 +5,7 @@ if(NOT CAISSON_HAVE_CATALYST)
 endif()
 
 add_executable(test_catalyst_channels test_catalyst_channels.cpp)
-target_link_libraries(test_catalyst_channels PRIVATE caisson_catalyst GTest::gtest GTest::gtest_main)
+target_link_libraries(test_catalyst_channels PRIVATE caisson_solver caisson_catalyst GTest::gtest GTest::gtest_main)
 target_compile_definitions(test_catalyst_channels PRIVATE CAISSON_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                            CAISSON_TEST_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 gtest_discover_tests(test_catalyst_channels PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
