@@ -12,7 +12,7 @@ struct Rgb { std::uint8_t r, g, b; };
 inline Rgb colormap(double v) {  // v in [0, 1]
   static constexpr std::array<Rgb, 9> k{{{68, 1, 84}, {71, 44, 122}, {59, 81, 139}, {44, 113, 142}, {33, 144, 141},
                                           {39, 173, 129}, {92, 200, 99}, {170, 220, 50}, {253, 231, 37}}};
-  v = std::clamp(v, 0.0, 1.0) * (k.size() - 1);
+  v = (v == v ? std::clamp(v, 0.0, 1.0) : 0.0) * (k.size() - 1);  // NaN: the low end
   const int i = std::min(int(v), int(k.size()) - 2);
   const double w = v - i;
   auto mix = [&](std::uint8_t a, std::uint8_t b) { return std::uint8_t(a + (b - a) * w + 0.5); };

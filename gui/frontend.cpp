@@ -47,11 +47,13 @@ class Frontend {
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
     const Snapshot& f = s_.front();
-    if (s.suction().present) set_u(std::isfinite(f.suction_m_s) ? f.suction_m_s : 0.0);
+    if (s.suction().present) set_u(std::isfinite(f.suction_target_m_s) ? f.suction_target_m_s : 0.0);
     body_[0] = f.body_acceleration.x, body_[1] = f.body_acceleration.y, body_[2] = f.body_acceleration.z;
     every_ = int(f.output_every);
     run_to_ = f.target_steps;
     std::snprintf(shot_path_, sizeof shot_path_, "%s", "caisson-gui.png");
+    const std::string& v = s.options().view;
+    field_ = v == "pressure" ? kPressure : v == "solid" ? kSolid : kSpeed;
   }
   ~Frontend() { glDeleteTextures(1, &tex_); }
 
@@ -107,7 +109,9 @@ class Frontend {
     const SuctionInfo& su = s_.suction();
     if (su.present) {
       ImGui::TextUnformatted("Suction (inside the bucket)");
-      ImGui::Text("applied  u = %.4g mm/s  =  Q %.4g L/min", f.suction_m_s * 1e3, su.q_l_min(f.suction_m_s));
+      ImGui::Text("target   u = %.4g mm/s  =  Q %.4g L/min", f.suction_target_m_s * 1e3, su.q_l_min(f.suction_target_m_s));
+      ImGui::Text("applied  u = %.4g mm/s  (scene ramp: %.0f %%)", f.suction_m_s * 1e3,
+                  f.suction_target_m_s != 0 ? 100.0 * f.suction_m_s / f.suction_target_m_s : 100.0);
       ImGui::Text("measured outflow %.4g L/min (Q equiv. %.4g)", f.outflow_m3_s * 60000.0,
                   su.q_l_min(f.outflow_m3_s / su.area_m2));
       ImGui::Text("alpha %.3g, A_bucket %.4g m^2", su.alpha, su.bucket_area_m2);
@@ -120,7 +124,7 @@ class Frontend {
       if (ImGui::Button("Apply suction")) {
         if (ramp_) {
           const long long n = std::max(1LL, (long long)std::llround(ramp_s_ / f.dt_s));
-          s_.ramp("suction.velocity_m_s", f.suction_m_s, u_mm_s_ * 1e-3, n);
+          s_.ramp("suction.velocity_m_s", f.suction_target_m_s, u_mm_s_ * 1e-3, n);
         } else if (by_q_) {
           s_.request("suction.flow_rate_l_min", q_l_min_);
         } else {
@@ -182,7 +186,8 @@ class Frontend {
     for (size_t k = 0; k < v.size(); ++k)
       if (sl.kind[k] == kFluidCell || field_ == kSolid) lo_ = std::min(lo_, v[k]), hi_ = std::max(hi_, v[k]);
     if (field_ == kSolid) lo_ = 0, hi_ = 1;
-    if (!(hi_ > lo_)) hi_ = lo_ + 1e-12f;
+    if (lo_ > hi_) lo_ = 0, hi_ = 1;  // no fluid cell in the slice
+    if (!(hi_ > lo_)) hi_ = lo_ + std::max(1e-12f, std::fabs(lo_) * 1e-6f);  // a uniform field
     rgba_.resize(v.size() * 4);
     for (size_t k = 0; k < v.size(); ++k) {
       Rgb c;
@@ -430,7 +435,7 @@ int run_frontend(Session& session, Platform& platform) {
   }
   if (!f.error.empty()) {
     fmt::print(stderr, "caisson-gui: {}\n", f.error);
-    return 3;
+    return f.error_code ? f.error_code : 1;
   }
   return shot_ok ? 0 : 1;
 }

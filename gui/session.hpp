@@ -31,6 +31,7 @@ struct Options {
   double fps = 60;          // the interface's frame cap (headless; the window follows vsync)
   int probe_latency = 0;    // headless: the interface makes this many steering requests and times them
   std::string layout;       // headless: write the panel rectangles here (JSON) for tests
+  std::string view = "speed";  // the slice's field: speed, pressure or solid
   bool fps_guard = false;   // throttle the solver when frames get slow (always on in a window with --backend cpu)
   int min_frames = 0;       // headless: render at least this many frames (frame time with the solver idle)
 };
@@ -70,7 +71,8 @@ struct Snapshot {
   double time_s = 0, dt_s = 0, mlups = 0, build_ms = 0, yield_ms = 0;
   bool paused = false, finished = false;
   std::string backend, precision, device, error;
-  double suction_m_s = kNaN, outflow_m3_s = kNaN;
+  int error_code = 0;  // the exit code of the error (2 bad steering input, 3 instability)
+  double suction_m_s = kNaN, suction_target_m_s = kNaN, outflow_m3_s = kNaN;
   Vec3 body_acceleration;
   Series series;
   Slice slice;
@@ -133,6 +135,7 @@ class Session {
   TripleBuffer<Snapshot> snapshots_;
   long long serial_ = 0;
   std::string error_;
+  int error_code_ = 0;
 
   std::thread thread_;
   std::atomic<bool> stop_{false};

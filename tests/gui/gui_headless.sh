@@ -33,4 +33,10 @@ cat "$tmp/replay2.txt"
 [ "$rc" -eq 1 ] || { echo "replay of a tampered run: exit $rc, expected 1"; exit 1; }
 grep -q "DIFFERENT from step $step on" "$tmp/replay2.txt"
 grep -q "step $step, kinetic_energy_J" "$tmp/replay2.txt"
+# a steering key the scene cannot take: exit 2, the error named (and no crash on a 1 x 16 x 1 channel)
+set +e
+"$headless" "$src/data/scenes/poiseuille.toml" --steps 30 --out "$tmp/bad" --set suction.velocity_m_s=0.01@10 2> "$tmp/bad.txt"; rc=$?
+set -e
+[ "$rc" -eq 2 ] || { echo "a bad steering key: exit $rc, expected 2"; exit 1; }
+grep -q "suction.velocity_m_s: the scene has no \[suction\] section" "$tmp/bad.txt"
 echo "caisson-gui headless checks passed"
