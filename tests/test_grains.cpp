@@ -166,6 +166,7 @@ TEST(Grains, BoxWallStopsSphereAndFreeBoxIsPushed) {
   c.dt = 2e-5;
   c.lo = {-0.02, -0.02, -0.02};
   c.hi = {0.02, 0.02, 0.02};
+  c.cell_size = 0.01;  // few cells: one sphere
   BoxWall b;
   b.lo = {0.0, -0.01, -0.01};
   b.hi = {0.01, 0.01, 0.01};
@@ -199,6 +200,7 @@ TEST(Grains, SubCyclingHoldsHydrodynamicForce) {
   c.dt = 1e-4;
   c.lo = {-1, -1, -1};
   c.hi = {1, 1, 1};
+  c.cell_size = 0.5;
   Spheres s;
   s.add({0, 0, 0}, 0.01, 1000);
   auto dem = DemSystem::create(c, s, Backend::Cpu);

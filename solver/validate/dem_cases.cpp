@@ -284,11 +284,13 @@ ValidationResult validate_dem_pour(const ValidateOptions& o) {
   const long long n = static_cast<long long>(o.knob("spheres", o.quick ? 1000 : 2000));
   const double dmin = 2.7e-3, dmax = 3.3e-3, dmean = 3e-3;
   const double side = (o.quick ? 8 : 12) * dmean;
-  // The seed's collision time (k_n = 318 N/m) lets force chains 13 D deep overlap by about 3% of D: the pour
-  // uses T_C / 2 (k_n 4x stiffer), which keeps the largest overlap below 1% (same e, mu_p, nu_p).
-  DemConfig c = seed_config(o.knob("tc_over_dt", o.quick ? 20 : 40));
-  c.collision_time = o.knob("collision_time_s", 0.5 * kTC);
-  c.dt = c.collision_time / o.knob("tc_over_dt", o.quick ? 20 : 40);
+  // The seed's collision time (k_n = 318 N/m) lets the force chains of a bed 13 D deep overlap by about 3% of
+  // D (T_C / 2: 1.3%, measured): the pour uses T_C / 3 (k_n 9x stiffer; overlaps scale with T_C^2), which keeps
+  // the largest overlap below 1%, with the seed's e, mu_p and nu_p.
+  const double steps_per_collision = o.knob("tc_over_dt", o.quick ? 15 : 30);
+  DemConfig c = seed_config(steps_per_collision);
+  c.collision_time = o.knob("collision_time_s", kTC / 3);
+  c.dt = c.collision_time / steps_per_collision;
   c.lo = {0, 0, 0};
   c.periodic = {true, true, false};
   c.gravity = {0, 0, -9.81};
