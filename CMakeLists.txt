@@ -21,11 +21,7 @@ option(CAISSON_NATIVE "Tune host code for this CPU (-march=native)" ON)
 include(cmake/CaissonCuda.cmake)
 
 find_package(OpenMP REQUIRED COMPONENTS CXX)
-find_package(fmt REQUIRED)
-find_package(spdlog REQUIRED)
-find_package(CLI11 CONFIG REQUIRED)
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
+include(cmake/CaissonDeps.cmake)   # fmt, toml++, CLI11: Debian packages, or their headers (GPU machine)
 
 add_subdirectory(solver)
 if(CAISSON_ENABLE_GUI)

@@ -24,7 +24,7 @@ add_library(caisson_solver
 target_compile_definitions(caisson_solver PRIVATE
   CAISSON_PLOT_SCRIPT_DEFAULT="${CMAKE_CURRENT_SOURCE_DIR}/plots/plot_series.py")
 target_include_directories(caisson_solver PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(caisson_solver PUBLIC OpenMP::OpenMP_CXX fmt::fmt spdlog::spdlog PkgConfig::TOMLPP)
+target_link_libraries(caisson_solver PUBLIC OpenMP::OpenMP_CXX caisson::fmt caisson::tomlpp)
 target_compile_options(caisson_solver PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra>)
 if(CAISSON_NATIVE)
   target_compile_options(caisson_solver PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-march=native>)
@@ -39,7 +39,7 @@ if(CAISSON_HAVE_CUDA)
 endif()
 
 add_executable(caisson app/main.cpp)
-target_link_libraries(caisson PRIVATE caisson_solver CLI11::CLI11)
+target_link_libraries(caisson PRIVATE caisson_solver caisson::cli11)
 if(CAISSON_NATIVE)
   target_compile_options(caisson PRIVATE -march=native)
 endif()

@@ -1,4 +1,14 @@
-find_package(GTest REQUIRED)
+find_package(GTest QUIET)
+if(NOT GTest_FOUND)
+  # GPU machine: build GoogleTest from the sources of Debian's googletest package carried in CAISSON_DEPS_DIR.
+  if(NOT EXISTS ${CAISSON_DEPS_DIR}/googletest/CMakeLists.txt)
+    message(FATAL_ERROR "GoogleTest not found: install libgtest-dev, or set CAISSON_DEPS_DIR (see .ci/gpu-bundle)")
+  endif()
+  set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
+  add_subdirectory(${CAISSON_DEPS_DIR}/googletest ${CMAKE_BINARY_DIR}/googletest EXCLUDE_FROM_ALL)
+  add_library(GTest::gtest ALIAS gtest)
+  add_library(GTest::gtest_main ALIAS gtest_main)
+endif()
 include(GoogleTest)
 
 # Each test binary gets ctest labels: unit | validation | gpu | long | bench.

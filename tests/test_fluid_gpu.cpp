@@ -51,11 +51,8 @@ void compare(const FluidSetup& s, Precision p, double tol) {
   gpu->run(1000);
   auto a = gpu->macroscopic(), b = cpu->macroscopic();
   double du = std::max({rel_diff(a.ux, b.ux), rel_diff(a.uy, b.uy), rel_diff(a.uz, b.uz)});
-  std::vector<double> ra(a.rho), rb(b.rho);
-  for (auto& v : ra) v -= 1;
-  for (auto& v : rb) v -= 1;
-  double dr = rel_diff(ra, rb);
-  std::printf("  %s %s les=%d: max rel diff velocity %.3e, density deviation %.3e\n", to_string(s.lattice).c_str(),
+  double dr = rel_diff(a.rho, b.rho);
+  std::printf("  %s %s les=%d: max rel diff velocity %.3e, density %.3e\n", to_string(s.lattice).c_str(),
               to_string(p).c_str(), int(s.les), du, dr);
   EXPECT_LT(du, tol);
   EXPECT_LT(dr, tol);

@@ -18,7 +18,7 @@ tau = 0.8
 [fluid]
 density_kg_m3 = 1000.0
 kinematic_viscosity_m2_s = 1e-6
-body_acceleration_m_s2 = [1e-3, 0, 0]
+body_acceleration_m_s2 = [1e-4, 0, 0]
 [[boundary]]
 face = "y+"
 type = "velocity"
@@ -55,7 +55,7 @@ TEST(Scene, ConvertsToLatticeUnits) {
   EXPECT_NEAR(L.dt_s, 0.1, 1e-15);
   EXPECT_NEAR(L.nu, 0.1, 1e-15);
   // lattice acceleration = a dt^2 / dx
-  EXPECT_NEAR(L.body_force.x, 1e-3 * 0.01 / 1e-3, 1e-15);
+  EXPECT_NEAR(L.body_force.x, 1e-4 * 0.01 / 1e-3, 1e-15);
   EXPECT_NEAR(L.max_velocity, 1e-4 * 0.1 / 1e-3, 1e-15);
   EXPECT_NEAR(L.pressure_scale(), 1000.0 * 1e-6 / 0.01, 1e-12);
   EXPECT_EQ(s.total_steps(), 10);

@@ -25,6 +25,13 @@ std::string to_string(Face f) {
   return n[static_cast<int>(f)];
 }
 
+double SuctionSpec::velocity_from_flow_rate(double q) const {
+  return q / 1000.0 / 60.0 / (3.14159265358979323846 * bucket_radius_m * bucket_radius_m) * alpha;
+}
+double SuctionSpec::flow_rate_from_velocity(double u) const {
+  return u / alpha * (3.14159265358979323846 * bucket_radius_m * bucket_radius_m) * 60.0 * 1000.0;
+}
+
 double LatticeScene::mach() const { return max_velocity * std::sqrt(3.0); }
 int LatticeScene::cell_of(double x_m) const { return static_cast<int>(std::floor(x_m / dx_m)); }
 
@@ -215,7 +222,22 @@ Scene build(const toml::table& root, const std::string& file) {
   L.initial_density = L.density_from_pressure(f.initial_pressure_Pa);
   L.max_velocity = norm(L.initial_velocity);
 
+  if (r.has_section("suction")) {
+    SuctionSpec& u = s.suction;
+    u.enabled = true;
+    u.alpha = r.get_double("suction.alpha", 0.63);
+    require_positive(r, "suction.alpha", u.alpha);
+    u.bucket_radius_m = r.get_double("suction.bucket_radius_m", 0.05);
+    require_positive(r, "suction.bucket_radius_m", u.bucket_radius_m);
+    int given = count_present(r, {"suction.velocity_m_s", "suction.flow_rate_l_min"});
+    if (given != 1) r.fail("suction", "give exactly one of velocity_m_s, flow_rate_l_min");
+    if (r.has("suction.velocity_m_s")) u.velocity_m_s = r.get_double("suction.velocity_m_s");
+    else u.velocity_m_s = u.velocity_from_flow_rate(r.get_double("suction.flow_rate_l_min"));
+    u.ramp_s = r.get_double("suction.ramp_s", 0.0);
+    if (u.ramp_s < 0) r.fail("suction.ramp_s", "must not be negative");
+  }
   size_t nb = r.array_size("boundary");
+  bool any_suction = false;
   bool named[6] = {};
   for (size_t i = 0; i < nb; ++i) {
     std::string p = fmt::format("boundary[{}]", i);
@@ -224,7 +246,14 @@ Scene build(const toml::table& root, const std::string& file) {
     b.type = parse_bc(r, p + ".type");
     int axis = static_cast<int>(b.face) / 2;
     if (s.periodic[axis]) r.fail(p + ".face", "this axis is periodic; a boundary on it contradicts domain.periodic");
-    if (b.type == BcType::Velocity) {
+    b.suction = r.get_bool(p + ".suction", false);
+    if (b.suction) {
+      if (b.type != BcType::Velocity) r.fail(p + ".suction", "only a velocity boundary can carry the suction");
+      if (!s.suction.enabled) r.fail(p + ".suction", "the scene has no [suction] section");
+      if (r.has(p + ".velocity_m_s")) r.fail(p + ".velocity_m_s", "a suction boundary takes its velocity from [suction]");
+      any_suction = true;
+      L.max_velocity = std::max(L.max_velocity, std::abs(s.suction.velocity_m_s) / L.velocity_scale());
+    } else if (b.type == BcType::Velocity) {
       b.velocity_m_s = r.get_vec3(p + ".velocity_m_s");
       L.max_velocity = std::max(L.max_velocity, norm(b.velocity_m_s) / L.velocity_scale());
     }
@@ -242,6 +271,8 @@ Scene build(const toml::table& root, const std::string& file) {
     }
     s.boundaries.push_back(b);
   }
+  if (s.suction.enabled && !any_suction)
+    r.fail("suction", "no [[boundary]] has suction = true, so the suction would act nowhere");
   size_t no = r.array_size("obstacle");
   for (size_t i = 0; i < no; ++i) {
     std::string p = fmt::format("obstacle[{}]", i);
@@ -321,11 +352,15 @@ std::string scene_to_toml(const Scene& s) {
       f.smagorinsky_constant, v3(f.body_acceleration_m_s2), v3(f.initial_velocity_m_s), f.initial_pressure_Pa);
   for (auto& b : s.boundaries) {
     o += fmt::format("[[boundary]]\nface = \"{}\"\ntype = \"{}\"\n", to_string(b.face), to_string(b.type));
-    if (b.type == BcType::Velocity) o += fmt::format("velocity_m_s = {}\n", v3(b.velocity_m_s));
+    if (b.suction) o += "suction = true\n";
+    else if (b.type == BcType::Velocity) o += fmt::format("velocity_m_s = {}\n", v3(b.velocity_m_s));
     if (b.type == BcType::Pressure) o += fmt::format("pressure_Pa = {:.17g}\n", b.pressure_Pa);
     if (b.limited) o += fmt::format("from_m = {}\nto_m = {}\n", v3(b.from_m), v3(b.to_m));
     o += "\n";
   }
+  if (s.suction.enabled)
+    o += fmt::format("[suction]\nvelocity_m_s = {:.17g}\nalpha = {:.17g}\nbucket_radius_m = {:.17g}\nramp_s = {:.17g}\n\n",
+                     s.suction.velocity_m_s, s.suction.alpha, s.suction.bucket_radius_m, s.suction.ramp_s);
   for (auto& ob : s.obstacles) o += fmt::format("[[obstacle]]\nmin_m = {}\nmax_m = {}\n\n", v3(ob.min_m), v3(ob.max_m));
   o += "[run]\n";
   if (s.steps > 0) o += fmt::format("steps = {}\n", s.steps);
@@ -363,7 +398,8 @@ std::string describe_scene(const Scene& s, const std::string& backend, const std
                    L.velocity_scale(), L.pressure_scale(), L.force_scale());
   for (auto& b : s.boundaries) {
     o += fmt::format("boundary     {} {}", to_string(b.face), to_string(b.type));
-    if (b.type == BcType::Velocity)
+    if (b.suction) o += " (suction)";
+    else if (b.type == BcType::Velocity)
       o += fmt::format(" u = ({:.4g}, {:.4g}, {:.4g}) m/s", b.velocity_m_s.x, b.velocity_m_s.y, b.velocity_m_s.z);
     if (b.type == BcType::Pressure)
       o += fmt::format(" p = {:.6g} Pa (rho = {:.8g})", b.pressure_Pa, L.density_from_pressure(b.pressure_Pa));
@@ -372,6 +408,11 @@ std::string describe_scene(const Scene& s, const std::string& backend, const std
                        b.to_m.x, b.to_m.y, b.to_m.z);
     o += "\n";
   }
+  if (s.suction.enabled)
+    o += fmt::format("suction      u = {:.6g} m/s (Q = {:.4g} L/min at alpha {:.3g}, A_bucket = pi {:.3g}^2 m^2) = {:.4g} "
+                     "lattice{}\n", s.suction.velocity_m_s, s.suction.flow_rate_from_velocity(s.suction.velocity_m_s),
+                     s.suction.alpha, s.suction.bucket_radius_m, s.suction.velocity_m_s / L.velocity_scale(),
+                     s.suction.ramp_s > 0 ? fmt::format(", ramped over {:.4g} s", s.suction.ramp_s) : "");
   o += fmt::format("obstacles    {}\n", s.obstacles.size());
   o += fmt::format("run          {} steps ({:.6g} s simulated), output every {} steps\n", s.total_steps(),
                    s.total_steps() * L.dt_s, s.output_every);

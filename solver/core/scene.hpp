@@ -27,8 +27,20 @@ struct BoundarySpec {
   BcType type = BcType::NoSlip;
   Vec3 velocity_m_s;         // Velocity: the wall / inlet velocity
   double pressure_Pa = 0.0;  // Pressure: gauge pressure relative to the reference density
+  bool suction = false;      // Velocity: driven by [suction], outward along the face normal
   bool limited = false;      // a patch of the face only: cells whose centres lie in [from_m, to_m]
   Vec3 from_m, to_m;
+};
+
+// Suction inside the bucket (CASES.md): u = Q / A_bucket * alpha, A_bucket = pi r^2; optional linear ramp.
+struct SuctionSpec {
+  bool enabled = false;
+  double velocity_m_s = 0.0;    // the target suction velocity
+  double alpha = 0.63;          // calibration factor between Q and u
+  double bucket_radius_m = 0.05;
+  double ramp_s = 0.0;          // linear ramp from 0 to the target over this time (0: none)
+  double velocity_from_flow_rate(double q_l_min) const;
+  double flow_rate_from_velocity(double u) const;
 };
 
 struct ObstacleBox {  // an axis-aligned no-slip box inside the fluid
@@ -81,6 +93,7 @@ struct Scene {
   FluidSpec fluid;
   std::vector<BoundarySpec> boundaries;  // faces not named and not periodic are no-slip
   std::vector<ObstacleBox> obstacles;
+  SuctionSpec suction;
   ParticleSpec particles;  // [particles], [dem], [bed] (core/scene_particles.hpp)
 
   // [run] and [output]

@@ -25,6 +25,25 @@ std::string monitor_csv(const MonitorRow& r) {
 Simulation::Simulation(const Scene& scene, Backend backend, Precision precision)
     : scene_(scene), output_every_(scene.output_every) {
   fluid_ = FluidSolver::create(make_fluid_setup(scene_), backend, precision);
+  update_suction();
+}
+
+void Simulation::update_suction() {
+  if (!scene_.suction.enabled) return;
+  const SuctionSpec& u = scene_.suction;
+  const double ramp = u.ramp_s > 0 ? std::min(1.0, time_s() / u.ramp_s) : 1.0;
+  suction_now_ = u.velocity_m_s * ramp;
+  const double lat = suction_now_ / scene_.lattice.velocity_scale();
+  for (size_t k = 0; k < scene_.boundaries.size(); ++k) {
+    const BoundarySpec& b = scene_.boundaries[k];
+    if (!b.suction) continue;
+    const int face = static_cast<int>(b.face), axis = face / 2;
+    const double sign = (face & 1) ? 1.0 : -1.0;  // outward normal
+    BoundarySlot slot = fluid_->boundary(int(k) + 1);
+    slot.ux = slot.uy = slot.uz = 0.0f;
+    (axis == 0 ? slot.ux : axis == 1 ? slot.uy : slot.uz) = float(sign * lat);
+    fluid_->set_boundary(int(k) + 1, slot);
+  }
 }
 
 void Simulation::apply_setting(const std::string& key, double value) {
@@ -39,15 +58,23 @@ void Simulation::apply_setting(const std::string& key, double value) {
     scene_.fluid.body_acceleration_m_s2 = a;
     const LatticeScene& L = scene_.lattice;
     fluid_->set_body_force((L.dt_s * L.dt_s / L.dx_m) * a);
+  } else if (key == "suction.velocity_m_s" || key == "suction.flow_rate_l_min") {
+    if (!scene_.suction.enabled) throw InputError(fmt::format("{}: the scene has no [suction] section", key));
+    double u = key == "suction.velocity_m_s" ? value : scene_.suction.velocity_from_flow_rate(value);
+    if (std::abs(u / scene_.lattice.velocity_scale()) * std::sqrt(3.0) > 0.1)
+      throw InputError(fmt::format("{}: {} gives Mach above 0.1 at this resolution", key, value));
+    scene_.suction.velocity_m_s = u;
+    update_suction();
   } else {
-    throw InputError(fmt::format("{}: not a steerable setting (known: output.every_steps, "
-                                 "fluid.body_acceleration_m_s2.x|y|z)", key));
+    throw InputError(fmt::format("{}: not a steerable setting (known: output.every_steps, suction.velocity_m_s, "
+                                 "suction.flow_rate_l_min, fluid.body_acceleration_m_s2.x|y|z)", key));
   }
   applied_.push_back({step_count(), key, value});
 }
 
 void Simulation::step() {
   for (auto& [k, v] : control_.take_pending()) apply_setting(k, v);
+  if (scene_.suction.enabled && scene_.suction.ramp_s > 0 && time_s() <= scene_.suction.ramp_s) update_suction();
   fluid_->step();
   const long long s = step_count();
   for (auto& o : observers_)

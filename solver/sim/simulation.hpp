@@ -54,6 +54,9 @@ class Simulation {
 
   // Applies one setting now (used at step boundaries); throws InputError for unknown keys.
   void apply_setting(const std::string& key, double value);
+  // The suction velocity in force now (after the ramp) and its target, m/s.
+  double suction_velocity() const { return suction_now_; }
+  double suction_target() const { return scene_.suction.velocity_m_s; }
 
  private:
   Scene scene_;
@@ -63,6 +66,8 @@ class Simulation {
   struct Obs { long long every; Observer f; };
   std::vector<Obs> observers_;
   long long output_every_;
+  double suction_now_ = 0.0;
+  void update_suction();
 };
 
 }  // namespace caisson

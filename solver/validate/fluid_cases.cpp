@@ -83,7 +83,7 @@ double poiseuille_error(const ValidateOptions& o, int H, double tau, double umax
   auto solver = FluidSolver::create(s, o.backend, o.precision);
   Timer t;
   double tol = o.precision == Precision::Double ? 1e-13 : 1e-8;
-  run_to_steady(*solver, 200, tol, 400000);
+  run_to_steady(*solver, 200, tol, (long long)(60.0 * H * H / nu));  // 60 diffusion times at most
   solver->synchronize();
   if (wall) *wall = t.seconds();
   if (steps) *steps = solver->time_step();
@@ -158,7 +158,8 @@ ValidationResult validate_couette(const ValidateOptions& o) {
   finalize_setup(s);
   auto solver = FluidSolver::create(s, o.backend, o.precision);
   Timer t;
-  run_to_steady(*solver, 200, o.precision == Precision::Double ? 1e-13 : 1e-8, 400000);
+  run_to_steady(*solver, 200, o.precision == Precision::Double ? 1e-13 : 1e-8,
+                (long long)(60.0 * H * H * 3 / (tau - 0.5)));
   solver->synchronize();
   double wall = t.seconds();
   Series sr{"profile", "y (cells)", "u_x (lattice)", {"y", "simulated", "analytic"}, {}, "points"};
@@ -266,7 +267,9 @@ ValidationResult validate_taylor_green(const ValidateOptions& o) {
 
 ValidationResult validate_pressure_channel(const ValidateOptions& o) {
   ValidationResult r = begin("pressure-channel", o);
-  const int H = int(o.knob("resolution", 16)), Lx = 4 * H;
+  // Anti-bounce-back imposes the density with an error confined to about one cell at each end (measured:
+  // flux 2.8% high at L/H = 4, 1.5% at L/H = 8), so the channel is 16 widths long.
+  const int H = int(o.knob("resolution", 16)), Lx = int(o.knob("length_over_width", 16)) * H;
   const double tau = o.knob("tau", 0.8), nu = (tau - 0.5) / 3;
   const double drho = o.knob("delta_rho", 2e-3);
   FluidSetup s = make_box_setup(Lx, H, 1, {false, false, true}, o.lattice);
@@ -280,14 +283,27 @@ ValidationResult validate_pressure_channel(const ValidateOptions& o) {
     }
   s.boundaries.slot[1].rho = float(1 + drho / 2);
   s.boundaries.slot[2].rho = float(1 - drho / 2);
-  if (o.precision == Precision::Double) {  // keep the prescribed densities exact in double
-    s.boundaries.slot[1].rho = float(1 + drho / 2);
-    s.boundaries.slot[2].rho = float(1 - drho / 2);
-  }
   finalize_setup(s);
   auto solver = FluidSolver::create(s, o.backend, o.precision);
+  {
+    // Start from the analytic estimate (linear density, parabolic profile) so that convergence to the LBM's
+    // own steady state (which does not depend on the start) takes a few thousand steps instead of 1e5.
+    MacroFields m0;
+    m0.g = g;
+    const index_t n = g.cells();
+    m0.rho.assign(n, 1.0); m0.ux.assign(n, 0.0); m0.uy.assign(n, 0.0); m0.uz.assign(n, 0.0);
+    const double grad = -drho / 3.0 / Lx;  // dp/dx
+    for (int z = -1; z <= 1; ++z)
+      for (int y = 0; y < H; ++y)
+        for (int x = 0; x < Lx; ++x) {
+          index_t i = g.index(x, y, z);
+          m0.rho[i] = 1 + drho / 2 - drho * (x + 0.5) / Lx;
+          m0.ux[i] = -grad / (2 * nu) * (y + 0.5) * (H - y - 0.5);
+        }
+    solver->set_equilibrium(m0);
+  }
   Timer t;
-  run_to_steady(*solver, 500, o.precision == Precision::Double ? 1e-11 : 1e-7, 2000000);
+  run_to_steady(*solver, 500, o.precision == Precision::Double ? 1e-11 : 3e-6, (long long)(30.0 * H * H / nu));
   solver->synchronize();
   double wall = t.seconds();
   const double rho_in = s.boundaries.slot[1].rho, rho_out = s.boundaries.slot[2].rho;
@@ -369,7 +385,7 @@ ValidationResult validate_les_shear(const ValidateOptions& o) {
   finalize_setup(s);
   auto solver = FluidSolver::create(s, o.backend, o.precision);
   Timer t;
-  run_to_steady(*solver, 200, o.precision == Precision::Double ? 1e-12 : 1e-8, 400000);
+  run_to_steady(*solver, 200, o.precision == Precision::Double ? 1e-12 : 1e-7, (long long)(60.0 * H * H / nu));
   solver->synchronize();
   double wall = t.seconds();
   Force3 F = solver->boundary_force(1);   // force of the fluid on the moving wall (area 1 x 1 cells)

@@ -4,7 +4,6 @@
 #include <fstream>
 #include <sstream>
 #include <fmt/format.h>
-#include <spdlog/spdlog.h>
 #include <toml++/toml.h>
 #include "io/json.hpp"
 
@@ -60,8 +59,8 @@ bool write_plot(const ValidationResult& r, const std::string& png) {
                                 png, csv_list);
   int rc = std::system(cmd.c_str());
   if (rc != 0) {
-    spdlog::warn("no plot written: '{}' failed (needs /usr/bin/python3 with matplotlib); the CSV data is at {}_*.csv",
-                 path, base);
+    fmt::print(stderr, "warning: no plot written: '{}' failed (needs /usr/bin/python3 with matplotlib); the CSV data is at {}_*.csv\n",
+               path, base);
     return false;
   }
   return true;

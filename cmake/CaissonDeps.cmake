@@ -1,0 +1,38 @@
+# Header-level dependencies of the solver. On Debian they come from packages (libfmt-dev, libtomlplusplus-dev,
+# libcli11-dev). The GPU machine has none of them and no registry: there, pass CAISSON_DEPS_DIR pointing at a folder
+# holding their headers (copied from those Debian packages by .ci/gpu-bundle) and they are used header-only.
+set(CAISSON_DEPS_DIR "" CACHE PATH "folder with fmt/, toml++/, CLI/ headers and googletest/ sources (GPU machine)")
+
+add_library(caisson::fmt INTERFACE IMPORTED)
+add_library(caisson::tomlpp INTERFACE IMPORTED)
+add_library(caisson::cli11 INTERFACE IMPORTED)
+
+find_package(fmt QUIET)
+find_package(PkgConfig QUIET)
+if(PkgConfig_FOUND)
+  pkg_check_modules(TOMLPP QUIET IMPORTED_TARGET tomlplusplus)
+endif()
+find_package(CLI11 CONFIG QUIET)
+
+if(fmt_FOUND)
+  target_link_libraries(caisson::fmt INTERFACE fmt::fmt)
+else()
+  find_path(CAISSON_FMT_INCLUDE fmt/format.h HINTS ${CAISSON_DEPS_DIR} REQUIRED)
+  target_include_directories(caisson::fmt SYSTEM INTERFACE ${CAISSON_FMT_INCLUDE})
+  target_compile_definitions(caisson::fmt INTERFACE FMT_HEADER_ONLY=1)
+  message(STATUS "Caisson: fmt header-only from ${CAISSON_FMT_INCLUDE}")
+endif()
+if(TOMLPP_FOUND)
+  target_link_libraries(caisson::tomlpp INTERFACE PkgConfig::TOMLPP)
+else()
+  find_path(CAISSON_TOMLPP_INCLUDE toml++/toml.h HINTS ${CAISSON_DEPS_DIR} REQUIRED)
+  target_include_directories(caisson::tomlpp SYSTEM INTERFACE ${CAISSON_TOMLPP_INCLUDE})
+  target_compile_definitions(caisson::tomlpp INTERFACE TOML_HEADER_ONLY=1)
+  message(STATUS "Caisson: toml++ header-only from ${CAISSON_TOMLPP_INCLUDE}")
+endif()
+if(CLI11_FOUND)
+  target_link_libraries(caisson::cli11 INTERFACE CLI11::CLI11)
+else()
+  find_path(CAISSON_CLI11_INCLUDE CLI/CLI.hpp HINTS ${CAISSON_DEPS_DIR} REQUIRED)
+  target_include_directories(caisson::cli11 SYSTEM INTERFACE ${CAISSON_CLI11_INCLUDE})
+endif()
