@@ -23,8 +23,13 @@ target_compile_definitions(caisson_catalyst PUBLIC CAISSON_HAVE_CATALYST=1
 if(NOT TARGET Python3::Python)
   find_package(Python3 REQUIRED COMPONENTS Development)
 endif()
+if(TARGET caisson::fmt)  # the project's fmt target (package or header-only), else the package's
+  set(_caisson_fmt caisson::fmt)
+else()
+  set(_caisson_fmt fmt::fmt)
+endif()
 target_link_libraries(caisson_catalyst
-  PUBLIC fmt::fmt
+  PUBLIC ${_caisson_fmt}
   PRIVATE ParaView::Catalyst ParaView::PythonCatalyst VTK::CommonDataModel VTK::CommonCore Python3::Python)
 target_link_options(caisson_catalyst PRIVATE -Wl,--no-undefined)  # self-contained: loadable by dlopen
 target_compile_options(caisson_catalyst PRIVATE -Wall -Wextra)
