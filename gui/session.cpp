@@ -36,6 +36,8 @@ int parse_options(int argc, char** argv, Options& o) {
                  "headless: the interface makes N steering requests (output.every_steps, unchanged) and times them");
   app.add_option("--layout", o.layout, "write the panel rectangles (JSON) here with the last frame (for tests)");
   app.add_flag("--fps-guard", o.fps_guard, "headless: keep the frame interval under 30 ms by throttling the solver");
+  app.add_option("--view", o.view, "the slice shows: speed, pressure or solid")
+      ->check(CLI::IsMember({"speed", "pressure", "solid"}));
   app.add_option("--min-frames", o.min_frames, "headless: render at least this many frames");
   try {
     app.parse(argc, argv);
@@ -85,22 +87,33 @@ Session::Session(const Options& o) : opt_(o) {
   const BlockGeometry& g = f.geometry();
   for (size_t k = 0; k < scene_.boundaries.size() && !suction_.present; ++k) {
     const BoundarySpec& b = scene_.boundaries[k];
-    if (b.type != BcType::Velocity || b.face != Face::ZPlus) continue;
+    if (b.type != BcType::Velocity || !b.suction) continue;
     const int slot = int(k) + 1;
-    CellBox box{g.nx, g.ny, g.nz - 1, -1, -1, g.nz};
-    for (int y = 0; y < g.ny; ++y)
-      for (int x = 0; x < g.nx; ++x) {
-        std::uint8_t fl = f.setup().flags[g.index(x, y, g.nz)];
-        if (cell::type(fl) != cell::Velocity || cell::slot(fl) != slot) continue;
-        box.x0 = std::min(box.x0, x), box.x1 = std::max(box.x1, x + 1);
-        box.y0 = std::min(box.y0, y), box.y1 = std::max(box.y1, y + 1);
-      }
-    if (box.x1 <= box.x0) continue;
+    // the fluid cells next to the patch: one layer inside the face, where the patch's halo cells are
+    const int face = int(b.face), axis = face / 2, sign = (face & 1) ? 1 : -1;
+    const int n[3] = {g.nx, g.ny, g.nz};
+    CellBox box{g.nx, g.ny, g.nz, -1, -1, -1};
+    int lo[3] = {g.nx, g.ny, g.nz}, hi[3] = {-1, -1, -1};
+    for (int z = 0; z < g.nz; ++z)
+      for (int y = 0; y < g.ny; ++y)
+        for (int x = 0; x < g.nx; ++x) {
+          int c[3] = {x, y, z};
+          if (c[axis] != (sign > 0 ? n[axis] - 1 : 0)) continue;
+          int h[3] = {x, y, z};
+          h[axis] += sign;
+          const std::uint8_t fl = f.setup().flags[g.index(h[0], h[1], h[2])];
+          if (cell::type(fl) != cell::Velocity || cell::slot(fl) != slot) continue;
+          for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], c[a]), hi[a] = std::max(hi[a], c[a] + 1);
+        }
+    if (hi[0] <= lo[0]) continue;
+    box = CellBox{lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]};
     suction_.present = true;
     suction_.slot = slot;
     suction_.layer = box;
-    suction_.axis = 2, suction_.sign = 1;
+    suction_.axis = axis, suction_.sign = sign;
     suction_.area_m2 = double(box.count()) * scene_.lattice.dx_m * scene_.lattice.dx_m;
+    suction_.alpha = scene_.suction.alpha;
+    suction_.bucket_area_m2 = M_PI * scene_.suction.bucket_radius_m * scene_.suction.bucket_radius_m;
   }
   sim_->add_observer(0, [this](const StepView& v) { sample(v); });
   StepView v0{*sim_, sim_->step_count(), sim_->time_s()};
@@ -199,6 +212,7 @@ void Session::sample(const StepView& v) {
   s.suction_m_s.push_back(float(u));
   if (!std::isfinite(r.kinetic_energy_J) || !std::isfinite(r.mass_kg)) {
     error_ = fmt::format("step {}: the fluid state is no longer finite (paused)", v.step);
+    error_code_ = 3;
     sim_->control().pause();
   }
 }
@@ -222,12 +236,14 @@ void Session::publish() {
   s.precision = to_string(precision_);
   if (s.device.empty()) s.device = device_name(backend_);
   s.error = error_;
+  s.error_code = error_code_;
   s.body_acceleration = sim_->scene().fluid.body_acceleration_m_s2;
   s.series = series_;
   s.changes = sim_->applied_changes();
   s.outflow_m3_s = series_.outflow_l_min.empty() ? kNaN : measure_outflow();
   s.suction_m_s = series_.suction_m_s.empty() ? kNaN : series_.suction_m_s.back();
   if (suction_.present) {
+    s.suction_target_m_s = sim_->suction_target();
     const BoundarySlot& b = f.boundary(suction_.slot);
     s.suction_m_s = suction_.sign * double(suction_.axis == 2 ? b.uz : suction_.axis == 1 ? b.uy : b.ux) *
                     L.velocity_scale();
@@ -325,6 +341,7 @@ void Session::loop() {
       }
     } catch (const CaissonError& e) {
       error_ = e.what();
+      error_code_ = e.exit_code();
       spdlog::error("{}", e.what());
     }
     // Snapshots at up to 60 Hz, but never more than a fifth of the solver's time.

@@ -17,7 +17,8 @@ namespace fs = std::filesystem;
 namespace {
 const std::string kDemo = std::string(CAISSON_SOURCE_DIR) + "/data/scenes/demo.toml";
 constexpr long long kStep = 40, kSteps = 140;
-constexpr double kU0 = 5.61e-3, kU1 = 11.22e-3;  // the demo's suction (C3), then doubled
+// the demo's suction (C3: Q = 4.2 L/min, alpha 0.63), then doubled
+const double kU0 = load_scene(kDemo).suction.velocity_m_s, kU1 = 2 * kU0;
 
 struct Outcome {
   gui::Series series;
@@ -56,26 +57,33 @@ Outcome run(const std::vector<std::string>& sets, const std::string& name, int i
 TEST(GuiSession, ScriptedSuctionChangeShowsInTheOutflowFromStepK) {
   const std::string k = std::to_string(kStep);
   Outcome base = run({"output.every_steps=1@0"}, "base");
-  Outcome steered = run({"output.every_steps=1@0", fmt::format("suction.velocity_m_s={}@{}", kU1, k)}, "steered");
+  Outcome steered = run({"output.every_steps=1@0", fmt::format("suction.velocity_m_s={:.17g}@{}", kU1, k)}, "steered");
   // one sample per step: index = step
   ASSERT_EQ(base.series.outflow_l_min.size(), size_t(kSteps + 1));
   ASSERT_EQ(steered.series.outflow_l_min.size(), size_t(kSteps + 1));
   const auto& qb = base.series.outflow_l_min;
   const auto& qs = steered.series.outflow_l_min;
+  const auto& ub = base.series.suction_m_s;
   const auto& us = steered.series.suction_m_s;
+  // (the demo ramps its suction up over 0.5 s: the steered target doubles the ramped value from step k on)
   for (long long s = 0; s <= kStep; ++s) {
     EXPECT_EQ(qs[s], qb[s]) << "the outflow changed before the change, at step " << s;
-    EXPECT_NEAR(us[s], kU0, 1e-9) << s;
+    EXPECT_EQ(us[s], ub[s]) << s;
   }
   for (long long s = kStep + 1; s <= kSteps; ++s) {
     EXPECT_GT(qs[s], qb[s] * 1.05) << "the outflow did not follow the doubled suction at step " << s;
-    EXPECT_NEAR(us[s], kU1, 1e-9) << s;
+    EXPECT_NEAR(us[s] / ub[s], kU1 / kU0, 1e-6) << s;
   }
-  // Once the fluid has followed (100 steps on), the measured outflow is the prescribed one within 15 %, and
-  // doubling the suction doubled it within 15 %.
-  const double area = 0.0505 * 0.006, q1 = kU1 * area * 60000.0;
-  EXPECT_NEAR(qs[kSteps] / q1, 1.0, 0.15) << "measured " << qs[kSteps] << " L/min, prescribed " << q1;
-  EXPECT_NEAR(qs[kSteps] / qb[kSteps], 2.0, 0.3);
+  // Once the fluid has followed (100 steps on), the measured outflow is the prescribed one within 15 %.
+  const double area = 33 * 4 * 1.5e-3 * 1.5e-3;  // the patch: 33 x 4 cells of 1.5 mm
+  for (const auto* o : {&base, &steered}) {
+    const double q = o->series.outflow_l_min[kSteps], q_set = o->series.suction_m_s[kSteps] * area * 60000.0;
+    EXPECT_NEAR(q / q_set, 1.0, 0.15) << "measured " << q << " L/min, prescribed " << q_set;
+    std::printf("%s: outflow at step %lld measured %.5g L/min, prescribed %.5g L/min (ratio %.4f)\n",
+                o == &base ? "base" : "steered", kSteps, q, q_set, q / q_set);
+  }
+  std::printf("outflow at steps k, k+1, k+10 (k = %lld): base %.6g %.6g %.6g, steered %.6g %.6g %.6g L/min\n", kStep,
+              qb[kStep], qb[kStep + 1], qb[kStep + 10], qs[kStep], qs[kStep + 1], qs[kStep + 10]);
 
   // steering.csv has the change at step k, in full precision
   std::ifstream in(fs::path(steered.dir) / "steering.csv");
