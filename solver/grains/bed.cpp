@@ -277,7 +277,7 @@ Spheres generate_bed(const Scene& scene, Backend backend, BedReport& rep,
     rep.first = settle(*dem, b.kinetic_energy_threshold, b.max_time_s);
     s = dem->state();
   }
-  say(fmt::format("bed: settled {} after {:.3g} s ({} steps), kinetic ratio {:.3g}", rep.first.settled ? "" : "(NOT)",
+  say(fmt::format("bed: {} after {:.3g} s ({} steps), kinetic ratio {:.3g}", rep.first.settled ? "at rest" : "NOT at rest",
                   rep.first.time, rep.first.steps, rep.first.kinetic_ratio));
 
   // 2. Cut the embedded wall boxes out, drop spheres above the domain, add the walls, settle again.
@@ -310,8 +310,8 @@ Spheres generate_bed(const Scene& scene, Backend backend, BedReport& rep,
     auto dem = DemSystem::create(c, s, backend);
     rep.second = settle(*dem, b.kinetic_energy_threshold, b.max_time_s);
     s = dem->state();
-    say(fmt::format("bed: settled {} after {:.3g} s ({} steps), kinetic ratio {:.3g}",
-                    rep.second.settled ? "" : "(NOT)", rep.second.time, rep.second.steps, rep.second.kinetic_ratio));
+    say(fmt::format("bed: {} after {:.3g} s ({} steps), kinetic ratio {:.3g}",
+                    rep.second.settled ? "at rest" : "NOT at rest", rep.second.time, rep.second.steps, rep.second.kinetic_ratio));
   } else {
     rep.second = rep.first;
   }

@@ -68,6 +68,7 @@ struct ImpactResult { double restitution, contact_time; long long steps; };
 // Two spheres (radii r1, r2) approaching head-on at relative speed 2 v0, or one sphere onto the plane z = 0.
 ImpactResult head_on(const ValidateOptions& o, double r1, double r2, bool wall, double v0, double ratio) {
   DemConfig c = seed_config(ratio);
+  c.cell_size = 0.02;  // two spheres: a coarse grid
   Spheres s;
   const double gap0 = 0.2 * r1;
   if (wall) {
@@ -139,6 +140,7 @@ double oblique_psi_out(const ValidateOptions& o, double psi_in, double ratio, lo
   DemConfig c = seed_config(ratio);
   c.planes.push_back({Vec3{0, 0, 0}, Vec3{0, 0, 1}});
   c.lo = {-0.05, -0.05, -0.01};
+  c.cell_size = 0.02;
   const double R = 1.5e-3, vn = 0.2;
   Spheres s;
   s.add({0, 0, R * 1.05}, R, kRho, {psi_in * vn, 0, -vn});
@@ -236,6 +238,7 @@ ValidationResult validate_dem_incline(const ValidateOptions& o) {
     DemConfig c = seed_config(ratio);
     c.lo = {-0.05, -0.01, -0.05};  // it travels about 3 cm down the slope
     c.hi = {0.01, 0.01, 0.01};
+    c.cell_size = 0.01;
     const Vec3 n{-std::sin(th), 0, std::cos(th)}, down{-std::cos(th), 0, -std::sin(th)};  // down the slope
     c.planes.push_back({Vec3{}, n});
     c.gravity = {0, 0, -g};
