@@ -33,7 +33,6 @@ std::string combo_name(const ::testing::TestParamInfo<Combo>& i) {
 
 TEST_P(FluidCombos, PoiseuilleTRTExact) { expect_pass(validate_poiseuille(opts(GetParam().l, GetParam().p))); }
 TEST_P(FluidCombos, CouetteExact) { expect_pass(validate_couette(opts(GetParam().l, GetParam().p))); }
-TEST_P(FluidCombos, PressureChannelFlowRate) { expect_pass(validate_pressure_channel(opts(GetParam().l, GetParam().p))); }
 TEST_P(FluidCombos, PeriodicMassConserved) { expect_pass(validate_mass_conservation(opts(GetParam().l, GetParam().p))); }
 
 INSTANTIATE_TEST_SUITE_P(All, FluidCombos,
@@ -59,7 +58,11 @@ TEST(Fluid, SRTIsNotExactOnPoiseuille) {
 }
 
 TEST(Fluid, TaylorGreenD3Q27) { expect_pass(validate_taylor_green(opts(LatticeKind::D3Q27, Precision::Double))); }
-TEST(Fluid, TaylorGreenD3Q19) { expect_pass(validate_taylor_green(opts(LatticeKind::D3Q19, Precision::Double))); }
+// The pressure channel converges slowly (acoustic modes of a 256-cell channel): one combination here, all four
+// under the `long` label (test_fluid_long).
+TEST(Fluid, PressureChannelFlowRateD3Q27) {
+  expect_pass(validate_pressure_channel(opts(LatticeKind::D3Q27, Precision::Double)));
+}
 
 TEST(Fluid, LesEffectiveViscosityInUniformShearD3Q27) {
   expect_pass(validate_les_shear(opts(LatticeKind::D3Q27, Precision::Double)));

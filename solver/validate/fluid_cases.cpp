@@ -267,9 +267,10 @@ ValidationResult validate_taylor_green(const ValidateOptions& o) {
 
 ValidationResult validate_pressure_channel(const ValidateOptions& o) {
   ValidationResult r = begin("pressure-channel", o);
-  // Anti-bounce-back imposes the density with an error confined to about one cell at each end (measured:
-  // flux 2.8% high at L/H = 4, 1.5% at L/H = 8), so the channel is 16 widths long.
-  const int H = int(o.knob("resolution", 16)), Lx = int(o.knob("length_over_width", 16)) * H;
+  // Anti-bounce-back leaves a pressure error worth about two cells of channel length, whatever the width
+  // (measured with H = 16: flux 2.8% high at L = 64, 1.5% at 128, 0.84% at 256; H = 8, L = 128: 1.4%), so the
+  // channel is 256 cells long.
+  const int H = int(o.knob("resolution", 16)), Lx = int(o.knob("length_cells", 256));
   const double tau = o.knob("tau", 0.8), nu = (tau - 0.5) / 3;
   const double drho = o.knob("delta_rho", 2e-3);
   FluidSetup s = make_box_setup(Lx, H, 1, {false, false, true}, o.lattice);
@@ -303,7 +304,9 @@ ValidationResult validate_pressure_channel(const ValidateOptions& o) {
     solver->set_equilibrium(m0);
   }
   Timer t;
-  run_to_steady(*solver, 500, o.precision == Precision::Double ? 1e-11 : 3e-6, (long long)(30.0 * H * H / nu));
+  // a 1% check: 1e-9 relative change per 500 steps is converged far enough (the slowest acoustic modes of a
+  // long channel would need ~1e5 steps to reach 1e-11)
+  run_to_steady(*solver, 500, o.precision == Precision::Double ? 1e-9 : 3e-6, (long long)(15.0 * H * H / nu));
   solver->synchronize();
   double wall = t.seconds();
   const double rho_in = s.boundaries.slot[1].rho, rho_out = s.boundaries.slot[2].rho;
