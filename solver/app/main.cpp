@@ -91,6 +91,10 @@ int cmd_run(const RunArgs& a) {
   try {
     Simulation sim(scene, backend, precision);
     write_file(tmp / "scene.toml", scene_to_toml(scene));
+    write_file(tmp / "run_info.toml",
+               fmt::format("# how this run was made (read by caisson replay)\nprogram = \"caisson run\"\n"
+                           "backend = \"{}\"\nprecision = \"{}\"\ndevice = \"{}\"\n",
+                           to_string(backend), to_string(precision), device_name(backend)));
     std::ofstream mon(tmp / "monitors.csv");
     mon << monitor_header() << "\n" << monitor_csv(sim.monitors()) << "\n";
     std::ofstream steer(tmp / "steering.csv");

@@ -8,7 +8,8 @@ namespace caisson {
 
 namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-std::string csv_num(double v) { return std::isfinite(v) ? fmt::format("{:.9g}", v) : "nan"; }
+// 17 significant digits: a double read back is the same double, so replay compares bit for bit.
+std::string csv_num(double v) { return std::isfinite(v) ? fmt::format("{:.17g}", v) : "nan"; }
 }  // namespace
 
 std::string monitor_header() {
