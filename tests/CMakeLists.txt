@@ -38,10 +38,17 @@ set_tests_properties(cli_bad_scenes PROPERTIES LABELS unit)
 add_test(NAME cli_run_demo COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_run.sh $<TARGET_FILE:caisson>
          ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli_run_demo PROPERTIES LABELS unit)
+add_test(NAME cli_watchdog COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_watchdog.sh $<TARGET_FILE:caisson>
+         ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_watchdog PROPERTIES LABELS unit)
 
 # Steering log and replay (solver/sim/replay.hpp); the front-end's own tests when caisson-gui is built.
 caisson_test(test_replay unit gui/test_replay.cpp)
 target_compile_definitions(test_replay PRIVATE CAISSON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# Checkpoint and restart (solver/io/checkpoint.hpp): bit-for-bit continuation, fault while writing, bad files.
+caisson_test(test_checkpoint unit test_checkpoint.cpp)
+target_compile_definitions(test_checkpoint PRIVATE CAISSON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 if(CAISSON_HAVE_GUI)
   add_subdirectory(gui)
 endif()

@@ -1,5 +1,6 @@
 // The `caisson` command: puts the solver (and, when built, the Catalyst adaptor) together.
 #include <unistd.h>
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <ctime>
@@ -12,6 +13,7 @@
 #include "bench/bench.hpp"
 #include "bench/dem_bench.hpp"
 #include "grains/bed.hpp"
+#include "io/checkpoint.hpp"
 #include "core/error.hpp"
 #include "core/scene.hpp"
 #include "sim/replay.hpp"
@@ -34,12 +36,57 @@ struct RunArgs {
   bool force = false;
   std::vector<std::string> catalyst;  // Catalyst pipeline scripts
   long long catalyst_every = 0;       // 0: output.every_steps
+  long long checkpoint_every = 0;     // write RUN_DIR/checkpoints/step_<N>.h5 every N steps (0: never)
+  std::string restart;                // continue from this checkpoint
 };
+
+std::string read_text(const fs::path& p) {
+  std::ifstream i(p, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(i), std::istreambuf_iterator<char>());
+}
+
+// Writes RUN_DIR/checkpoints/step_<N>.h5 and keeps the last two; logs size and write time in checkpoints.log.
+void write_run_checkpoint(const Simulation& sim, const fs::path& run_dir) {
+  const fs::path dir = run_dir / "checkpoints";
+  fs::create_directories(dir);
+  Checkpoint c = make_checkpoint(sim);
+  c.monitors_csv = read_text(run_dir / "monitors.csv");
+  c.steering_csv = read_text(run_dir / "steering.csv");
+  const fs::path file = dir / fmt::format("step_{}.h5", sim.step_count());
+  const auto t0 = std::chrono::steady_clock::now();
+  write_checkpoint(file.string(), c);
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::ofstream(dir / "checkpoints.log", std::ios::app)
+      << fmt::format("step {} bytes {} write_s {:.4f}\n", sim.step_count(), fs::file_size(file), s);
+  std::vector<std::pair<long long, fs::path>> all;
+  for (auto& e : fs::directory_iterator(dir)) {
+    const std::string n = e.path().filename().string();
+    if (n.rfind("step_", 0) == 0 && e.path().extension() == ".h5") all.push_back({std::atoll(n.c_str() + 5), e.path()});
+  }
+  std::sort(all.begin(), all.end());
+  for (size_t k = 0; k + 2 < all.size(); ++k) fs::remove(all[k].second);
+}
 
 void write_file(const fs::path& p, const std::string& text) {
   std::ofstream o(p);
   if (!o) throw InputError(fmt::format("{}: cannot write", p.string()));
   o << text;
+}
+
+// The x-z plane through block row y of the fields (SI units), for diagnosing an instability.
+void write_diagnosis_slice(const Simulation& sim, int y, const fs::path& file) {
+  const MacroFields m = sim.fluid().macroscopic();
+  const LatticeScene& L = sim.scene().lattice;
+  std::ofstream o(file);
+  o << "# fields at step " << sim.step_count() << " in the x-z plane y = " << y << " (cell row), SI units\n";
+  o << "x_m,z_m,pressure_Pa,ux_m_s,uy_m_s,uz_m_s\n";
+  for (int z = 0; z < m.g.nz; ++z)
+    for (int x = 0; x < m.g.nx; ++x) {
+      index_t i = m.g.index(x, y, z);
+      o << fmt::format("{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g}\n", (x + 0.5) * L.dx_m, (z + 0.5) * L.dx_m,
+                       (m.rho[i] - 1.0) / 3.0 * L.pressure_scale(), m.ux[i] * L.velocity_scale(),
+                       m.uy[i] * L.velocity_scale(), m.uz[i] * L.velocity_scale());
+    }
 }
 
 class Progress {
@@ -77,6 +124,17 @@ int cmd_run(const RunArgs& a) {
   Backend backend = parse_backend(a.backend);
   Precision precision = parse_precision(a.precision);
   require_backend(backend);
+  if (a.checkpoint_every < 0) throw InputError("--checkpoint-every: must be 0 (never) or more");
+  if ((a.checkpoint_every > 0 || !a.restart.empty()) && !checkpoint_available())
+    throw CapabilityError("--checkpoint-every/--restart: this caisson was built without HDF5 (install libhdf5-dev "
+                          "and reconfigure)");
+  Checkpoint restart;  // read before anything is written: a bad checkpoint leaves no run directory behind
+  if (!a.restart.empty()) {
+    restart = read_checkpoint(a.restart, scene, precision);
+    if (restart.state.time_step >= scene.total_steps())
+      throw InputError(fmt::format("{}: the checkpoint is at step {}; --steps names the end step and must be "
+                                   "larger", a.restart, restart.state.time_step));
+  }
 
   // The run directory is written under a temporary name and moved into place at the end, so an existing
   // run is never overwritten without --force and a failed start leaves nothing half-written.
@@ -90,16 +148,18 @@ int cmd_run(const RunArgs& a) {
   fs::create_directories(tmp);
   try {
     Simulation sim(scene, backend, precision);
+    if (!a.restart.empty()) sim.import_state(restart.state);
     write_file(tmp / "scene.toml", scene_to_toml(scene));
     write_file(tmp / "run_info.toml",
                fmt::format("# how this run was made (read by caisson replay)\nprogram = \"caisson run\"\n"
                            "backend = \"{}\"\nprecision = \"{}\"\ndevice = \"{}\"\n",
                            to_string(backend), to_string(precision), device_name(backend)));
     std::ofstream mon(tmp / "monitors.csv");
-    mon << monitor_header() << "\n" << monitor_csv(sim.monitors()) << "\n";
+    if (!a.restart.empty()) mon << restart.monitors_csv;  // the rows so far, continued below
+    else mon << monitor_header() << "\n" << monitor_csv(sim.monitors()) << "\n";
     std::ofstream steer(tmp / "steering.csv");
-    steer << "step,key,value\n";
-    size_t logged = 0;
+    steer << (a.restart.empty() ? std::string("step,key,value\n") : restart.steering_csv);
+    size_t logged = sim.applied_changes().size();
     sim.add_observer(0, [&](const StepView& v) {
       mon << monitor_csv(v.sim.monitors()) << "\n";
       mon.flush();
@@ -139,10 +199,31 @@ int cmd_run(const RunArgs& a) {
                  device_name(backend), to_string(precision));
     Progress bar(total, cells);
     while (sim.step_count() < total && insitu_error.empty()) {
-      sim.step();
+      try {
+        sim.step();
+      } catch (const InstabilityError& e) {
+        // The watchdog fired: keep every output so far (and the checkpoints), add a slice of the fields through
+        // the offending cell for diagnosis, and exit 3.
+        const auto& al = sim.alarm();
+        fs::path snap = tmp / fmt::format("diagnosis_step{}.csv", al.step);
+        write_diagnosis_slice(sim, al.y, snap);
+        mon.close();
+        steer.close();
+        finish_insitu();
+        if (fs::exists(out)) fs::remove_all(out);
+        fs::rename(tmp, out);
+        fmt::print(stderr, "caisson: {}\ncaisson: the run stopped; its outputs so far and {} are in {}\n", e.what(),
+                   snap.filename().string(), out.string());
+        return 3;
+      }
       for (; logged < sim.applied_changes().size(); ++logged) {
         auto& c = sim.applied_changes()[logged];
         steer << fmt::format("{},{},{:.17g}\n", c.step, c.key, c.value);
+      }
+      if (a.checkpoint_every > 0 && sim.step_count() % a.checkpoint_every == 0) {
+        mon.flush();
+        steer.flush();
+        write_run_checkpoint(sim, tmp);
       }
       bar.update(sim.step_count());
     }
@@ -260,6 +341,9 @@ int main(int argc, char** argv) {
   run->add_option("--catalyst", ra.catalyst, "ParaView Catalyst pipeline script (repeatable)")
       ->allow_extra_args(false);
   run->add_option("--catalyst-every", ra.catalyst_every, "call the pipelines every N steps (default output.every_steps)");
+  run->add_option("--checkpoint-every", ra.checkpoint_every,
+                  "write RUN_DIR/checkpoints/step_<N>.h5 every N steps, keeping the last two (HDF5)");
+  run->add_option("--restart", ra.restart, "continue from this checkpoint to --steps (the end step)");
 
   std::string info_scene, info_backend = "cpu", info_precision = "double";
   std::vector<std::string> info_sets;

@@ -295,6 +295,17 @@ Scene build(const toml::table& root, const std::string& file) {
   if (fmag > 1e-2)
     r.fail("fluid.body_acceleration_m_s2", fmt::format("lattice force {:.3g} is too large for the LBM; refine dt", fmag));
 
+  WatchdogSpec& w = s.watchdog;
+  w.enabled = r.get_bool("watchdog.enabled", true);
+  w.every_steps = r.get_int("watchdog.every_steps", 100);
+  if (w.every_steps < 1) r.fail("watchdog.every_steps", "must be at least 1");
+  w.max_mach = r.get_double("watchdog.max_mach", 0.1);
+  require_positive(r, "watchdog.max_mach", w.max_mach);
+  w.density_min = r.get_double("watchdog.density_min", 0.9);
+  w.density_max = r.get_double("watchdog.density_max", 1.1);
+  if (!(w.density_min < 1.0 && w.density_max > 1.0))
+    r.fail("watchdog", "density_min must be below 1 and density_max above 1 (lattice density, rho0 = 1)");
+
   s.steps = r.get_int("run.steps", 0);
   s.time_s = r.get_double("run.time_s", 0.0);
   if (s.steps < 0) r.fail("run.steps", "must not be negative");

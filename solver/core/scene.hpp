@@ -43,6 +43,14 @@ struct SuctionSpec {
   double flow_rate_from_velocity(double u) const;
 };
 
+// Instability watchdog (checked every every_steps by one reduction over the fluid).
+struct WatchdogSpec {
+  bool enabled = true;
+  long long every_steps = 100;
+  double max_mach = 0.1;
+  double density_min = 0.9, density_max = 1.1;  // lattice density (rho0 = 1)
+};
+
 struct ObstacleBox {  // an axis-aligned no-slip box inside the fluid
   Vec3 min_m, max_m;
 };
@@ -94,6 +102,7 @@ struct Scene {
   std::vector<BoundarySpec> boundaries;  // faces not named and not periodic are no-slip
   std::vector<ObstacleBox> obstacles;
   SuctionSpec suction;
+  WatchdogSpec watchdog;
   ParticleSpec particles;  // [particles], [dem], [bed] (core/scene_particles.hpp)
 
   // [run] and [output]

@@ -32,6 +32,7 @@ class FluidSolver {
   virtual FluidSums sums() const = 0;                  // over all fluid cells
   virtual FluidSums sums(const CellBox& box) const = 0;
   virtual Force3 boundary_force(int slot) const = 0;   // force of the fluid on a boundary slot (lattice)
+  virtual WatchStats watch() const = 0;                // worst cells, for the instability watchdog
 
   // Raw state, for checkpoints and tests: populations (shifted, in the AA layout of the current parity).
   virtual std::vector<double> populations() const = 0;

@@ -73,6 +73,11 @@ class FluidSolverT final : public FluidSolver {
     return Exec::template reduce<Force3>(n_, BoundaryForce<L, T>{f_.data(), flags_.data(), g_, n_, int(t_ & 1), bt_, slot});
   }
 
+  WatchStats watch() const override {
+    return Exec::template reduce<WatchStats>(
+        n_, WatchCheck<L, T>{f_.data(), flags_.data(), g_, n_, int(t_ & 1), bt_, params_.fx, params_.fy, params_.fz});
+  }
+
   std::vector<double> populations() const override {
     std::vector<T> h;
     f_.download(h);

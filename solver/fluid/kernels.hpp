@@ -325,6 +325,58 @@ struct SumRegion {
   }
 };
 
+// Watchdog: the worst cells of the fluid, found by one cheap reduction (every k steps).
+struct WatchStats {
+  double nonfinite = 0;                // number of cells with a NaN or Inf moment
+  index_t first_nonfinite = -1;        // the lowest such cell index
+  double max_speed = 0;
+  index_t max_speed_cell = -1;
+  double rho_min = 1e300, rho_max = -1e300;
+  index_t rho_min_cell = -1, rho_max_cell = -1;
+  CAISSON_HD WatchStats& operator+=(const WatchStats& o) {
+    nonfinite += o.nonfinite;
+    if (o.first_nonfinite >= 0 && (first_nonfinite < 0 || o.first_nonfinite < first_nonfinite))
+      first_nonfinite = o.first_nonfinite;
+    if (o.max_speed > max_speed || (o.max_speed == max_speed && o.max_speed_cell >= 0 && o.max_speed_cell < max_speed_cell)) {
+      max_speed = o.max_speed; max_speed_cell = o.max_speed_cell;
+    }
+    if (o.rho_min < rho_min) { rho_min = o.rho_min; rho_min_cell = o.rho_min_cell; }
+    if (o.rho_max > rho_max) { rho_max = o.rho_max; rho_max_cell = o.rho_max_cell; }
+    return *this;
+  }
+};
+
+template <class L, class T>
+struct WatchCheck {
+  using R = typename Arith<T>::type;
+  const T* f;
+  const std::uint8_t* flags;
+  BlockGeometry g;
+  index_t n;
+  int odd;
+  BoundaryTable bt;
+  R fx, fy, fz;
+  CAISSON_HD WatchStats operator()(index_t i) const {
+    WatchStats s;
+    const std::uint8_t fl = flags[i];
+    if (cell::type(fl) != cell::Fluid) return s;
+    R fq[L::Q];
+    load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
+    R r, ux, uy, uz;
+    moments<L, R>(fq, fx, fy, fz, r, ux, uy, uz);
+    const double u = sqrt(double(ux) * ux + double(uy) * uy + double(uz) * uz);
+    if (!(u == u) || !(r == r) || u > 1e300 || double(r) > 1e300 || double(r) < -1e300) {  // NaN or Inf
+      s.nonfinite = 1;
+      s.first_nonfinite = i;
+      return s;
+    }
+    s.max_speed = u; s.max_speed_cell = i;
+    s.rho_min = s.rho_max = r;
+    s.rho_min_cell = s.rho_max_cell = i;
+    return s;
+  }
+};
+
 struct Force3 {
   double x = 0, y = 0, z = 0;
   CAISSON_HD Force3& operator+=(const Force3& o) { x += o.x; y += o.y; z += o.z; return *this; }

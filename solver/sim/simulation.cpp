@@ -78,8 +78,35 @@ void Simulation::step() {
   if (scene_.suction.enabled && scene_.suction.ramp_s > 0 && time_s() <= scene_.suction.ramp_s) update_suction();
   fluid_->step();
   const long long s = step_count();
+  if (scene_.watchdog.enabled && s % scene_.watchdog.every_steps == 0) check_stability();
   for (auto& o : observers_)
     if (s % (o.every > 0 ? o.every : output_every_) == 0) o.f(StepView{*this, s, time_s()});
+}
+
+void Simulation::check_stability() {
+  const WatchdogSpec& w = scene_.watchdog;
+  const WatchStats st = fluid_->watch();
+  const BlockGeometry& g = fluid_->geometry();
+  const LatticeScene& L = scene_.lattice;
+  auto describe = [&](index_t cell, const std::string& what) {
+    Alarm a;
+    a.step = step_count();
+    g.coords(cell, a.x, a.y, a.z);
+    a.what = fmt::format("step {}: cell ({}, {}, {}) at ({:.4g}, {:.4g}, {:.4g}) m: {}", a.step, a.x, a.y, a.z,
+                         (a.x + 0.5) * L.dx_m, (a.y + 0.5) * L.dx_m, (a.z + 0.5) * L.dx_m, what);
+    alarm_ = a;
+    throw InstabilityError("numerical instability: " + a.what);
+  };
+  if (st.nonfinite > 0)
+    describe(st.first_nonfinite, fmt::format("density or velocity is not finite ({} cells)", st.nonfinite));
+  const double mach = st.max_speed * std::sqrt(3.0);
+  if (mach > w.max_mach)
+    describe(st.max_speed_cell, fmt::format("Mach {:.4g} above {:.4g} (speed {:.4g} m/s)", mach, w.max_mach,
+                                            st.max_speed * L.velocity_scale()));
+  if (st.rho_min < w.density_min)
+    describe(st.rho_min_cell, fmt::format("density {:.6g} below {:.6g}", st.rho_min, w.density_min));
+  if (st.rho_max > w.density_max)
+    describe(st.rho_max_cell, fmt::format("density {:.6g} above {:.6g}", st.rho_max, w.density_max));
 }
 
 void Simulation::run(long long steps) {
@@ -87,6 +114,42 @@ void Simulation::run(long long steps) {
 }
 
 void Simulation::add_observer(long long every, Observer f) { observers_.push_back({every, std::move(f)}); }
+
+SimState Simulation::export_state() const {
+  SimState s;
+  s.time_step = fluid_->time_step();
+  s.populations = fluid_->populations();
+  s.suction_target_m_s = scene_.suction.velocity_m_s;
+  s.suction_now_m_s = suction_now_;
+  s.body_acceleration_m_s2 = scene_.fluid.body_acceleration_m_s2;
+  s.output_every = output_every_;
+  for (int k = 0; k < BoundaryTable::kSlots; ++k) s.slots.push_back(fluid_->boundary(k));
+  s.applied = applied_;
+  return s;
+}
+
+void Simulation::import_state(const SimState& s) {
+  const size_t n = fluid_->populations().size();
+  if (s.populations.size() != n)
+    throw InputError(fmt::format("checkpoint: {} populations, this scene needs {}", s.populations.size(), n));
+  if (s.slots.size() != size_t(BoundaryTable::kSlots))
+    throw InputError(fmt::format("checkpoint: {} boundary slots, expected {}", s.slots.size(), BoundaryTable::kSlots));
+  if (s.output_every < 1 || s.time_step < 0) throw InputError("checkpoint: bad output cadence or time step");
+  fluid_->set_populations(s.populations, s.time_step);
+  scene_.suction.velocity_m_s = s.suction_target_m_s;
+  suction_now_ = s.suction_now_m_s;
+  output_every_ = s.output_every;
+  for (int k = 0; k < BoundaryTable::kSlots; ++k) fluid_->set_boundary(k, s.slots[k]);
+  applied_ = s.applied;
+  // The body force as apply_setting() left it (the constructor's value when it was never steered).
+  scene_.fluid.body_acceleration_m_s2 = s.body_acceleration_m_s2;
+  for (const AppliedChange& c : applied_)
+    if (c.key.rfind("fluid.body_acceleration_m_s2.", 0) == 0) {
+      const LatticeScene& L = scene_.lattice;
+      fluid_->set_body_force((L.dt_s * L.dt_s / L.dx_m) * scene_.fluid.body_acceleration_m_s2);
+      break;
+    }
+}
 
 MonitorRow Simulation::monitors() const {
   MonitorRow r{};

@@ -31,6 +31,18 @@ struct MonitorRow {  // one row of monitors.csv, SI units (NaN where the scene h
 std::string monitor_header();
 std::string monitor_csv(const MonitorRow& r);
 
+// The full state of a Simulation, for checkpoints (io/checkpoint.hpp): importing it into a Simulation built
+// from the same scene, backend and precision continues the run bit for bit.
+struct SimState {
+  long long time_step = 0;
+  std::vector<double> populations;  // FluidSolver::populations() (AA layout of the current parity)
+  double suction_target_m_s = 0, suction_now_m_s = 0;
+  Vec3 body_acceleration_m_s2;
+  long long output_every = 0;
+  std::vector<BoundarySlot> slots;  // every boundary slot of the fluid solver
+  std::vector<AppliedChange> applied;
+};
+
 class Simulation {
  public:
   Simulation(const Scene& scene, Backend backend, Precision precision);
@@ -54,9 +66,23 @@ class Simulation {
 
   // Applies one setting now (used at step boundaries); throws InputError for unknown keys.
   void apply_setting(const std::string& key, double value);
+  // Instability watchdog (scene [watchdog]): checked every k steps inside step(); when it fires, step()
+  // throws InstabilityError (exit 3) with the step, the cell and the value, and alarm() keeps the details.
+  struct Alarm {
+    long long step = -1;
+    int x = 0, y = 0, z = 0;     // block coordinates of the cell
+    std::string what;            // one line
+  };
+  const Alarm& alarm() const { return alarm_; }
+  void check_stability();
+
   // The suction velocity in force now (after the ramp) and its target, m/s.
   double suction_velocity() const { return suction_now_; }
   double suction_target() const { return scene_.suction.velocity_m_s; }
+
+  // Checkpoint/restart: the whole state; import throws InputError when it does not fit this simulation.
+  SimState export_state() const;
+  void import_state(const SimState& s);
 
  private:
   Scene scene_;
@@ -67,6 +93,7 @@ class Simulation {
   std::vector<Obs> observers_;
   long long output_every_;
   double suction_now_ = 0.0;
+  Alarm alarm_;
   void update_suction();
 };
 
