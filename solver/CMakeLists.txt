@@ -14,6 +14,7 @@ add_library(caisson_solver
   backend/bandwidth_cpu.cpp
   sim/simulation.cpp
   sim/replay.cpp
+  io/checkpoint.cpp
   validate/registry.cpp
   validate/result.cpp
   validate/fluid_cases.cpp
@@ -26,6 +27,16 @@ target_compile_definitions(caisson_solver PRIVATE
 target_include_directories(caisson_solver PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(caisson_solver PUBLIC OpenMP::OpenMP_CXX caisson::fmt caisson::tomlpp)
 target_compile_options(caisson_solver PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra>)
+# Checkpoints (io/checkpoint.cpp) need HDF5's C library; without it --checkpoint-every/--restart exit 4.
+find_package(HDF5 COMPONENTS C)
+if(HDF5_FOUND)
+  target_compile_definitions(caisson_solver PUBLIC CAISSON_HAVE_HDF5=1)
+  target_include_directories(caisson_solver PRIVATE ${HDF5_INCLUDE_DIRS})
+  target_link_libraries(caisson_solver PRIVATE ${HDF5_C_LIBRARIES})
+  message(STATUS "Caisson: checkpoints with HDF5 ${HDF5_VERSION}")
+else()
+  message(STATUS "Caisson: HDF5 not found, checkpoints disabled")
+endif()
 if(CAISSON_NATIVE)
   target_compile_options(caisson_solver PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-march=native>)
 endif()
