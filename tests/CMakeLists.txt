@@ -46,12 +46,15 @@ set_tests_properties(cli_watchdog PROPERTIES LABELS unit)
 caisson_test(test_replay unit gui/test_replay.cpp)
 target_compile_definitions(test_replay PRIVATE CAISSON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
-# Checkpoint and restart (solver/io/checkpoint.hpp): bit-for-bit continuation, fault while writing, bad files.
-caisson_test(test_checkpoint unit test_checkpoint.cpp)
-target_compile_definitions(test_checkpoint PRIVATE CAISSON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-add_test(NAME cli_checkpoint COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_checkpoint.sh $<TARGET_FILE:caisson>
-         ${PROJECT_SOURCE_DIR})
-set_tests_properties(cli_checkpoint PROPERTIES LABELS unit)
+find_package(HDF5 COMPONENTS C QUIET)  # the same test solver/ makes: checkpoints exist only with HDF5
+if(HDF5_FOUND)
+  # Checkpoint and restart (solver/io/checkpoint.hpp): bit-for-bit continuation, fault while writing, bad files.
+  caisson_test(test_checkpoint unit test_checkpoint.cpp)
+  target_compile_definitions(test_checkpoint PRIVATE CAISSON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  add_test(NAME cli_checkpoint COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_checkpoint.sh $<TARGET_FILE:caisson>
+           ${PROJECT_SOURCE_DIR})
+  set_tests_properties(cli_checkpoint PROPERTIES LABELS unit)
+endif()
 if(CAISSON_HAVE_GUI)
   add_subdirectory(gui)
 endif()

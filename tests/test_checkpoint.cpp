@@ -94,7 +94,7 @@ void expect_bitwise(const Outcome& a, const Outcome& b) {
 class Restart : public ::testing::TestWithParam<std::tuple<const char*, Precision>> {};
 
 TEST_P(Restart, ContinuesBitForBit) {
-  if (!checkpoint_available()) GTEST_SKIP() << "built without HDF5";
+  ASSERT_TRUE(checkpoint_available()) << "this test is built only with HDF5";
   auto [name, p] = GetParam();
   Scene sc = scene(name);
   fs::path dir = tmpdir(fmt::format("{}-{}", name, to_string(p)));
@@ -111,7 +111,7 @@ INSTANTIATE_TEST_SUITE_P(Scenes, Restart,
                          });
 
 TEST(Checkpoint, FaultWhileWritingKeepsThePreviousOne) {
-  if (!checkpoint_available()) GTEST_SKIP() << "built without HDF5";
+  ASSERT_TRUE(checkpoint_available()) << "this test is built only with HDF5";
   Scene sc = scene("demo");
   fs::path dir = tmpdir("fault");
   const std::string file = (dir / "step.h5").string();
@@ -142,7 +142,7 @@ TEST(Checkpoint, FaultWhileWritingKeepsThePreviousOne) {
 }
 
 TEST(Checkpoint, RefusesAnotherSceneOrPrecisionOrATruncatedFile) {
-  if (!checkpoint_available()) GTEST_SKIP() << "built without HDF5";
+  ASSERT_TRUE(checkpoint_available()) << "this test is built only with HDF5";
   Scene demo = scene("demo"), pois = scene("poiseuille");
   fs::path dir = tmpdir("refuse");
   const std::string file = (dir / "step.h5").string();

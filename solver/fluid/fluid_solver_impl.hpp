@@ -56,8 +56,7 @@ class FluidSolverT final : public FluidSolver {
 
   MacroFields macroscopic() const override {
     Buffer<double, Exec> rho(n_), ux(n_), uy(n_), uz(n_);
-    Exec::for_each(n_, Macroscopic<L, T>{f_.data(), flags_.data(), g_, n_, int(t_ & 1), bt_, params_.fx, params_.fy,
-                                         params_.fz, rho.data(), ux.data(), uy.data(), uz.data()});
+    Exec::for_each(n_, Macroscopic<L, T>{view(), rho.data(), ux.data(), uy.data(), uz.data()});
     MacroFields m;
     m.g = g_;
     rho.download(m.rho); ux.download(m.ux); uy.download(m.uy); uz.download(m.uz);
@@ -65,17 +64,14 @@ class FluidSolverT final : public FluidSolver {
   }
   FluidSums sums() const override { return sums(CellBox{0, 0, 0, g_.nx, g_.ny, g_.nz}); }
   FluidSums sums(const CellBox& box) const override {
-    return Exec::template reduce<FluidSums>(
-        box.count(), SumRegion<L, T>{f_.data(), flags_.data(), g_, n_, int(t_ & 1), bt_, params_.fx, params_.fy,
-                                     params_.fz, box});
+    return Exec::template reduce<FluidSums>(box.count(), SumRegion<L, T>{view(), box});
   }
   Force3 boundary_force(int slot) const override {
-    return Exec::template reduce<Force3>(n_, BoundaryForce<L, T>{f_.data(), flags_.data(), g_, n_, int(t_ & 1), bt_, slot});
+    return Exec::template reduce<Force3>(n_, BoundaryForce<L, T>{view(), slot});
   }
 
   WatchStats watch() const override {
-    return Exec::template reduce<WatchStats>(
-        n_, WatchCheck<L, T>{f_.data(), flags_.data(), g_, n_, int(t_ & 1), bt_, params_.fx, params_.fy, params_.fz});
+    return Exec::template reduce<WatchStats>(n_, WatchCheck<L, T>{view()});
   }
 
   std::vector<double> populations() const override {
@@ -114,6 +110,9 @@ class FluidSolverT final : public FluidSolver {
   }
 
  private:
+  FluidView<L, T> view() const {
+    return FluidView<L, T>{f_.data(), flags_.data(), g_, n_, int(t_ & 1), bt_, params_.fx, params_.fy, params_.fz};
+  }
   template <bool LES>
   void launch(int odd) {
     if (has_force_)

@@ -139,6 +139,26 @@ CAISSON_UNROLL
   uz = (jz + R(0.5) * fz) * inv;
 }
 
+// Read-only access to the populations of the current step with the boundaries applied: what every
+// diagnostic kernel (fields, sums, watchdog, wall forces) starts from.
+template <class L, class T>
+struct FluidView {
+  using R = typename Arith<T>::type;
+  const T* f;
+  const std::uint8_t* flags;
+  BlockGeometry g;
+  index_t n;
+  int odd;
+  BoundaryTable bt;
+  R fx, fy, fz;
+  CAISSON_HD bool is_fluid(index_t i) const { return cell::type(flags[i]) == cell::Fluid; }
+  CAISSON_HD void load(index_t i, R* fq) const { load_populations<L, T, R>(f, flags, g, n, i, flags[i], odd, bt, fq); }
+  // post(x, q) of the previous step: the population q that left cell i
+  CAISSON_HD double post(index_t i, int q) const {
+    return odd ? double(f[L::opposite(q) * n + i]) : double(f[q * n + i + g.offset(L::cx(q), L::cy(q), L::cz(q))]);
+  }
+};
+
 // TRT (or SRT) collision with Guo forcing and optional Smagorinsky LES, in place on fq.
 template <class L, class R, bool LES, bool FORCE>
 CAISSON_HD CAISSON_FORCEINLINE void collide_trt(R* fq, const CollisionParams<R>& p) {
@@ -246,24 +266,17 @@ struct InitEquilibrium {
 template <class L, class T>
 struct Macroscopic {
   using R = typename Arith<T>::type;
-  const T* f;
-  const std::uint8_t* flags;
-  BlockGeometry g;
-  index_t n;
-  int odd;
-  BoundaryTable bt;
-  R fx, fy, fz;
+  FluidView<L, T> v;
   double* rho;
   double* ux;
   double* uy;
   double* uz;
   CAISSON_HD void operator()(index_t i) const {
-    const std::uint8_t fl = flags[i];
-    if (cell::type(fl) != cell::Fluid) { rho[i] = 1; ux[i] = uy[i] = uz[i] = 0; return; }
+    if (!v.is_fluid(i)) { rho[i] = 1; ux[i] = uy[i] = uz[i] = 0; return; }
     R fq[L::Q];
-    load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
+    v.load(i, fq);
     R r, a, b, c;
-    moments<L, R>(fq, fx, fy, fz, r, a, b, c);
+    moments<L, R>(fq, v.fx, v.fy, v.fz, r, a, b, c);
     rho[i] = r; ux[i] = a; uy[i] = b; uz[i] = c;
   }
 };
@@ -293,28 +306,21 @@ struct CellBox {
 template <class L, class T>
 struct SumRegion {
   using R = typename Arith<T>::type;
-  const T* f;
-  const std::uint8_t* flags;
-  BlockGeometry g;
-  index_t n;
-  int odd;
-  BoundaryTable bt;
-  R fx, fy, fz;
+  FluidView<L, T> v;
   CellBox box;
   CAISSON_HD FluidSums operator()(index_t k) const {
     FluidSums s;
     int x, y, z;
     box.coords(k, x, y, z);
-    const index_t i = g.index(x, y, z);
-    const std::uint8_t fl = flags[i];
-    if (cell::type(fl) != cell::Fluid) return s;
+    const index_t i = v.g.index(x, y, z);
+    if (!v.is_fluid(i)) return s;
     R fq[L::Q];
-    load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
+    v.load(i, fq);
     // Mass from the exact sum of the stored (shifted) populations, so that conservation is seen to round-off.
     double drho = 0;
     for (int q = 0; q < L::Q; ++q) drho += double(fq[q]);
     R r, ux, uy, uz;
-    moments<L, R>(fq, fx, fy, fz, r, ux, uy, uz);
+    moments<L, R>(fq, v.fx, v.fy, v.fz, r, ux, uy, uz);
     s.mass = 1.0 + drho;
     s.mx = double(r) * ux; s.my = double(r) * uy; s.mz = double(r) * uz;
     const double u2 = double(ux) * ux + double(uy) * uy + double(uz) * uz;
@@ -349,21 +355,14 @@ struct WatchStats {
 template <class L, class T>
 struct WatchCheck {
   using R = typename Arith<T>::type;
-  const T* f;
-  const std::uint8_t* flags;
-  BlockGeometry g;
-  index_t n;
-  int odd;
-  BoundaryTable bt;
-  R fx, fy, fz;
+  FluidView<L, T> v;
   CAISSON_HD WatchStats operator()(index_t i) const {
     WatchStats s;
-    const std::uint8_t fl = flags[i];
-    if (cell::type(fl) != cell::Fluid) return s;
+    if (!v.is_fluid(i)) return s;
     R fq[L::Q];
-    load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
+    v.load(i, fq);
     R r, ux, uy, uz;
-    moments<L, R>(fq, fx, fy, fz, r, ux, uy, uz);
+    moments<L, R>(fq, v.fx, v.fy, v.fz, r, ux, uy, uz);
     const double u = sqrt(double(ux) * ux + double(uy) * uy + double(uz) * uz);
     if (!(u == u) || !(r == r) || u > 1e300 || double(r) > 1e300 || double(r) < -1e300) {  // NaN or Inf
       s.nonfinite = 1;
@@ -387,28 +386,20 @@ struct Force3 {
 template <class L, class T>
 struct BoundaryForce {
   using R = typename Arith<T>::type;
-  const T* f;
-  const std::uint8_t* flags;
-  BlockGeometry g;
-  index_t n;
-  int odd;
-  BoundaryTable bt;
+  FluidView<L, T> v;
   int slot;
   CAISSON_HD Force3 operator()(index_t i) const {
     Force3 F;
-    const std::uint8_t fl = flags[i];
-    if (cell::type(fl) != cell::Fluid || !(fl & cell::kNearBoundary)) return F;
+    if (!v.is_fluid(i) || !(v.flags[i] & cell::kNearBoundary)) return F;
     R fq[L::Q];
-    load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
+    v.load(i, fq);
     for (int q = 1; q < L::Q; ++q) {
-      const index_t s = i - g.offset(L::cx(q), L::cy(q), L::cz(q));
-      const std::uint8_t sf = flags[s];
+      const std::uint8_t sf = v.flags[i - v.g.offset(L::cx(q), L::cy(q), L::cz(q))];
       const int t = cell::type(sf);
       if ((t != cell::Wall && t != cell::Velocity) || cell::slot(sf) != slot) continue;
-      const int qb = L::opposite(q);
-      const double own = odd ? double(f[q * n + i]) : double(f[qb * n + s]);  // f*_qb(x), leaving into the wall
-      // Momentum given to the fluid by the link: c_q f_q(x) - c_qb f*_qb = c_q (f_q + f*_qb), unshifted.
-      const double m = double(fq[q]) + own + 2.0 * L::w(q);
+      // Momentum given to the fluid by the link: c_q f_q(x) - c_qb f*_qb(x) = c_q (f_q + f*_qb), unshifted;
+      // f*_qb(x) is the population that left x into the wall.
+      const double m = double(fq[q]) + v.post(i, L::opposite(q)) + 2.0 * L::w(q);
       F.x -= L::cx(q) * m; F.y -= L::cy(q) * m; F.z -= L::cz(q) * m;
     }
     return F;
