@@ -131,6 +131,32 @@ def flat(display):
     return display
 
 
+def colour_by(display, view, array, preset, title):
+    """Colour a display by a point array with a named preset and a scalar bar on the right; returns the map."""
+    from paraview.simple import ColorBy, GetColorTransferFunction, GetScalarBar
+    ColorBy(display, ("POINTS", array))
+    lut = GetColorTransferFunction(array)
+    lut.ApplyPreset(preset, True)
+    bar = GetScalarBar(lut, view)
+    bar.Title = title
+    bar.ComponentTitle = ""
+    bar.WindowLocation = "Any Location"
+    bar.Position = [0.86, 0.10]
+    bar.ScalarBarLength = 0.8
+    display.SetScalarBarVisibility(view, True)
+    return lut
+
+
+def show_wall(bucket, view):
+    """The bucket wall as a plain grey surface."""
+    from paraview.simple import Show
+    wall = Show(bucket, view)
+    wall.ColorArrayName = ["POINTS", ""]
+    wall.DiffuseColor = [0.75, 0.75, 0.75]
+    wall.AmbientColor = [0.75, 0.75, 0.75]
+    return wall
+
+
 def bounds(src):
     return src.GetDataInformation().GetBounds()
 

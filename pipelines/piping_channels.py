@@ -32,21 +32,9 @@ speed = Calculator(registrationName="flow_speed", Input=sl)
 speed.ResultArrayName = "flow_speed"
 speed.Function = "mag(velocity)"
 sl_display = cv.flat(Show(speed, view))
-ColorBy(sl_display, ("POINTS", "flow_speed"))
-u_lut = GetColorTransferFunction("flow_speed")
-u_lut.ApplyPreset("Plasma (matplotlib)", True)
-bar = GetScalarBar(u_lut, view)
-bar.Title = "flow speed [m/s]"
-bar.ComponentTitle = ""
-bar.WindowLocation = "Any Location"
-bar.Position = [0.86, 0.10]
-bar.ScalarBarLength = 0.8
-sl_display.SetScalarBarVisibility(view, True)
+u_lut = cv.colour_by(sl_display, view, "flow_speed", "Plasma (matplotlib)", "flow speed [m/s]")
 
-wall = Show(bucket, view)
-wall.ColorArrayName = ["POINTS", ""]
-wall.DiffuseColor = [0.75, 0.75, 0.75]
-wall.AmbientColor = [0.75, 0.75, 0.75]
+wall = cv.show_wall(bucket, view)
 
 
 def update(step):

@@ -27,16 +27,7 @@ sl = Slice(registrationName="pressure_slice", Input=fluid)
 sl.SliceType = "Plane"
 sl.SliceType.Normal = [0.0, 1.0, 0.0]
 sl_display = cv.flat(Show(sl, view))
-ColorBy(sl_display, ("POINTS", "pressure"))
-p_lut = GetColorTransferFunction("pressure")
-p_lut.ApplyPreset("Cool to Warm", True)
-bar = GetScalarBar(p_lut, view)
-bar.Title = "pressure [Pa]"
-bar.ComponentTitle = ""
-bar.WindowLocation = "Any Location"
-bar.Position = [0.86, 0.10]
-bar.ScalarBarLength = 0.8
-sl_display.SetScalarBarVisibility(view, True)
+p_lut = cv.colour_by(sl_display, view, "pressure", "Cool to Warm", "pressure [Pa]")
 
 streams = StreamTracer(registrationName="streamlines", Input=fluid, SeedType="Line")
 streams.Vectors = ["POINTS", "velocity"]
@@ -48,10 +39,7 @@ ColorBy(st_display, ("POINTS", "velocity", "Magnitude"))
 u_lut = GetColorTransferFunction("velocity")
 u_lut.ApplyPreset("Viridis (matplotlib)", True)
 
-wall = Show(bucket, view)
-wall.ColorArrayName = ["POINTS", ""]
-wall.DiffuseColor = [0.75, 0.75, 0.75]
-wall.AmbientColor = [0.75, 0.75, 0.75]
+wall = cv.show_wall(bucket, view)
 
 
 def update(step):
