@@ -8,7 +8,8 @@ add_executable(test_catalyst_channels test_catalyst_channels.cpp)
 target_link_libraries(test_catalyst_channels PRIVATE caisson_solver caisson_catalyst GTest::gtest GTest::gtest_main)
 target_compile_definitions(test_catalyst_channels PRIVATE CAISSON_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                            CAISSON_TEST_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
-gtest_discover_tests(test_catalyst_channels PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+# Every test here starts an Xvfb server: one at a time (two starting together raced for the display).
+gtest_discover_tests(test_catalyst_channels PROPERTIES LABELS unit RESOURCE_LOCK xvfb DISCOVERY_TIMEOUT 60)
 
 # Both pipelines in situ on the demo scene, their images checked, then again in pvbatch on the extracts.
 add_test(NAME catalyst_pipelines COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/pipelines_test.sh
@@ -16,4 +17,4 @@ add_test(NAME catalyst_pipelines COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/pipeli
 # A pipeline that fails: the Python error shown, exit 2, outputs kept; no display and no xvfb-run: exit 4.
 add_test(NAME catalyst_errors COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/errors_test.sh
          $<TARGET_FILE:caisson> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/errors)
-set_tests_properties(catalyst_pipelines catalyst_errors PROPERTIES LABELS unit TIMEOUT 300)
+set_tests_properties(catalyst_pipelines catalyst_errors PROPERTIES LABELS unit TIMEOUT 300 RESOURCE_LOCK xvfb)

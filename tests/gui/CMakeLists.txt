@@ -19,5 +19,5 @@ find_program(XVFB_RUN xvfb-run)
 if(XVFB_RUN AND TARGET caisson-gui AND TARGET check_frame)
   add_test(NAME gui_window_xvfb COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/gui_window.sh ${XVFB_RUN}
            $<TARGET_FILE:caisson-gui> $<TARGET_FILE:check_frame> ${PROJECT_SOURCE_DIR})
-  set_tests_properties(gui_window_xvfb PROPERTIES LABELS unit TIMEOUT 120)
+  set_tests_properties(gui_window_xvfb PROPERTIES LABELS unit TIMEOUT 120 RESOURCE_LOCK xvfb)  # one Xvfb at a time
 endif()
