@@ -19,11 +19,15 @@ add_library(caisson_solver
   validate/result.cpp
   validate/fluid_cases.cpp
   validate/dem_cases.cpp
+  validate/coupling_cases.cpp
+  validate/reference.cpp
+  coupling/coupled.cpp
   bench/lbm_bench.cpp
   bench/dem_bench.cpp
 )
 target_compile_definitions(caisson_solver PRIVATE
-  CAISSON_PLOT_SCRIPT_DEFAULT="${CMAKE_CURRENT_SOURCE_DIR}/plots/plot_series.py")
+  CAISSON_PLOT_SCRIPT_DEFAULT="${CMAKE_CURRENT_SOURCE_DIR}/plots/plot_series.py"
+  CAISSON_REFERENCE_DIR_DEFAULT="${PROJECT_SOURCE_DIR}/data/reference")
 target_include_directories(caisson_solver PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(caisson_solver PUBLIC OpenMP::OpenMP_CXX caisson::fmt caisson::tomlpp)
 target_compile_options(caisson_solver PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra>)

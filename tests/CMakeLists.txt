@@ -23,12 +23,14 @@ caisson_test(test_scene unit test_scene.cpp)
 caisson_test(test_fluid validation test_fluid.cpp)
 caisson_test(test_fluid_long long test_fluid_long.cpp)
 caisson_test(test_grains validation test_grains.cpp)
+caisson_test(test_coupling validation test_coupling.cpp)
 caisson_test(test_grains_long long test_grains_long.cpp)
 target_compile_definitions(test_scene PRIVATE CAISSON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 if(CAISSON_HAVE_CUDA)
   caisson_test(test_fluid_gpu gpu test_fluid_gpu.cpp)
   caisson_test(test_grains_gpu gpu test_grains_gpu.cpp)
+  caisson_test(test_coupling_gpu gpu test_coupling_gpu.cpp)
 endif()
 
 # The command line, end to end: exit codes and the files a run writes.

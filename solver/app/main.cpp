@@ -272,7 +272,7 @@ void check_catalyst(const RunArgs& a, int argc, char** argv) {
 
 int cmd_validate(const std::string& name, bool list, bool quick, const std::string& backend,
                  const std::string& lattice, const std::string& precision, const std::string& collision,
-                 const std::string& json, const std::string& plot) {
+                 const std::string& json, const std::string& plot, const std::vector<std::string>& knobs) {
   if (list || name.empty()) {
     for (auto& c : validation_cases()) fmt::print("{:<18} {}\n", c.name, c.summary);
     return list ? 0 : 2;
@@ -288,6 +288,14 @@ int cmd_validate(const std::string& name, bool list, bool quick, const std::stri
   if (collision == "SRT") o.collision = CollisionKind::SRT;
   else if (collision != "TRT") throw InputError(fmt::format("--collision {}: expected TRT or SRT", collision));
   o.quick = quick;
+  for (const std::string& k : knobs) {
+    const auto eq = k.find('=');
+    char* end = nullptr;
+    const double v = eq == std::string::npos ? 0 : std::strtod(k.c_str() + eq + 1, &end);
+    if (eq == std::string::npos || eq == 0 || end == k.c_str() + eq + 1 || *end)
+      throw InputError(fmt::format("--knob {}: expected NAME=NUMBER", k));
+    o.knobs[k.substr(0, eq)] = v;
+  }
   ValidationResult r = c->run(o);
   std::string text = to_json(r);
   if (!json.empty()) write_file(json, text);
@@ -355,6 +363,7 @@ int main(int argc, char** argv) {
 
   std::string vname, vbackend = "cpu", vlattice = "D3Q27", vprecision = "double", vcollision = "TRT", vjson, vplot;
   bool vlist = false, vquick = false;
+  std::vector<std::string> vknobs;
   auto* val = app.add_subcommand("validate", "run one validation case and compare with its reference");
   val->add_option("name", vname);
   val->add_flag("--list", vlist);
@@ -365,6 +374,7 @@ int main(int argc, char** argv) {
   val->add_option("--collision", vcollision, "TRT or SRT");
   val->add_option("--json", vjson, "write the result JSON here (default: stdout)");
   val->add_option("--plot", vplot, "write a PNG plot here");
+  val->add_option("--knob", vknobs, "case parameter NAME=NUMBER (e.g. nu=0.05, diameter_cells=10; see docs/VALIDATION.md)");
 
   std::string bname, bbackend = "cpu", blattice, bprecision, bjson;
   int bsize = 0;
@@ -410,7 +420,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (*bed) return run_bed_command(bed_scene, bed_out, bed_backend, bed_sets);
-    if (*val) return cmd_validate(vname, vlist, vquick, vbackend, vlattice, vprecision, vcollision, vjson, vplot);
+    if (*val) return cmd_validate(vname, vlist, vquick, vbackend, vlattice, vprecision, vcollision, vjson, vplot, vknobs);
     if (*bench) {
       if (blist || bname.empty()) {
         fmt::print("lbm   fluid stream-collide: MLUPS and fraction of copy bandwidth\n");

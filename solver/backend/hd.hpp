@@ -17,3 +17,26 @@
 namespace caisson {
 using index_t = std::int64_t;
 }
+
+// Atomics for the few scatter kernels (particle-to-cell mapping, force sums of the coupling).
+namespace caisson {
+CAISSON_HD inline int atomic_increment(int* p) {
+#if defined(__CUDA_ARCH__)
+  return atomicAdd(p, 1);
+#else
+  return __atomic_fetch_add(p, 1, __ATOMIC_RELAXED);
+#endif
+}
+CAISSON_HD inline void atomic_add(double* p, double v) {
+#if defined(__CUDA_ARCH__)
+  atomicAdd(p, v);
+#else
+  // GCC builtins rather than `omp atomic`, so that every translation unit gets the same (atomic) body.
+  double old, want;
+  __atomic_load(p, &old, __ATOMIC_RELAXED);
+  do {
+    want = old + v;
+  } while (!__atomic_compare_exchange(p, &old, &want, true, __ATOMIC_RELAXED, __ATOMIC_RELAXED));
+#endif
+}
+}  // namespace caisson

@@ -55,6 +55,16 @@ struct ObstacleBox {  // an axis-aligned no-slip box inside the fluid
   Vec3 min_m, max_m;
 };
 
+// [coupling]: the partially saturated cells method (coupling/psm.hpp), for scenes with particles or a coupled
+// wall. solid_operator: "noble-torczynski" (default), "superposition" (MODEL.md) or "bounce-back" (fixed solids
+// only); weighting: "tau" (B = eps (tau - 1/2) / ((1 - eps) + tau - 1/2), default) or "eps" (B = eps);
+// overlap_samples: 0 for the linear approximation, s > 0 for s^3 sub-samples per cell.
+struct CouplingSpec {
+  std::string solid_operator = "noble-torczynski";
+  std::string weighting = "tau";
+  int overlap_samples = 0;
+};
+
 struct FluidSpec {
   double density_kg_m3 = 1000.0;
   double kinematic_viscosity_m2_s = 1e-6;
@@ -104,6 +114,7 @@ struct Scene {
   SuctionSpec suction;
   WatchdogSpec watchdog;
   ParticleSpec particles;  // [particles], [dem], [bed] (core/scene_particles.hpp)
+  CouplingSpec coupling;   // [coupling]
 
   // [run] and [output]
   long long steps = 0;           // 0: use time_s

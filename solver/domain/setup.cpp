@@ -104,6 +104,11 @@ FluidSetup make_fluid_setup(const Scene& scene) {
   s.collision = scene.fluid.collision;
   s.tau = L.tau;
   s.magic = scene.fluid.magic;
+  s.solid_operator = scene.coupling.solid_operator == "superposition" ? SolidOperator::Superposition
+                     : scene.coupling.solid_operator == "bounce-back" ? SolidOperator::BounceBack
+                                                                      : SolidOperator::NobleTorczynski;
+  s.psm_weighting = scene.coupling.weighting == "eps" ? PsmWeighting::Eps : PsmWeighting::Tau;
+  s.overlap_samples = scene.coupling.overlap_samples;
   s.les = scene.fluid.les;
   s.smagorinsky_constant = scene.fluid.smagorinsky_constant;
   s.body_force = L.body_force;

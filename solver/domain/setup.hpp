@@ -5,6 +5,7 @@
 #include <vector>
 #include "core/scene.hpp"
 #include "domain/block.hpp"
+#include "coupling/psm.hpp"
 #include "fluid/kernels.hpp"
 
 namespace caisson {
@@ -16,6 +17,11 @@ struct FluidSetup {
   bool les = false;
   double smagorinsky_constant = 0.1;
   Vec3 body_force;
+  // Coupling (coupling/psm.hpp): weighting of the covered fraction, solid collision operator, and the mapping
+  // of spheres onto cells (0: linear approximation; s > 0: s^3 sub-samples per cell, the reference).
+  PsmWeighting psm_weighting = PsmWeighting::Tau;
+  SolidOperator solid_operator = SolidOperator::NobleTorczynski;  // the default (measured: docs/VALIDATION.md)
+  int overlap_samples = 0;
   double initial_density = 1.0;
   Vec3 initial_velocity;
   BlockGeometry geometry;

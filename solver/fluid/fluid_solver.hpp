@@ -5,6 +5,7 @@
 #include <vector>
 #include "backend/backend.hpp"
 #include "domain/setup.hpp"
+#include "coupling/psm.hpp"
 #include "fluid/kernels.hpp"
 
 namespace caisson {
@@ -12,6 +13,20 @@ namespace caisson {
 struct MacroFields {  // host copy, one value per cell of the block including the halo (lattice units)
   BlockGeometry g;
   std::vector<double> rho, ux, uy, uz;
+};
+
+// Solids of the coupling on the host (lattice units): spheres, then boxes. Ids follow this order.
+struct SolidSet {
+  std::vector<Vec3> x, v, w;
+  std::vector<double> r;
+  std::vector<SolidBox> boxes;
+  size_t spheres() const { return r.size(); }
+  void add_sphere(const Vec3& c, double radius, const Vec3& vel = {}, const Vec3& omega = {}) {
+    x.push_back(c), r.push_back(radius), v.push_back(vel), w.push_back(omega);
+  }
+};
+struct SolidForces {  // of the fluid on each solid during the last step (lattice units), spheres then boxes
+  std::vector<Vec3> force, torque;
 };
 
 class FluidSolver {
@@ -27,6 +42,14 @@ class FluidSolver {
   virtual void set_body_force(const Vec3& f) = 0;
   virtual void set_boundary(int slot, const BoundarySlot& b) = 0;
   virtual const BoundarySlot& boundary(int slot) const = 0;
+
+  // Coupling (partially saturated cells): map the solids onto the cells for the steps that follow; the
+  // next step() runs the coupled collision and sums the force and torque on each solid. An empty set
+  // returns to the plain fluid kernel.
+  virtual void set_solids(const SolidSet& s) = 0;
+  virtual SolidForces solid_forces() const = 0;
+  virtual MappingStats mapping_stats() const = 0;  // of the current mapping
+  virtual bool coupled() const = 0;
 
   virtual MacroFields macroscopic() const = 0;
   virtual FluidSums sums() const = 0;                  // over all fluid cells

@@ -1,7 +1,9 @@
 #pragma once
 // Implementation of FluidSolver for one (lattice, storage type, executor). Included by the backend
 // translation units only (fluid_cpu.cpp with CpuExec, fluid_cuda.cu with CudaExec).
+#include <algorithm>
 #include <cmath>
+#include <stdexcept>
 #include "backend/buffer.hpp"
 #include "fluid/fluid_solver.hpp"
 
@@ -35,7 +37,11 @@ class FluidSolverT final : public FluidSolver {
 
   void step() override {
     const int odd = int(t_ & 1);
-    if (setup_.les) launch<true>(odd);
+    if (coupled()) {
+      Exec::for_each(solid_force_.size(), ZeroDoubles{solid_force_.data()});
+      if (setup_.les) launch_psm<true>(odd);
+      else launch_psm<false>(odd);
+    } else if (setup_.les) launch<true>(odd);
     else launch<false>(odd);
     // Ghosts feed the next odd step; what an odd step wrote into ghosts goes back to their images.
     if (!odd && !setup_.fill_ghosts.empty())
@@ -53,6 +59,78 @@ class FluidSolverT final : public FluidSolver {
   }
   void set_boundary(int slot, const BoundarySlot& b) override { bt_.slot[slot] = b; }
   const BoundarySlot& boundary(int slot) const override { return bt_.slot[slot]; }
+
+  void set_solids(const SolidSet& set) override {
+    const index_t ns = index_t(set.spheres()), nb = index_t(set.boxes.size());
+    if (set.x.size() != size_t(ns) || set.v.size() != size_t(ns) || set.w.size() != size_t(ns))
+      throw std::invalid_argument("set_solids: position, velocity, angular velocity and radius differ in length");
+    if (nb > kMaxSolidBoxes) throw std::invalid_argument("set_solids: more boxes than kMaxSolidBoxes");
+    nsolids_ = ns + nb;
+    if (nsolids_ == 0) return;
+    if (cell_count_.size() != n_) {
+      cell_count_.resize(n_);
+      cell_id_.resize(n_ * kCellSolidSlots);
+      cell_eps_.resize(n_ * kCellSolidSlots);
+    }
+    solids_ = SolidArrays{};
+    solids_.nspheres = int(ns);
+    solids_.nboxes = int(nb);
+    solids_.nx = g_.nx; solids_.ny = g_.ny; solids_.nz = g_.nz;
+    for (int a = 0; a < 3; ++a) solids_.periodic[a] = setup_.periodic[a];
+    double rmax = 0;
+    std::vector<double> offset(ns);
+    for (index_t k = 0; k < ns; ++k) {
+      if (!(set.r[k] > 0.75)) throw std::invalid_argument("set_solids: sphere radius below 0.75 cells");
+      offset[k] = linear_fraction_offset(set.r[k]);
+      rmax = std::max(rmax, set.r[k]);
+    }
+    if (ns > 0) {
+      sx_.upload(set.x); sv_.upload(set.v); sw_.upload(set.w); sr_.upload(set.r); soff_.upload(offset);
+    }
+    solids_.x = sx_.data(); solids_.v = sv_.data(); solids_.w = sw_.data(); solids_.r = sr_.data();
+    solids_.offset = soff_.data();
+    for (index_t b = 0; b < nb; ++b) solids_.box[b] = set.boxes[b];
+    solid_force_.resize(6 * nsolids_);
+    Exec::for_each(solid_force_.size(), ZeroDoubles{solid_force_.data()});
+    solids_.force = solid_force_.data();
+    const CellSolids cs = cells();
+    Exec::for_each(n_, ClearCellSolids{cs.count});
+    if (ns > 0) {
+      const int side = int(std::ceil(2 * rmax)) + 3;
+      Exec::for_each(ns * side * side * side,
+                     MapSpheres{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples});
+    }
+    for (index_t b = 0; b < nb; ++b) {
+      const SolidBox& B = set.boxes[b];
+      int lo[3], hi[3], len[3] = {g_.nx, g_.ny, g_.nz};
+      for (int a = 0; a < 3; ++a) {
+        lo[a] = std::max(0, int(std::floor(B.lo[a])));
+        hi[a] = std::min(len[a], int(std::ceil(B.hi[a])));
+      }
+      if (hi[0] <= lo[0] || hi[1] <= lo[1] || hi[2] <= lo[2]) continue;
+      const index_t cover = index_t(hi[0] - lo[0]) * (hi[1] - lo[1]) * (hi[2] - lo[2]);
+      Exec::for_each(cover, MapBoxes{solids_, cs, flags_.data(), g_, int(b), lo[0], lo[1], lo[2], hi[0] - lo[0],
+                                     hi[1] - lo[1]});
+    }
+  }
+  SolidForces solid_forces() const override {
+    SolidForces out;
+    std::vector<double> h;
+    solid_force_.download(h);
+    const size_t m = h.size() / 6;
+    out.force.resize(m);
+    out.torque.resize(m);
+    for (size_t k = 0; k < m; ++k) {
+      out.force[k] = {h[6 * k], h[6 * k + 1], h[6 * k + 2]};
+      out.torque[k] = {h[6 * k + 3], h[6 * k + 4], h[6 * k + 5]};
+    }
+    return out;
+  }
+  MappingStats mapping_stats() const override {
+    if (!coupled()) return MappingStats{};
+    return Exec::template reduce<MappingStats>(n_, MappingStatsOf{cells()});
+  }
+  bool coupled() const override { return nsolids_ > 0; }
 
   MacroFields macroscopic() const override {
     Buffer<double, Exec> rho(n_), ux(n_), uy(n_), uz(n_);
@@ -106,12 +184,27 @@ class FluidSolverT final : public FluidSolver {
   int q() const override { return L::Q; }
   double bytes_per_cell_step() const override { return 2.0 * L::Q * sizeof(T) + 1.0; }
   size_t device_bytes() const override {
-    return sizeof(T) * f_.size() + flags_.size() + sizeof(HaloCopy) * (fill_.size() + give_back_.size());
+    return sizeof(T) * f_.size() + flags_.size() + sizeof(HaloCopy) * (fill_.size() + give_back_.size()) +
+           sizeof(int) * (cell_count_.size() + cell_id_.size()) + sizeof(float) * cell_eps_.size();
   }
 
  private:
   FluidView<L, T> view() const {
     return FluidView<L, T>{f_.data(), flags_.data(), g_, n_, int(t_ & 1), bt_, params_.fx, params_.fy, params_.fz};
+  }
+  CellSolids cells() const {
+    return CellSolids{const_cast<int*>(cell_count_.data()), const_cast<int*>(cell_id_.data()),
+                      const_cast<float*>(cell_eps_.data()), n_};
+  }
+  template <bool LES>
+  void launch_psm(int odd) {
+    const int w = int(setup_.psm_weighting), op = int(setup_.solid_operator);
+    if (has_force_)
+      Exec::for_each(n_, StreamCollidePsm<L, T, LES, true>{f_.data(), flags_.data(), g_, n_, odd, params_, bt_,
+                                                           cells(), solids_, w, op});
+    else
+      Exec::for_each(n_, StreamCollidePsm<L, T, LES, false>{f_.data(), flags_.data(), g_, n_, odd, params_, bt_,
+                                                            cells(), solids_, w, op});
   }
   template <bool LES>
   void launch(int odd) {
@@ -130,6 +223,13 @@ class FluidSolverT final : public FluidSolver {
   CollisionParams<R> params_;
   BoundaryTable bt_;
   bool has_force_ = false;
+  // Coupling: per-cell solid slots and the solids (coupling/psm.hpp).
+  index_t nsolids_ = 0;
+  Buffer<int, Exec> cell_count_, cell_id_;
+  Buffer<float, Exec> cell_eps_;
+  Buffer<Vec3, Exec> sx_, sv_, sw_;
+  Buffer<double, Exec> sr_, soff_, solid_force_;
+  SolidArrays solids_;
   long long t_ = 0;
 };
 

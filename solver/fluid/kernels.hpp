@@ -159,13 +159,15 @@ struct FluidView {
   }
 };
 
-// TRT (or SRT) collision with Guo forcing and optional Smagorinsky LES, in place on fq.
+// TRT (or SRT) collision with Guo forcing and optional Smagorinsky LES, in place on fq. `shift` scales the
+// force in the half-force velocity shift (1 for the fluid; 1 - B in a partially saturated cell, where only that
+// share of the force acts: the coupling scales the forcing term by the same 1 - B).
 template <class L, class R, bool LES, bool FORCE>
-CAISSON_HD CAISSON_FORCEINLINE void collide_trt(R* fq, const CollisionParams<R>& p) {
+CAISSON_HD CAISSON_FORCEINLINE void collide_trt(R* fq, const CollisionParams<R>& p, R shift = R(1)) {
   constexpr int Q = L::Q;
   const R fx = FORCE ? p.fx : R(0), fy = FORCE ? p.fy : R(0), fz = FORCE ? p.fz : R(0);
   R rho, ux, uy, uz;
-  moments<L, R>(fq, fx, fy, fz, rho, ux, uy, uz);
+  moments<L, R>(fq, shift * fx, shift * fy, shift * fz, rho, ux, uy, uz);
   const R drho = rho - R(1);
   const R usq = ux * ux + uy * uy + uz * uz;
   R lp = p.lambda_plus, lm = p.lambda_minus;

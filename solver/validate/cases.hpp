@@ -46,4 +46,10 @@ ValidationResult validate_dem_oblique(const ValidateOptions& o);
 ValidationResult validate_dem_incline(const ValidateOptions& o);
 ValidationResult validate_dem_pour(const ValidateOptions& o);
 
+// Coupled cases (validate/coupling_cases.cpp).
+ValidationResult validate_stokes_array(const ValidateOptions& o);
+ValidationResult validate_settling_sphere(const ValidateOptions& o);
+ValidationResult validate_fixed_bed(const ValidateOptions& o);
+ValidationResult validate_shear_wall(const ValidateOptions& o);
+
 }  // namespace caisson

@@ -6,27 +6,18 @@
 #include <fmt/format.h>
 #include "grains/bed.hpp"
 #include "grains/dem_system.hpp"
-#include "validate/cases.hpp"
+#include "validate/case_util.hpp"
 
 namespace caisson {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kRho = 2650, kMu = 0.16, kE = 0.926, kNu = 0.245, kTC = 8.8e-4;
 
-struct Timer {
-  std::chrono::steady_clock::time_point t0 = std::chrono::steady_clock::now();
-  double seconds() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); }
-};
-
 ValidationResult begin(const std::string& name, const ValidateOptions& o) {
-  ValidationResult r;
-  r.case_name = name;
-  r.backend = to_string(o.backend);
+  ValidationResult r = begin_result(name, o);
   r.precision = "double";  // the DEM always runs in double precision
   r.lattice = "none";
-  r.quick = o.quick;
   return r;
 }
 

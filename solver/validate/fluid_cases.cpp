@@ -3,28 +3,14 @@
 #include <cmath>
 #include <fmt/format.h>
 #include "fluid/fluid_solver.hpp"
-#include "validate/cases.hpp"
+#include "validate/case_util.hpp"
 
 namespace caisson {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-
-struct Timer {
-  std::chrono::steady_clock::time_point t0 = std::chrono::steady_clock::now();
-  double seconds() const {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  }
-};
-
 ValidationResult begin(const std::string& name, const ValidateOptions& o) {
-  ValidationResult r;
-  r.case_name = name;
-  r.backend = to_string(o.backend);
-  r.precision = to_string(o.precision);
-  r.lattice = to_string(o.lattice);
-  r.quick = o.quick;
+  ValidationResult r = begin_result(name, o);
   r.params["collision_trt"] = o.collision == CollisionKind::TRT;
   return r;
 }

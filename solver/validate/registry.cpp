@@ -21,6 +21,14 @@ const std::vector<ValidationCase>& validation_cases() {
        validate_dem_incline},
       {"dem-pour", "poured bed of 2000 spheres comes to rest at porosity 0.36..0.42, overlaps below 1% of D",
        validate_dem_pour},
+      {"stokes-array", "fixed sphere in a periodic simple cubic array in Stokes flow: drag against Sangani-Acrivos",
+       validate_stokes_array},
+      {"settling-sphere", "sphere settling onto a tank floor (Ten Cate et al. 2002, E1..E4): gap and velocity",
+       validate_settling_sphere},
+      {"fixed-bed", "flow through a random packing of fixed spheres: permeability against Kozeny-Carman",
+       validate_fixed_bed},
+      {"shear-wall", "fixed sphere near a wall in linear shear: drag and lift against Zeng et al. (2009)",
+       validate_shear_wall},
   };
   return cases;
 }

@@ -1,0 +1,48 @@
+#include "coupling/coupled.hpp"
+#include <stdexcept>
+
+namespace caisson {
+
+CoupledSystem::CoupledSystem(FluidSolver& fluid, DemSystem& dem, const CouplingScales& scales, int substeps,
+                             std::vector<int> coupled_boxes)
+    : fluid_(fluid), dem_(dem), sc_(scales), substeps_(substeps), boxes_(std::move(coupled_boxes)) {
+  if (substeps_ < 1) throw std::invalid_argument("coupling: substeps must be at least 1");
+  force_.assign(dem_.size() + boxes_.size(), Vec3{});
+  torque_.assign(force_.size(), Vec3{});
+}
+
+SolidSet CoupledSystem::solids() const {
+  const Spheres s = dem_.state();
+  SolidSet set;
+  const double L = 1.0 / sc_.length, V = 1.0 / sc_.velocity(), W = sc_.time;
+  set.x.reserve(s.size()), set.v.reserve(s.size()), set.w.reserve(s.size()), set.r.reserve(s.size());
+  for (size_t i = 0; i < s.size(); ++i)
+    set.add_sphere(L * s.position[i], L * s.radius[i], V * s.velocity[i], W * s.angular_velocity[i]);
+  for (int k : boxes_) {
+    const BoxWall& b = dem_.box(k);
+    SolidBox sb;
+    for (int a = 0; a < 3; ++a) sb.lo[a] = L * b.lo[a], sb.hi[a] = L * b.hi[a];
+    sb.v[2] = V * b.velocity_z;
+    set.boxes.push_back(sb);
+  }
+  return set;
+}
+
+void CoupledSystem::step() {
+  fluid_.set_solids(solids());
+  fluid_.step();
+  const SolidForces f = fluid_.solid_forces();
+  const double F = sc_.force(), T = sc_.torque();
+  const size_t np = dem_.size();
+  for (size_t k = 0; k < force_.size() && k < f.force.size(); ++k) {
+    force_[k] = F * f.force[k];
+    torque_[k] = T * f.torque[k];
+  }
+  if (np > 0) {
+    dem_.set_hydrodynamic(std::vector<Vec3>(force_.begin(), force_.begin() + long(np)),
+                          std::vector<Vec3>(torque_.begin(), torque_.begin() + long(np)));
+  }
+  dem_.advance(substeps_);
+}
+
+}  // namespace caisson

@@ -1,0 +1,49 @@
+#pragma once
+// The time loop of a coupled step (MODEL.md, coupling): map the particles (and boxes) onto the cells, run the
+// coupled collide-and-stream with its boundaries, reduce the hydrodynamic force and torque per solid, then the
+// DEM sub-steps with that force held. The fluid runs in lattice units; the DEM in its own units, related by
+// three scales (length, time and mass of one lattice unit in DEM units).
+#include <vector>
+#include "fluid/fluid_solver.hpp"
+#include "grains/dem_system.hpp"
+
+namespace caisson {
+
+struct CouplingScales {
+  double length = 1, time = 1, mass = 1;  // one lattice unit in DEM units (dx, dt, rho_f dx^3)
+  double velocity() const { return length / time; }
+  double force() const { return mass * length / (time * time); }
+  double torque() const { return force() * length; }
+};
+
+class CoupledSystem {
+ public:
+  // substeps: DEM steps per fluid step (dem.config().dt * substeps must equal one fluid step).
+  // coupled_boxes: which DEM boxes take part in the coupling (the bucket wall), in order.
+  CoupledSystem(FluidSolver& fluid, DemSystem& dem, const CouplingScales& scales, int substeps,
+                std::vector<int> coupled_boxes = {});
+
+  void step();                       // one fluid step and its DEM sub-steps
+  void run(long long steps) { for (long long k = 0; k < steps; ++k) step(); }
+
+  // Hydrodynamic force and torque of the last step, DEM units: one per particle, then one per coupled box.
+  const std::vector<Vec3>& hydro_force() const { return force_; }
+  const std::vector<Vec3>& hydro_torque() const { return torque_; }
+  Vec3 box_hydro_force(int k) const { return force_[dem_.size() + size_t(k)]; }
+  // Solids as the fluid sees them (lattice units) for the current DEM state.
+  SolidSet solids() const;
+
+  FluidSolver& fluid() { return fluid_; }
+  DemSystem& dem() { return dem_; }
+  const CouplingScales& scales() const { return sc_; }
+
+ private:
+  FluidSolver& fluid_;
+  DemSystem& dem_;
+  CouplingScales sc_;
+  int substeps_;
+  std::vector<int> boxes_;
+  std::vector<Vec3> force_, torque_;
+};
+
+}  // namespace caisson

@@ -1,0 +1,311 @@
+#pragma once
+// Partially saturated cells (Noble & Torczynski 1998), the coupling of MODEL.md, written once for both backends.
+//
+// Each step:
+//   ClearCellSolids  count = 0 in every cell
+//   MapSpheres       one thread per (sphere, cell of its bounding cube): covered fraction eps of fluid cells,
+//                    appended to the cell's slots (kCellSolidSlots of them; more is counted as overflow)
+//   MapBoxes         the same for the rigid boxes (the bucket wall), one thread per cell of the box's cover
+//   StreamCollidePsm the fluid step; in a covered cell
+//                      f~ = f + (1 - B) (C_TRT + F_q) + sum_i B_i C_solid,i
+//                    and the momentum each solid takes from the cell is added to its force and torque.
+// Slots are sorted by solid id in the collision, so that the sums do not depend on the order in which the
+// mapping threads wrote them: the CPU and GPU backends give the same numbers.
+#include <climits>
+#include "backend/hd.hpp"
+#include "core/vec3.hpp"
+#include "coupling/overlap.hpp"
+#include "fluid/kernels.hpp"
+
+namespace caisson {
+
+constexpr int kCellSolidSlots = 4;
+constexpr int kMaxSolidBoxes = 4;
+
+enum class PsmWeighting { Tau, Eps };  // B = eps (tau - 1/2) / ((1 - eps) + (tau - 1/2)), or B = eps
+// Solid collision operators:
+//   Superposition (MODEL.md): C_s = [f_eq(rho, U_p) - f] + (1 - 1/tau) [f - f_eq(rho, u)]
+//   NobleTorczynski (1998, bounce-back of the non-equilibrium part):
+//                             C_s,q = f_qbar - f_q + f_eq_q(rho, U_p) - f_eq_qbar(rho, u)
+//   BounceBack (experimental): NobleTorczynski with the fluid's equilibrium at the solid's velocity,
+//                             C_s,q = f_qbar - f_q + f_eq_q(rho, U_p) - f_eq_qbar(rho, U_p)
+//                             (at B = 1 the link-wise bounce-back of a moving wall: no mass crosses the solid)
+enum class SolidOperator { Superposition, NobleTorczynski, BounceBack };
+
+struct SolidBox {  // axis-aligned rigid box (lattice units), translating with velocity v
+  double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0}, v[3] = {0, 0, 0};
+};
+
+// What the kernels see of the solids (device pointers). Solid ids: spheres 0..nspheres-1, then the boxes.
+struct SolidArrays {
+  int nspheres = 0, nboxes = 0;
+  const Vec3* x = nullptr;
+  const Vec3* v = nullptr;
+  const Vec3* w = nullptr;
+  const double* r = nullptr;
+  const double* offset = nullptr;  // linear-approximation offset f_r of each sphere
+  SolidBox box[kMaxSolidBoxes];
+  double* force = nullptr;         // 6 per solid: force x, y, z, torque x, y, z (lattice units)
+  int nx = 0, ny = 0, nz = 0;      // block size (wrap of periodic axes)
+  int periodic[3] = {0, 0, 0};
+};
+
+struct CellSolids {  // slot k of cell i at [k * n + i]
+  int* count = nullptr;
+  int* id = nullptr;
+  float* eps = nullptr;
+  index_t n = 0;
+};
+
+struct ZeroDoubles {
+  double* p;
+  CAISSON_HD void operator()(index_t i) const { p[i] = 0; }
+};
+
+struct ClearCellSolids {
+  int* count;
+  CAISSON_HD void operator()(index_t i) const { count[i] = 0; }
+};
+
+CAISSON_HD inline void add_cell_solid(const CellSolids& c, index_t i, int id, double eps) {
+  const int k = atomic_increment(&c.count[i]);
+  if (k < kCellSolidSlots) {
+    c.id[k * c.n + i] = id;
+    c.eps[k * c.n + i] = float(eps);
+  }
+}
+
+// Wraps a cell coordinate along a periodic axis; returns false when it lies outside a closed one.
+CAISSON_HD inline bool wrap_cell(int& c, int n, int periodic) {
+  if (periodic) {
+    c %= n;
+    if (c < 0) c += n;
+    return true;
+  }
+  return c >= 0 && c < n;
+}
+
+struct MapSpheres {
+  SolidArrays s;
+  CellSolids c;
+  const std::uint8_t* flags;
+  BlockGeometry g;
+  int side;     // edge of the bounding cube in cells (the same for all spheres: the largest)
+  int samples;  // 0: linear approximation; s > 0: s^3 sub-samples per cell (the reference)
+  CAISSON_HD void operator()(index_t k) const {
+    const index_t cube = index_t(side) * side * side;
+    const int p = int(k / cube);
+    const int l = int(k % cube);
+    const Vec3 xp = s.x[p];
+    const double R = s.r[p];
+    // Cube starts at the cell containing x_p - R - 1 (cell centres at integer + 1/2).
+    int cx = int(::floor(xp.x - R)) - 1 + l % side;
+    int cy = int(::floor(xp.y - R)) - 1 + (l / side) % side;
+    int cz = int(::floor(xp.z - R)) - 1 + l / (side * side);
+    const double dx = cx + 0.5 - xp.x, dy = cy + 0.5 - xp.y, dz = cz + 0.5 - xp.z;
+    const double dist = ::sqrt(dx * dx + dy * dy + dz * dz);
+    if (dist > R + 1.0) return;
+    if (!wrap_cell(cx, g.nx, s.periodic[0]) || !wrap_cell(cy, g.ny, s.periodic[1]) ||
+        !wrap_cell(cz, g.nz, s.periodic[2]))
+      return;
+    const index_t i = g.index(cx, cy, cz);
+    if (cell::type(flags[i]) != cell::Fluid) return;
+    const double eps = samples > 0 ? sphere_fraction_sampled(dx, dy, dz, 0, 0, 0, R, samples)
+                                   : sphere_fraction_linear(dist, R, s.offset[p]);
+    if (eps > 0) add_cell_solid(c, i, p, eps);
+  }
+};
+
+struct MapBoxes {  // one box: every cell of [lo, hi) (whole cells, clipped to the block)
+  SolidArrays s;
+  CellSolids c;
+  const std::uint8_t* flags;
+  BlockGeometry g;
+  int b;
+  int x0, y0, z0, wx, wy;  // first cell and extent of the cover
+  CAISSON_HD void operator()(index_t k) const {
+    const int x = x0 + int(k % wx), y = y0 + int((k / wx) % wy), z = z0 + int(k / (index_t(wx) * wy));
+    const index_t i = g.index(x, y, z);
+    if (cell::type(flags[i]) != cell::Fluid) return;
+    const SolidBox& B = s.box[b];
+    const double eps = box_fraction(x + 0.5, y + 0.5, z + 0.5, B.lo, B.hi);
+    if (eps > 0) add_cell_solid(c, i, s.nspheres + b, eps);
+  }
+};
+
+// Mapping statistics: covered volume, cells with more solids than slots (overflow), the most in one cell.
+struct MappingStats {
+  double volume = 0, covered_cells = 0, overflow_cells = 0, max_per_cell = 0;
+  CAISSON_HD MappingStats& operator+=(const MappingStats& o) {
+    volume += o.volume; covered_cells += o.covered_cells; overflow_cells += o.overflow_cells;
+    max_per_cell = max_per_cell > o.max_per_cell ? max_per_cell : o.max_per_cell;
+    return *this;
+  }
+};
+struct MappingStatsOf {
+  CellSolids c;
+  CAISSON_HD MappingStats operator()(index_t i) const {
+    MappingStats m;
+    const int n = c.count[i];
+    if (n == 0) return m;
+    m.covered_cells = 1;
+    m.max_per_cell = n;
+    m.overflow_cells = n > kCellSolidSlots;
+    for (int k = 0; k < kCellSolidSlots; ++k)
+      if (k < n) m.volume += c.eps[k * c.n + i];
+    return m;
+  }
+};
+
+template <class R>
+CAISSON_HD CAISSON_FORCEINLINE void sort_slot_pair(int* id, R* e, int a, int b) {
+  if (id[b] < id[a]) {
+    const int t = id[a]; id[a] = id[b]; id[b] = t;
+    const R u = e[a]; e[a] = e[b]; e[b] = u;
+  }
+}
+
+// The fluid step with the coupling: StreamCollide where no solid covers the cell.
+template <class L, class T, bool LES, bool FORCE>
+struct StreamCollidePsm {
+  using R = typename Arith<T>::type;
+  T* f;
+  const std::uint8_t* flags;
+  BlockGeometry g;
+  index_t n;
+  int odd;
+  CollisionParams<R> p;
+  BoundaryTable bt;
+  CellSolids c;
+  SolidArrays s;
+  int weighting;  // PsmWeighting
+  int op;         // SolidOperator
+
+  CAISSON_HD void operator()(index_t i) const {
+    static_assert(kCellSolidSlots == 4, "the sorting network below is for four slots");
+    constexpr int Q = L::Q;
+    const std::uint8_t fl = flags[i];
+    if (cell::type(fl) != cell::Fluid) return;
+    R fq[Q];
+    load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
+    const int nc = c.count[i];
+    if (nc == 0) {
+      collide_trt<L, R, LES, FORCE>(fq, p);
+      store_populations<L, T, R>(f, g, n, i, odd, fq);
+      return;
+    }
+    int id[kCellSolidSlots];
+    R B[kCellSolidSlots];
+CAISSON_UNROLL
+    for (int k = 0; k < kCellSolidSlots; ++k) {
+      id[k] = k < nc ? c.id[k * c.n + i] : INT_MAX;
+      B[k] = k < nc ? R(c.eps[k * c.n + i]) : R(0);
+    }
+    sort_slot_pair(id, B, 0, 1); sort_slot_pair(id, B, 2, 3); sort_slot_pair(id, B, 0, 2);
+    sort_slot_pair(id, B, 1, 3); sort_slot_pair(id, B, 1, 2);
+    const R tm = p.tau - R(0.5);
+    R Bsum = 0;
+CAISSON_UNROLL
+    for (int k = 0; k < kCellSolidSlots; ++k) {
+      if (weighting == int(PsmWeighting::Tau)) B[k] = B[k] * tm / ((R(1) - B[k]) + tm);
+      Bsum += B[k];
+    }
+    if (Bsum > R(1)) {
+CAISSON_UNROLL
+      for (int k = 0; k < kCellSolidSlots; ++k) B[k] /= Bsum;
+      Bsum = R(1);
+    }
+    R f0[Q];
+CAISSON_UNROLL
+    for (int q = 0; q < Q; ++q) f0[q] = fq[q];
+    // The fluid velocity with the half shift of the force that acts here, (1 - B) F.
+    const R fluid = R(1) - Bsum;
+    R rho, ux, uy, uz;
+    moments<L, R>(f0, FORCE ? fluid * p.fx : R(0), FORCE ? fluid * p.fy : R(0), FORCE ? fluid * p.fz : R(0), rho, ux,
+                  uy, uz);
+    collide_trt<L, R, LES, FORCE>(fq, p, fluid);
+CAISSON_UNROLL
+    for (int q = 0; q < Q; ++q) fq[q] = f0[q] + fluid * (fq[q] - f0[q]);
+
+    int x, y, z;
+    g.coords(i, x, y, z);
+    const double xc = x + 0.5, yc = y + 0.5, zc = z + 0.5;
+    const R drho = rho - R(1);
+    const R usq = ux * ux + uy * uy + uz * uz;
+    const R relax = R(1) + R(-1) / p.tau;  // 1 - 1/tau
+CAISSON_UNROLL
+    for (int k = 0; k < kCellSolidSlots; ++k) {
+      if (k >= nc) break;
+      const int sid = id[k];
+      const R Bk = B[k];
+      // Velocity of the solid at the cell centre, U + Omega x r (r by minimum image along periodic axes).
+      double rx = 0, ry = 0, rz = 0;
+      R vx, vy, vz;
+      if (sid < s.nspheres) {
+        const Vec3 xp = s.x[sid], vp = s.v[sid], wp = s.w[sid];
+        rx = min_image(xc - xp.x, s.nx, s.periodic[0]);
+        ry = min_image(yc - xp.y, s.ny, s.periodic[1]);
+        rz = min_image(zc - xp.z, s.nz, s.periodic[2]);
+        vx = R(vp.x + wp.y * rz - wp.z * ry);
+        vy = R(vp.y + wp.z * rx - wp.x * rz);
+        vz = R(vp.z + wp.x * ry - wp.y * rx);
+      } else {
+        const SolidBox& bx = s.box[sid - s.nspheres];
+        vx = R(bx.v[0]); vy = R(bx.v[1]); vz = R(bx.v[2]);
+      }
+      const R vsq = vx * vx + vy * vy + vz * vz;
+      R Fx = 0, Fy = 0, Fz = 0;  // momentum the cell gives to the solid
+      {
+        const R w0 = R(L::w(0));
+        const R eq_s = w0 * (drho - R(1.5) * rho * vsq), eq_f = w0 * (drho - R(1.5) * rho * usq);
+        const R cs = op == int(SolidOperator::Superposition)     ? eq_s - f0[0] + relax * (f0[0] - eq_f)
+                     : op == int(SolidOperator::NobleTorczynski) ? eq_s - eq_f
+                                                                 : R(0);
+        fq[0] += Bk * cs;
+      }
+CAISSON_UNROLL
+      for (int q = 1; q < Q; q += 2) {
+        const int qb = q + 1;
+        const R w = R(L::w(q));
+        const R cx = R(L::cx(q)), cy = R(L::cy(q)), cz = R(L::cz(q));
+        const R cu = cx * ux + cy * uy + cz * uz, cv = cx * vx + cy * vy + cz * vz;
+        // Equilibria along q and its opposite, of the solid's and of the fluid's velocity (shifted storage).
+        const R es = w * (drho + rho * (R(4.5) * cv * cv - R(1.5) * vsq)), ea = w * rho * R(3) * cv;
+        const R fs = w * (drho + rho * (R(4.5) * cu * cu - R(1.5) * usq)), fa = w * rho * R(3) * cu;
+        R cq, cqb;
+        if (op == int(SolidOperator::Superposition)) {
+          cq = (es + ea) - f0[q] + relax * (f0[q] - (fs + fa));
+          cqb = (es - ea) - f0[qb] + relax * (f0[qb] - (fs - fa));
+        } else if (op == int(SolidOperator::NobleTorczynski)) {
+          cq = f0[qb] - f0[q] + (es + ea) - (fs - fa);
+          cqb = f0[q] - f0[qb] + (es - ea) - (fs + fa);
+        } else {
+          cq = f0[qb] - f0[q] + R(2) * ea;
+          cqb = f0[q] - f0[qb] - R(2) * ea;
+        }
+        fq[q] += Bk * cq;
+        fq[qb] += Bk * cqb;
+        const R d = Bk * (cq - cqb);  // momentum along c_q given to the fluid
+        Fx -= d * cx; Fy -= d * cy; Fz -= d * cz;
+      }
+      double* out = s.force + 6 * index_t(sid);
+      atomic_add(out + 0, double(Fx));
+      atomic_add(out + 1, double(Fy));
+      atomic_add(out + 2, double(Fz));
+      if (sid < s.nspheres) {
+        atomic_add(out + 3, ry * double(Fz) - rz * double(Fy));
+        atomic_add(out + 4, rz * double(Fx) - rx * double(Fz));
+        atomic_add(out + 5, rx * double(Fy) - ry * double(Fx));
+      }
+    }
+    store_populations<L, T, R>(f, g, n, i, odd, fq);
+  }
+
+  CAISSON_HD static double min_image(double d, int len, int periodic) {
+    if (!periodic) return d;
+    const double h = 0.5 * len;
+    return d > h ? d - len : (d < -h ? d + len : d);
+  }
+};
+
+}  // namespace caisson

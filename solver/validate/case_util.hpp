@@ -1,0 +1,26 @@
+#pragma once
+// Small pieces every validation case uses: a wall clock and the result's header fields.
+#include <chrono>
+#include <string>
+#include "validate/cases.hpp"
+
+namespace caisson {
+
+constexpr double kPi = 3.14159265358979323846;
+
+struct Timer {
+  std::chrono::steady_clock::time_point t0 = std::chrono::steady_clock::now();
+  double seconds() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); }
+};
+
+inline ValidationResult begin_result(const std::string& name, const ValidateOptions& o) {
+  ValidationResult r;
+  r.case_name = name;
+  r.backend = to_string(o.backend);
+  r.precision = to_string(o.precision);
+  r.lattice = to_string(o.lattice);
+  r.quick = o.quick;
+  return r;
+}
+
+}  // namespace caisson

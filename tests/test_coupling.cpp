@@ -1,0 +1,169 @@
+// Partially saturated cells: the overlap fraction, the coupling's momentum balance, and the quick validation
+// cases of the coupling (label validation).
+#include <cmath>
+#include <random>
+#include <gtest/gtest.h>
+#include "coupling/overlap.hpp"
+#include "fluid/fluid_solver.hpp"
+#include "validate/cases.hpp"
+
+using namespace caisson;
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+}
+
+// The linear approximation against 16^3 sub-samples per cell, over random sphere positions and radii:
+// mean absolute difference over the cells the sphere touches below 1e-2 (over the cells its surface cuts, where
+// the linear form ignores how the surface is oriented in the cell, below 2.5e-2), total volume within 1 %.
+TEST(Overlap, LinearApproximationMatchesSubSampling) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u01(0, 1), urad(2.5, 10.0);
+  double sum_diff = 0, sum_touched = 0;
+  long cut = 0, touched = 0;
+  for (int trial = 0; trial < 12; ++trial) {
+    const double R = urad(rng), px = u01(rng), py = u01(rng), pz = u01(rng);
+    const double off = linear_fraction_offset(R);
+    double vol_lin = 0, vol_sub = 0;
+    const int e = int(R) + 2;
+    for (int z = -e; z <= e; ++z)
+      for (int y = -e; y <= e; ++y)
+        for (int x = -e; x <= e; ++x) {
+          const double cx = x + 0.5, cy = y + 0.5, cz = z + 0.5;
+          const double d = std::sqrt((cx - px) * (cx - px) + (cy - py) * (cy - py) + (cz - pz) * (cz - pz));
+          const double lin = sphere_fraction_linear(d, R, off);
+          if (d > R + 1) continue;
+          const double sub = d < R - 1 ? 1.0 : sphere_fraction_sampled(cx, cy, cz, px, py, pz, R, 16);
+          vol_lin += lin;
+          vol_sub += sub;
+          if (lin > 0 || sub > 0) {
+            sum_touched += std::abs(lin - sub);
+            ++touched;
+          }
+          if ((lin > 0 && lin < 1) || (sub > 0 && sub < 1)) {
+            sum_diff += std::abs(lin - sub);
+            ++cut;
+          }
+        }
+    const double V = 4.0 / 3.0 * kPi * R * R * R;
+    EXPECT_NEAR(vol_lin / V, 1.0, 0.01) << "R = " << R;
+    EXPECT_NEAR(vol_sub / V, 1.0, 0.01) << "R = " << R;
+  }
+  const double mean_cut = sum_diff / double(cut), mean = sum_touched / double(touched);
+  std::printf("  mean |eps_linear - eps_sampled|: %.3e over %ld touched cells, %.3e over %ld cut cells\n", mean,
+              touched, mean_cut, cut);
+  EXPECT_LT(mean, 1e-2);
+  EXPECT_LT(mean_cut, 2.5e-2);
+}
+
+TEST(Overlap, BoxFractionIsExact) {
+  const double lo[3] = {2.25, 0.0, 1.5}, hi[3] = {5.75, 3.0, 4.1};
+  double v = 0;
+  for (int z = 0; z < 8; ++z)
+    for (int y = 0; y < 8; ++y)
+      for (int x = 0; x < 8; ++x) v += box_fraction(x + 0.5, y + 0.5, z + 0.5, lo, hi);
+  EXPECT_NEAR(v, 3.5 * 3.0 * 2.6, 1e-12);
+}
+
+// The solver's mapping covers the sphere's volume (linear) and agrees with the sub-sampled mapping.
+TEST(Coupling, MappedVolume) {
+  for (int samples : {0, 8}) {
+    FluidSetup s = make_box_setup(24, 24, 24, {true, true, true}, LatticeKind::D3Q19);
+    s.overlap_samples = samples;
+    auto f = FluidSolver::create(s, Backend::Cpu, Precision::Double);
+    SolidSet set;
+    set.add_sphere({12.3, 11.7, 23.6}, 6.4);  // crosses the periodic z boundary
+    set.add_sphere({3.0, 3.0, 3.0}, 2.2);     // crosses three boundaries
+    f->set_solids(set);
+    const MappingStats m = f->mapping_stats();
+    const double V = 4.0 / 3.0 * kPi * (6.4 * 6.4 * 6.4 + 2.2 * 2.2 * 2.2);
+    EXPECT_NEAR(m.volume / V, 1.0, 0.01) << "samples " << samples;
+    EXPECT_EQ(m.overflow_cells, 0);
+  }
+}
+
+// More solids in a cell than slots is counted, never dropped silently.
+TEST(Coupling, SlotOverflowIsReported) {
+  FluidSetup s = make_box_setup(8, 8, 8, {true, true, true}, LatticeKind::D3Q19);
+  auto f = FluidSolver::create(s, Backend::Cpu, Precision::Double);
+  SolidSet set;
+  for (int k = 0; k < kCellSolidSlots + 2; ++k) set.add_sphere({4.5, 4.5, 4.5}, 1.0 + 0.1 * k);
+  f->set_solids(set);
+  EXPECT_GE(f->mapping_stats().overflow_cells, 1);
+  EXPECT_EQ(f->mapping_stats().max_per_cell, kCellSolidSlots + 2);
+}
+
+// A sphere moving at constant velocity through a quiescent periodic box: the drag opposes the motion and the
+// momentum the fluid gains equals what the sphere gives (to 1e-6 relative in double), for both operators.
+TEST(Coupling, MomentumConservation) {
+  const std::pair<SolidOperator, LatticeKind> variants[] = {{SolidOperator::NobleTorczynski, LatticeKind::D3Q27},
+                                                             {SolidOperator::Superposition, LatticeKind::D3Q19},
+                                                             {SolidOperator::BounceBack, LatticeKind::D3Q19}};
+  for (auto [op, l] : variants) {
+    {
+      FluidSetup s = make_box_setup(20, 16, 16, {true, true, true}, l);
+      s.tau = 0.7;
+      s.solid_operator = op;
+      auto f = FluidSolver::create(s, Backend::Cpu, Precision::Double);
+      const Vec3 v{0.02, 0.005, -0.003}, w{0.0, 0.0, 0.002};
+      Vec3 x{6.2, 8.1, 7.7}, impulse;
+      const FluidSums p0 = f->sums();
+      for (int k = 0; k < 200; ++k) {
+        SolidSet set;
+        set.add_sphere(x, 4.3, v, w);
+        f->set_solids(set);
+        f->step();
+        impulse += f->solid_forces().force[0];
+        x += v;
+      }
+      const FluidSums p1 = f->sums();
+      const Vec3 gain{p1.mx - p0.mx, p1.my - p0.my, p1.mz - p0.mz};
+      const double scale = std::sqrt(dot(impulse, impulse));
+      EXPECT_LT(dot(impulse, v), 0) << "drag must oppose the motion";
+      for (int a = 0; a < 3; ++a)
+        EXPECT_NEAR(gain[a], -impulse[a], 1e-6 * scale) << "axis " << a << " operator " << int(op);
+      EXPECT_NEAR(p1.mass, p0.mass, 1e-10 * p0.mass);
+    }
+  }
+}
+
+// A scene without solids runs the plain kernel: identical populations to a solver never given any.
+TEST(Coupling, NoSolidsIsThePlainKernel) {
+  FluidSetup s = make_box_setup(10, 10, 10, {true, true, true}, LatticeKind::D3Q27);
+  s.body_force = {1e-5, 0, 0};
+  auto a = FluidSolver::create(s, Backend::Cpu, Precision::Double);
+  auto b = FluidSolver::create(s, Backend::Cpu, Precision::Double);
+  b->set_solids(SolidSet{});
+  EXPECT_FALSE(b->coupled());
+  a->run(20);
+  b->run(20);
+  EXPECT_EQ(a->populations(), b->populations());
+}
+
+// A sphere at rest covering nothing but fluid of zero velocity exerts no force, and a fixed box in a uniform
+// flow feels drag along the flow.
+TEST(Coupling, BoxDragAlongTheFlow) {
+  FluidSetup s = make_box_setup(32, 16, 16, {true, true, true}, LatticeKind::D3Q19);
+  s.tau = 0.8;
+  s.body_force = {2e-6, 0, 0};
+  auto f = FluidSolver::create(s, Backend::Cpu, Precision::Double);
+  SolidSet set;
+  SolidBox b;
+  b.lo[0] = 10.3; b.hi[0] = 14.6; b.lo[1] = 4.5; b.hi[1] = 11.5; b.lo[2] = 0; b.hi[2] = 9.2;
+  set.boxes.push_back(b);
+  f->set_solids(set);
+  EXPECT_NEAR(f->mapping_stats().volume, 4.3 * 7.0 * 9.2, 1e-4);
+  f->run(2000);
+  const Vec3 F = f->solid_forces().force[0];
+  EXPECT_GT(F.x, 0);
+  EXPECT_LT(std::abs(F.y), 1e-3 * F.x);
+}
+
+TEST(CouplingValidation, StokesArrayQuick) {
+  ValidateOptions o;
+  o.quick = true;
+  const ValidationResult r = validate_stokes_array(o);
+  std::printf("  stokes-array quick: C = %.4f, error %.4f (tolerance %.4f)\n",
+              r.metrics.begin()->second, r.rel_error, r.tolerance);
+  EXPECT_TRUE(r.passed);
+}

@@ -1,0 +1,84 @@
+// The CUDA coupling gives the CPU's numbers (label gpu): moving spheres near walls and a box, 300 steps with
+// re-mapping every step; fields, forces and torques compared. The only difference between the backends is the
+// order of the atomic force sums, so double agrees to round-off.
+#include <algorithm>
+#include <cmath>
+#include <gtest/gtest.h>
+#include "coupling/coupled.hpp"
+#include "fluid/fluid_solver.hpp"
+#include "validate/cases.hpp"
+
+using namespace caisson;
+
+namespace {
+
+double max_rel(const std::vector<double>& a, const std::vector<double>& b) {
+  double num = 0, den = 1e-300;
+  for (size_t i = 0; i < a.size(); ++i) {
+    num = std::max(num, std::abs(a[i] - b[i]));
+    den = std::max(den, std::abs(b[i]));
+  }
+  return num / den;
+}
+
+void compare(LatticeKind l, Precision p, SolidOperator op, double tol) {
+  FluidSetup s = make_box_setup(32, 24, 20, {true, false, false}, l);
+  s.tau = 0.65;
+  s.body_force = {3e-6, 0, -1e-6};
+  s.solid_operator = op;
+  auto cpu = FluidSolver::create(s, Backend::Cpu, p);
+  auto gpu = FluidSolver::create(s, Backend::Cuda, p);
+  std::vector<double> fc, fg;
+  for (int k = 0; k < 300; ++k) {
+    SolidSet set;
+    set.add_sphere({5.0 + 0.03 * k, 12.2, 6.1}, 4.6, {0.03, 0, 0.001}, {0, 0.003, 0});
+    set.add_sphere({14.0, 11.0 - 0.01 * k, 10.5}, 3.4, {0, -0.01, 0}, {0.002, 0, 0.001});
+    set.add_sphere({30.5, 5.0, 4.0}, 3.0);  // crosses the periodic x boundary, touches the second sphere's cells
+    SolidBox b;
+    b.lo[0] = 20.2; b.hi[0] = 24.7; b.lo[1] = 0; b.hi[1] = 24; b.lo[2] = 12.4 - 0.002 * k; b.hi[2] = 21;
+    b.v[2] = -0.002;
+    set.boxes.push_back(b);
+    cpu->set_solids(set);
+    gpu->set_solids(set);
+    cpu->step();
+    gpu->step();
+  }
+  const SolidForces a = gpu->solid_forces(), b = cpu->solid_forces();
+  for (size_t k = 0; k < a.force.size(); ++k)
+    for (int c = 0; c < 3; ++c) {
+      fg.push_back(a.force[k][c]), fc.push_back(b.force[k][c]);
+      if (k < 3) fg.push_back(a.torque[k][c]), fc.push_back(b.torque[k][c]);
+    }
+  const MacroFields mg = gpu->macroscopic(), mc = cpu->macroscopic();
+  const double du = std::max({max_rel(mg.ux, mc.ux), max_rel(mg.uy, mc.uy), max_rel(mg.uz, mc.uz)});
+  const double dF = max_rel(fg, fc);
+  std::printf("  %s %s op %d: max rel diff velocity %.3e, forces/torques %.3e\n", to_string(l).c_str(),
+              to_string(p).c_str(), int(op), du, dF);
+  EXPECT_LT(du, tol);
+  EXPECT_LT(dF, tol);
+  EXPECT_EQ(gpu->mapping_stats().covered_cells, cpu->mapping_stats().covered_cells);
+}
+
+}  // namespace
+
+TEST(CouplingGpu, MatchesCpuDouble) {
+  compare(LatticeKind::D3Q27, Precision::Double, SolidOperator::Superposition, 1e-10);
+  compare(LatticeKind::D3Q19, Precision::Double, SolidOperator::NobleTorczynski, 1e-10);
+}
+TEST(CouplingGpu, MatchesCpuFloat) {
+  compare(LatticeKind::D3Q27, Precision::Float, SolidOperator::Superposition, 1e-4);
+}
+
+// The coupled step with the DEM on the device: one settling sphere, CPU and CUDA trajectories agree.
+TEST(CouplingGpu, SettlingSphereMatchesCpu) {
+  ValidateOptions o;
+  o.quick = true;
+  o.knobs["time_s"] = 0.3;
+  o.backend = Backend::Cpu;
+  const ValidationResult c = validate_settling_sphere(o);
+  o.backend = Backend::Cuda;
+  const ValidationResult g = validate_settling_sphere(o);
+  const double vc = c.metrics.at("E1_max_velocity_m_s"), vg = g.metrics.at("E1_max_velocity_m_s");
+  std::printf("  settling sphere, 0.3 s: max velocity cpu %.9g, cuda %.9g\n", vc, vg);
+  EXPECT_NEAR(vg / vc, 1.0, 1e-9);
+}
