@@ -320,7 +320,8 @@ ValidationResult validate_fixed_bed(const ValidateOptions& o) {
 
   std::vector<int> resolutions = {8, 12, 16, 20};
   if (o.quick) resolutions = {int(o.knob("diameter_cells", 8))};
-  const double tau = o.knob("tau", 1.0), nu = (tau - 0.5) / 3, g = 1e-6;
+  // tau = 0.6: close to the bucket scenes' 0.528 and still steady within CI time at D = 8.
+  const double tau = o.knob("tau", 0.6), nu = (tau - 0.5) / 3, g = 1e-6;
   Series conv{"permeability_vs_resolution", "D (cells)", "k / k_Kozeny-Carman", {"D", "k / k_KC", "1 + tol", "1 - tol"},
               {}, "line"};
   const double tol = 0.20;
@@ -357,7 +358,9 @@ ValidationResult validate_fixed_bed(const ValidateOptions& o) {
     s.collision = o.collision;
     s.tau = tau;
     s.body_force = {g, 0, 0};
-    s.solid_operator = SolidOperator(int(o.knob("operator", int(kDefaultOperator))));
+    // Fixed spheres: the bounce-back operator (no mass crosses a covered region, and it reaches steady state ten
+    // times sooner than Noble-Torczynski here; docs/VALIDATION.md compares them).
+    s.solid_operator = SolidOperator(int(o.knob("operator", int(SolidOperator::BounceBack))));
     s.psm_weighting = PsmWeighting(int(o.knob("weighting", int(kDefaultWeighting))));
     auto fluid = FluidSolver::create(s, o.backend, o.precision);
     SolidSet set;
@@ -413,6 +416,7 @@ ValidationResult validate_fixed_bed(const ValidateOptions& o) {
   }
   r.series.push_back(conv);
   r.params["tau"] = tau;
+  r.params["solid_operator"] = o.knob("operator", int(SolidOperator::BounceBack));
   r.rel_error = worst;
   r.tolerance = o.knob("tolerance", tol);
   r.notes["tolerance"] = "Kozeny-Carman (constant 180) is itself an empirical fit: within 20 % at every resolution";
