@@ -167,15 +167,10 @@ CAISSON_HD CAISSON_FORCEINLINE void sort_slot_pair(int* id, R* e, int a, int b) 
 
 // The fluid step with the coupling: StreamCollide where no solid covers the cell.
 template <class L, class T, bool LES, bool FORCE>
-struct StreamCollidePsm {
-  using R = typename Arith<T>::type;
-  T* f;
-  const std::uint8_t* flags;
-  BlockGeometry g;
-  index_t n;
-  int odd;
-  CollisionParams<R> p;
-  BoundaryTable bt;
+struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
+  using Base = StreamCollide<L, T, LES, FORCE>;
+  using R = typename Base::R;
+  using Base::f, Base::flags, Base::g, Base::n, Base::odd, Base::p, Base::bt;
   CellSolids c;
   SolidArrays s;
   int weighting;  // PsmWeighting

@@ -200,10 +200,10 @@ class FluidSolverT final : public FluidSolver {
   void launch_psm(int odd) {
     const int w = int(setup_.psm_weighting), op = int(setup_.solid_operator);
     if (has_force_)
-      Exec::for_each(n_, StreamCollidePsm<L, T, LES, true>{f_.data(), flags_.data(), g_, n_, odd, params_, bt_,
+      Exec::for_each(n_, StreamCollidePsm<L, T, LES, true>{{f_.data(), flags_.data(), g_, n_, odd, params_, bt_},
                                                            cells(), solids_, w, op});
     else
-      Exec::for_each(n_, StreamCollidePsm<L, T, LES, false>{f_.data(), flags_.data(), g_, n_, odd, params_, bt_,
+      Exec::for_each(n_, StreamCollidePsm<L, T, LES, false>{{f_.data(), flags_.data(), g_, n_, odd, params_, bt_},
                                                             cells(), solids_, w, op});
   }
   template <bool LES>

@@ -1,6 +1,7 @@
 #pragma once
 // Small pieces every validation case uses: a wall clock and the result's header fields.
 #include <chrono>
+#include <cmath>
 #include <string>
 #include "validate/cases.hpp"
 
@@ -21,6 +22,16 @@ inline ValidationResult begin_result(const std::string& name, const ValidateOpti
   r.lattice = to_string(o.lattice);
   r.quick = o.quick;
   return r;
+}
+
+// Closes a result: totals, throughput of the fluid part (fluid_seconds of the wall time), pass or fail.
+inline void finish_result(ValidationResult& r, double steps, double cells, double wall_seconds,
+                          double fluid_seconds) {
+  r.steps = steps;
+  r.cells = cells;
+  r.wall_seconds = wall_seconds;
+  r.mlups = fluid_seconds > 0 ? cells * steps / fluid_seconds / 1e6 : 0;
+  r.passed = std::isfinite(r.rel_error) && r.rel_error <= r.tolerance;
 }
 
 }  // namespace caisson

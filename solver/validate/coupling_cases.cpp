@@ -157,11 +157,7 @@ ValidationResult validate_stokes_array(const ValidateOptions& o) {
     tol = 0.155;
   }
   r.tolerance = o.knob("tolerance", tol);
-  r.cells = cells;
-  r.steps = steps;
-  r.wall_seconds = wall;
-  r.mlups = wall > 0 ? cells * steps / wall / 1e6 : 0;
-  r.passed = std::isfinite(r.rel_error) && r.rel_error <= r.tolerance;
+  finish_result(r, steps, cells, wall, wall);
   return r;
 }
 
@@ -262,12 +258,9 @@ ValidationResult validate_settling_sphere(const ValidateOptions& o) {
   }
   r.rel_error = worst;
   // Full resolution: the paper's errors (0.2 to 4.3 %) are within the digitising error of the data (a few %):
-  // 5 %. Quick (D = 6.75 cells, the first 1.5 s of E1): 10 %, from the full-resolution runs' trend.
-  r.tolerance = o.knob("tolerance", o.quick ? 0.10 : 0.05);
-  r.steps = steps;
-  r.wall_seconds = clock.seconds();
-  r.mlups = wall > 0 ? r.cells * steps / wall / 1e6 : 0;
-  r.passed = std::isfinite(r.rel_error) && r.rel_error <= r.tolerance;
+  // 5 %. Quick (D = 6.75 cells, the first 1.5 s of E1): 8 % (measured 4.3 %).
+  r.tolerance = o.knob("tolerance", o.quick ? 0.08 : 0.05);
+  finish_result(r, steps, r.cells, clock.seconds(), wall);
   return r;
 }
 
@@ -420,11 +413,8 @@ ValidationResult validate_fixed_bed(const ValidateOptions& o) {
   r.rel_error = worst;
   r.tolerance = o.knob("tolerance", tol);
   r.notes["tolerance"] = "Kozeny-Carman (constant 180) is itself an empirical fit: within 20 % at every resolution";
-  r.cells = cells;
-  r.steps = steps;
-  r.wall_seconds = clock.seconds();
-  r.mlups = wall > 0 ? cells * steps / wall / 1e6 : 0;
-  r.passed = std::isfinite(r.rel_error) && r.rel_error <= r.tolerance && sr.settled;
+  finish_result(r, steps, cells, clock.seconds(), wall);
+  r.passed = r.passed && sr.settled;
   return r;
 }
 
@@ -520,10 +510,7 @@ ValidationResult validate_shear_wall(const ValidateOptions& o) {
   // The seed paper's worst error (lift at L = 1, Re_s = 25: 15.6 %); the quick variant (D = 10, a smaller box,
   // one case) 25 %.
   r.tolerance = o.knob("tolerance", o.quick ? 0.25 : 0.156);
-  r.steps = steps;
-  r.wall_seconds = clock.seconds();
-  r.mlups = wall > 0 ? r.cells * steps / wall / 1e6 : 0;
-  r.passed = std::isfinite(r.rel_error) && r.rel_error <= r.tolerance;
+  finish_result(r, steps, r.cells, clock.seconds(), wall);
   return r;
 }
 
