@@ -23,9 +23,9 @@ tail -1 "$tmp/run/monitors.csv" | grep -q "^240,"
 # replay: identical, then a tampered row is found (exit 1, with the step)
 "$caisson" replay "$tmp/run" | tee "$tmp/replay.txt"
 grep -q "^identical" "$tmp/replay.txt"
-awk -F, 'BEGIN{OFS=","} NR==6{ $11 = $11 * 1.000001 } {print}' "$tmp/run/monitors.csv" > "$tmp/m.csv"
+awk -F, 'BEGIN{OFS=","} NR==3{ $11 = $11 * 1.000001 } {print}' "$tmp/run/monitors.csv" > "$tmp/m.csv"
 mv "$tmp/m.csv" "$tmp/run/monitors.csv"
-step=$(sed -n 6p "$tmp/run/monitors.csv" | cut -d, -f1)
+step=$(sed -n 3p "$tmp/run/monitors.csv" | cut -d, -f1)
 set +e
 "$caisson" replay "$tmp/run" > "$tmp/replay2.txt"; rc=$?
 set -e
