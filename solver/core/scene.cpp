@@ -319,14 +319,13 @@ Scene build(const toml::table& root, const std::string& file) {
       r.fail("output.monitors", "unknown monitor \"" + m + "\" (known: mass, kinetic_energy, max_velocity, flow_rate_x)");
 
   read_particle_sections(r, s);
-  s.coupling.solid_operator = r.get_string("coupling.solid_operator", "noble-torczynski");
-  if (s.coupling.solid_operator != "noble-torczynski" && s.coupling.solid_operator != "superposition" &&
-      s.coupling.solid_operator != "bounce-back")
+  const std::string op = r.get_string("coupling.solid_operator", to_string(s.coupling.solid_operator));
+  if (!parse(op, s.coupling.solid_operator))
     r.fail("coupling.solid_operator", "expected \"noble-torczynski\", \"superposition\" or \"bounce-back\" (got \"" +
-                                          s.coupling.solid_operator + "\")");
-  s.coupling.weighting = r.get_string("coupling.weighting", "tau");
-  if (s.coupling.weighting != "tau" && s.coupling.weighting != "eps")
-    r.fail("coupling.weighting", "expected \"tau\" or \"eps\" (got \"" + s.coupling.weighting + "\")");
+                                          op + "\")");
+  const std::string weighting = r.get_string("coupling.weighting", to_string(s.coupling.weighting));
+  if (!parse(weighting, s.coupling.weighting))
+    r.fail("coupling.weighting", "expected \"tau\" or \"eps\" (got \"" + weighting + "\")");
   s.coupling.overlap_samples = int(r.get_int("coupling.overlap_samples", 0));
   if (s.coupling.overlap_samples < 0 || s.coupling.overlap_samples > 32)
     r.fail("coupling.overlap_samples", "expected 0 (linear approximation) to 32");
@@ -385,7 +384,7 @@ std::string scene_to_toml(const Scene& s) {
                      s.suction.velocity_m_s, s.suction.alpha, s.suction.bucket_radius_m, s.suction.ramp_s);
   for (auto& ob : s.obstacles) o += fmt::format("[[obstacle]]\nmin_m = {}\nmax_m = {}\n\n", v3(ob.min_m), v3(ob.max_m));
   o += fmt::format("[coupling]\nsolid_operator = \"{}\"\nweighting = \"{}\"\noverlap_samples = {}\n\n",
-                   s.coupling.solid_operator, s.coupling.weighting, s.coupling.overlap_samples);
+                   to_string(s.coupling.solid_operator), to_string(s.coupling.weighting), s.coupling.overlap_samples);
   o += "[run]\n";
   if (s.steps > 0) o += fmt::format("steps = {}\n", s.steps);
   else o += fmt::format("time_s = {:.17g}\n", s.time_s);
@@ -439,7 +438,7 @@ std::string describe_scene(const Scene& s, const std::string& backend, const std
                      s.suction.ramp_s > 0 ? fmt::format(", ramped over {:.4g} s", s.suction.ramp_s) : "");
   o += fmt::format("obstacles    {}\n", s.obstacles.size());
   o += fmt::format("coupling     partially saturated cells: {} operator, B from {}, overlap {}\n",
-                   s.coupling.solid_operator, s.coupling.weighting,
+                   to_string(s.coupling.solid_operator), to_string(s.coupling.weighting),
                    s.coupling.overlap_samples ? fmt::format("{}^3 sub-samples", s.coupling.overlap_samples)
                                               : std::string("linear approximation"));
   o += fmt::format("run          {} steps ({:.6g} s simulated), output every {} steps\n", s.total_steps(),

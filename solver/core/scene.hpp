@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 #include "core/scene_particles.hpp"
+#include "coupling/options.hpp"
 #include "core/vec3.hpp"
 
 namespace toml { inline namespace v3 { class table; } }
@@ -60,8 +61,8 @@ struct ObstacleBox {  // an axis-aligned no-slip box inside the fluid
 // only); weighting: "tau" (B = eps (tau - 1/2) / ((1 - eps) + tau - 1/2), default) or "eps" (B = eps);
 // overlap_samples: 0 for the linear approximation, s > 0 for s^3 sub-samples per cell.
 struct CouplingSpec {
-  std::string solid_operator = "noble-torczynski";
-  std::string weighting = "tau";
+  SolidOperator solid_operator = SolidOperator::NobleTorczynski;
+  PsmWeighting weighting = PsmWeighting::Tau;
   int overlap_samples = 0;
 };
 

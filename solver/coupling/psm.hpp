@@ -14,6 +14,7 @@
 #include <climits>
 #include "backend/hd.hpp"
 #include "core/vec3.hpp"
+#include "coupling/options.hpp"
 #include "coupling/overlap.hpp"
 #include "fluid/kernels.hpp"
 
@@ -22,15 +23,6 @@ namespace caisson {
 constexpr int kCellSolidSlots = 4;
 constexpr int kMaxSolidBoxes = 4;
 
-enum class PsmWeighting { Tau, Eps };  // B = eps (tau - 1/2) / ((1 - eps) + (tau - 1/2)), or B = eps
-// Solid collision operators:
-//   Superposition (MODEL.md): C_s = [f_eq(rho, U_p) - f] + (1 - 1/tau) [f - f_eq(rho, u)]
-//   NobleTorczynski (1998, bounce-back of the non-equilibrium part):
-//                             C_s,q = f_qbar - f_q + f_eq_q(rho, U_p) - f_eq_qbar(rho, u)
-//   BounceBack (experimental): NobleTorczynski with the fluid's equilibrium at the solid's velocity,
-//                             C_s,q = f_qbar - f_q + f_eq_q(rho, U_p) - f_eq_qbar(rho, U_p)
-//                             (at B = 1 the link-wise bounce-back of a moving wall: no mass crosses the solid)
-enum class SolidOperator { Superposition, NobleTorczynski, BounceBack };
 
 struct SolidBox {  // axis-aligned rigid box (lattice units), translating with velocity v
   double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0}, v[3] = {0, 0, 0};
@@ -179,16 +171,14 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   CAISSON_HD void operator()(index_t i) const {
     static_assert(kCellSolidSlots == 4, "the sorting network below is for four slots");
     constexpr int Q = L::Q;
-    const std::uint8_t fl = flags[i];
-    if (cell::type(fl) != cell::Fluid) return;
-    R fq[Q];
-    load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
-    const int nc = c.count[i];
+    const int nc = c.count[i];  // zero outside fluid cells (the mapping skips them)
     if (nc == 0) {
-      collide_trt<L, R, LES, FORCE>(fq, p);
-      store_populations<L, T, R>(f, g, n, i, odd, fq);
+      Base::operator()(i);
       return;
     }
+    const std::uint8_t fl = flags[i];
+    R fq[Q];
+    load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
     int id[kCellSolidSlots];
     R B[kCellSolidSlots];
 CAISSON_UNROLL

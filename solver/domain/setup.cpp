@@ -104,10 +104,8 @@ FluidSetup make_fluid_setup(const Scene& scene) {
   s.collision = scene.fluid.collision;
   s.tau = L.tau;
   s.magic = scene.fluid.magic;
-  s.solid_operator = scene.coupling.solid_operator == "superposition" ? SolidOperator::Superposition
-                     : scene.coupling.solid_operator == "bounce-back" ? SolidOperator::BounceBack
-                                                                      : SolidOperator::NobleTorczynski;
-  s.psm_weighting = scene.coupling.weighting == "eps" ? PsmWeighting::Eps : PsmWeighting::Tau;
+  s.solid_operator = scene.coupling.solid_operator;
+  s.psm_weighting = scene.coupling.weighting;
   s.overlap_samples = scene.coupling.overlap_samples;
   s.les = scene.fluid.les;
   s.smagorinsky_constant = scene.fluid.smagorinsky_constant;

@@ -19,8 +19,8 @@ struct FluidSetup {
   Vec3 body_force;
   // Coupling (coupling/psm.hpp): weighting of the covered fraction, solid collision operator, and the mapping
   // of spheres onto cells (0: linear approximation; s > 0: s^3 sub-samples per cell, the reference).
-  PsmWeighting psm_weighting = PsmWeighting::Tau;
-  SolidOperator solid_operator = SolidOperator::NobleTorczynski;  // the default (measured: docs/VALIDATION.md)
+  PsmWeighting psm_weighting = CouplingSpec{}.weighting;          // defaults: the scene's (core/scene.hpp),
+  SolidOperator solid_operator = CouplingSpec{}.solid_operator;   // chosen by measurement (docs/VALIDATION.md)
   int overlap_samples = 0;
   double initial_density = 1.0;
   Vec3 initial_velocity;

@@ -16,11 +16,6 @@ namespace {
 const SolidOperator kDefaultOperator = FluidSetup{}.solid_operator;
 const PsmWeighting kDefaultWeighting = FluidSetup{}.psm_weighting;
 
-const char* operator_name(SolidOperator op) {
-  return op == SolidOperator::Superposition ? "superposition"
-         : op == SolidOperator::NobleTorczynski ? "noble-torczynski" : "bounce-back";
-}
-const char* weighting_name(PsmWeighting w) { return w == PsmWeighting::Tau ? "tau" : "eps"; }
 
 // Sangani & Acrivos (1982) series K(chi) = sum q_s chi^s.
 double sangani_acrivos(double chi) {
@@ -28,6 +23,21 @@ double sangani_acrivos(double chi) {
   double K = 0;
   for (auto& row : t.rows) K += row[1] * std::pow(chi, row[0]);
   return K;
+}
+
+// Runs `chunk` steps at a time until metric() changes by less than rel_tol (relative) `times` chunks in a row,
+// or until max_steps; returns whether it settled.
+template <class F>
+bool run_until_steady(FluidSolver& s, int chunk, long long max_steps, double rel_tol, int times, F metric) {
+  double prev = 0;
+  int calm = 0;
+  while (s.time_step() < max_steps && calm < times) {
+    s.run(chunk);
+    const double v = metric();
+    calm = std::abs(v - prev) < rel_tol * std::abs(v) ? calm + 1 : 0;
+    prev = v;
+  }
+  return calm >= times;
 }
 
 struct StokesRun {
@@ -63,16 +73,13 @@ StokesRun stokes_array(const ValidateOptions& o, double nu, int D, SolidOperator
   const double tol = 1e-5 * (1 - std::exp(-k * chunk));
   const long long max_steps = (long long)(40.0 / k);
   const double Vs = 4.0 / 3.0 * kPi * R * R * R, mu = nu;  // rho0 = 1
-  double prev = 0;
-  while (solver->time_step() < max_steps) {
-    solver->run(chunk);
+  run_until_steady(*solver, chunk, max_steps, tol, 1, [&] {
     const FluidSums sum = solver->sums();
     out.U = sum.mx / sum.cells;
     out.F = solver->solid_forces().force[0].x;
     out.C = (out.F + g * Vs) / (6 * kPi * mu * R * out.U);
-    if (std::abs(out.C - prev) < tol * std::abs(out.C)) break;
-    prev = out.C;
-  }
+    return out.C;
+  });
   solver->synchronize();
   out.wall = t.seconds();
   out.steps = solver->time_step();
@@ -117,7 +124,7 @@ ValidationResult validate_stokes_array(const ValidateOptions& o) {
       for (PsmWeighting w : {PsmWeighting::Tau, PsmWeighting::Eps})
         if (op != def_op || w != def_w) variants.push_back({op, w});
   Series sweep{"error_vs_viscosity", "nu (lattice)", "|C - C_SA| / C_SA", {"nu"}, {}, "points"};
-  for (auto& v : variants) sweep.columns.push_back(fmt::format("{}, B {}", operator_name(v.first), weighting_name(v.second)));
+  for (auto& v : variants) sweep.columns.push_back(fmt::format("{}, B {}", to_string(v.first), to_string(v.second)));
   sweep.columns.push_back("seed paper");
   double worst = 0, steps = 0, cells = 0, wall = 0;
   for (double nu : nus) {
@@ -125,8 +132,8 @@ ValidationResult validate_stokes_array(const ValidateOptions& o) {
     for (size_t k = 0; k < variants.size(); ++k) {
       const StokesRun run = stokes_array(o, nu, D, variants[k].first, variants[k].second);
       const double err = std::abs(run.C - K) / K;
-      const std::string tag = fmt::format("nu{:g}_{}_B{}", nu, operator_name(variants[k].first),
-                                          weighting_name(variants[k].second));
+      const std::string tag = fmt::format("nu{:g}_{}_B{}", nu, to_string(variants[k].first),
+                                          to_string(variants[k].second));
       r.metrics["C_" + tag] = run.C;
       r.metrics["error_" + tag] = err;
       row.push_back(err);
@@ -145,7 +152,7 @@ ValidationResult validate_stokes_array(const ValidateOptions& o) {
   }
   r.series.push_back(sweep);
   r.params["solid_operator_default"] = double(int(def_op));
-  r.notes["default_variant"] = fmt::format("{}, B {}", operator_name(def_op), weighting_name(def_w));
+  r.notes["default_variant"] = fmt::format("{}, B {}", to_string(def_op), to_string(def_w));
   r.rel_error = worst;
   // Tolerance: the seed paper's error at the same setting where it gives one (3.5 % to 15.5 %); between, the
   // interpolation of its reported errors. Our measured errors (docs/VALIDATION.md) are well inside.
@@ -153,8 +160,6 @@ ValidationResult validate_stokes_array(const ValidateOptions& o) {
   if (o.quick) {
     const double nu = nus[0];
     tol = nu <= 0.0167 ? 0.039 : 0.039 + (0.155 - 0.039) * (nu - 0.0167) / (0.5 - 0.0167);
-  } else {
-    tol = 0.155;
   }
   r.tolerance = o.knob("tolerance", tol);
   finish_result(r, steps, cells, wall, wall);
@@ -383,16 +388,9 @@ ValidationResult validate_fixed_bed(const ValidateOptions& o) {
     Timer t;
     // Steady when the superficial velocity changes by less than 1e-6 relative per 200 steps, three times in a
     // row (sound waves can make a single small change a coincidence).
-    double U = 0, prev = 0;
-    const int chunk = 200;
-    const long long max_steps = (long long)(60.0 * Dc * Dc / nu);
-    int calm = 0;
-    while (fluid->time_step() < max_steps && calm < 3) {
-      fluid->run(chunk);
-      U = fluid->sums().mx / total;
-      calm = std::abs(U - prev) < 1e-6 * std::abs(U) ? calm + 1 : 0;
-      prev = U;
-    }
+    double U = 0;
+    run_until_steady(*fluid, 200, (long long)(60.0 * Dc * Dc / nu), 1e-6, 3,
+                     [&] { return U = fluid->sums().mx / total; });
     fluid->synchronize();
     wall += t.seconds();
     steps += double(fluid->time_step());
@@ -473,16 +471,12 @@ ValidationResult validate_shear_wall(const ValidateOptions& o) {
     fluid->set_solids(set);
     Timer t;
     const double scale = kPi / 8 * G * G * (L * D) * (L * D) * D * D;
-    double cd = 0, cl = 0, prev = 0;
-    int calm = 0;
-    const int chunk = 500;
-    while (fluid->time_step() < max_steps && calm < 3) {
-      fluid->run(chunk);
+    double cd = 0, cl = 0;
+    const bool steady = run_until_steady(*fluid, 500, max_steps, 2e-4, 3, [&] {
       const Vec3 F = fluid->solid_forces().force[0];
       cd = F.x / scale, cl = F.z / scale;
-      calm = std::abs(cd - prev) < 2e-4 * std::abs(cd) ? calm + 1 : 0;
-      prev = cd;
-    }
+      return cd;
+    });
     fluid->synchronize();
     wall += t.seconds();
     steps += double(fluid->time_step());
@@ -493,7 +487,7 @@ ValidationResult validate_shear_wall(const ValidateOptions& o) {
     r.metrics["drag_error_" + tag] = ed;
     r.metrics["lift_error_" + tag] = el;
     r.metrics["steps_" + tag] = double(fluid->time_step());
-    r.metrics["converged_" + tag] = calm >= 3;
+    r.metrics["converged_" + tag] = steady;
     r.reference["drag_" + tag] = Cd[k];
     r.reference["lift_" + tag] = Cl[k];
     r.reference["paper_drag_error_" + tag] = paper_drag[k];
