@@ -21,6 +21,7 @@ add_library(caisson_solver
   validate/dem_cases.cpp
   validate/coupling_cases.cpp
   validate/reference.cpp
+  validate/darcy.cpp
   coupling/coupled.cpp
   bench/lbm_bench.cpp
   bench/dem_bench.cpp
@@ -31,6 +32,16 @@ target_compile_definitions(caisson_solver PRIVATE
 target_include_directories(caisson_solver PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(caisson_solver PUBLIC OpenMP::OpenMP_CXX caisson::fmt caisson::tomlpp)
 target_compile_options(caisson_solver PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra>)
+# Eigen (header-only) for the Darcy oracle's sparse solver (validate/darcy.cpp): Debian's libeigen3-dev, or an
+# eigen3/ folder of headers in CAISSON_DEPS_DIR on the GPU machine.
+find_package(Eigen3 3.3 QUIET NO_MODULE)
+if(Eigen3_FOUND)
+  target_link_libraries(caisson_solver PRIVATE Eigen3::Eigen)
+else()
+  find_path(CAISSON_EIGEN_INCLUDE Eigen/Sparse HINTS ${CAISSON_DEPS_DIR} PATH_SUFFIXES eigen3 REQUIRED)
+  target_include_directories(caisson_solver SYSTEM PRIVATE ${CAISSON_EIGEN_INCLUDE})
+  message(STATUS "Caisson: Eigen headers from ${CAISSON_EIGEN_INCLUDE}")
+endif()
 # Checkpoints (io/checkpoint.cpp) need HDF5's C library; without it --checkpoint-every/--restart exit 4.
 find_package(HDF5 COMPONENTS C)
 if(HDF5_FOUND)
