@@ -14,6 +14,7 @@ add_library(caisson_solver
   backend/bandwidth_cpu.cpp
   sim/simulation.cpp
   sim/replay.cpp
+  sim/piping.cpp
   io/checkpoint.cpp
   validate/registry.cpp
   validate/result.cpp

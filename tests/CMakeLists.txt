@@ -25,6 +25,8 @@ caisson_test(test_fluid_long long test_fluid_long.cpp)
 caisson_test(test_grains validation test_grains.cpp)
 caisson_test(test_coupling validation test_coupling.cpp)
 caisson_test(test_grains_long long test_grains_long.cpp)
+caisson_test(test_piping unit test_piping.cpp)
+caisson_test(test_darcy unit test_darcy.cpp)
 target_compile_definitions(test_scene PRIVATE CAISSON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 if(CAISSON_HAVE_CUDA)
