@@ -2,6 +2,9 @@
 // DemSystem for one executor. Included by grains_cpu.cpp (CpuExec) and grains_cuda.cu (CudaExec), each of
 // which first defines CellSort<Exec>: sort (cell key, particle id) pairs by key, stably (ids ascending
 // within a cell), so that both backends visit contacts in the same order and agree to round-off.
+// The CPU's CellSort is a counting sort that also yields the cells' first indices (sort_cells: no CellStart
+// kernel), and on the CPU advance() runs its kernels through BalancedLoop<CpuExec> (grains_cpu.cpp): the same
+// sorted order and the same per-particle results as the generic path, for any number of threads.
 #include <algorithm>
 #include <cmath>
 #include <fmt/format.h>
@@ -14,6 +17,9 @@ namespace caisson {
 
 template <class Exec>
 struct CellSort;  // void sort(const int* keys, const int* ids, int* keys_out, int* ids_out, int n, int bits)
+                  // CPU: void sort_cells(const int* keys, int* ids_out, int* cell_start, int n, int cells)
+template <class Exec>
+struct BalancedLoop;  // CPU only: void session(const F& body); void for_each(index_t n, index_t grain, const F& f)
 
 template <class Exec>
 class DemSystemT final : public DemSystem {
@@ -30,6 +36,7 @@ class DemSystemT final : public DemSystem {
       iI[i] = 1.0 / (0.4 * m[i] * r * r);  // solid sphere
       rmax = std::max(rmax, r);
     }
+    rmax_ = rmax;
     build_grid(std::max(c.cell_size, 2 * rmax));
     radius_.upload(s.radius);
     mass_.upload(m);
@@ -60,7 +67,7 @@ class DemSystemT final : public DemSystem {
     check_overflow();
   }
 
-  void advance(int steps) override {
+  void run_steps(int steps) {
     const double dt = cfg_.dt;
     for (int s = 0; s < steps; ++s) {
       // The closing half kick of one step and the opening half kick of the next use the same force:
@@ -68,6 +75,7 @@ class DemSystemT final : public DemSystem {
       const double kick = s == 0 ? 0.5 * dt : dt;
       if (n_ > 0)
         launch(n_, KickDrift{arrays(), kick, dt, grid_, keys_.data(), ids_.data()});
+      wrapped_ = 1;  // KickDrift put every position into the periodic range
       move_boxes(kick, dt);
       forces(dt);
       if (any_free_box()) update_box_forces();
@@ -76,8 +84,21 @@ class DemSystemT final : public DemSystem {
     if (steps > 0) {
       if (n_ > 0) launch(n_, Kick{arrays(), 0.5 * dt});
       kick_boxes(0.5 * dt);
-      check_overflow();
     }
+  }
+
+  void advance(int steps) override {
+    if constexpr (Exec::backend == Backend::Cpu) {
+      if (n_ >= kCpuParallelMin) {
+        // One OpenMP team for all the steps: one thread runs them and hands each kernel out in chunks; a thread
+        // that has lost its core (a shared machine) delays nothing it has not started.
+        BalancedLoop<Exec>::session([&] { run_steps(steps); });
+        if (steps > 0) check_overflow();
+        return;
+      }
+    }
+    run_steps(steps);
+    if (steps > 0) check_overflow();
   }
   long long step_count() const override { return steps_; }
 
@@ -151,6 +172,10 @@ class DemSystemT final : public DemSystem {
   }
   const BoxWall& box(int k) const override { return boxes_.at(k); }
   Vec3 box_force(int k) const override {
+    if constexpr (Exec::backend == Backend::Cpu) {
+      if (k < 0 || k >= kMaxBoxes) throw InputError(fmt::format("dem: no box {}", k));
+      return cpu_box_force(k);
+    }
     BoxForces b = reduce<BoxForces>(n_, SumBoxForces{box_force_.data()});
     return b.f[k];
   }
@@ -160,20 +185,25 @@ class DemSystemT final : public DemSystem {
 
  private:
   // Small systems on the CPU run serially: an OpenMP fork costs more than their whole step.
+  static constexpr index_t kCpuParallelMin = 4096;
+  // One kernel over n indices; on the CPU in chunks of `grain` indices handed out dynamically (BalancedLoop).
   template <class F>
-  static void launch(index_t n, const F& f) {
+  static void launch(index_t n, const F& f, index_t grain = 512) {
     if constexpr (Exec::backend == Backend::Cpu) {
-      if (n < 4096) {
+      if (n < kCpuParallelMin) {
         for (index_t i = 0; i < n; ++i) f(i);
         return;
       }
+      BalancedLoop<Exec>::for_each(n, grain, f);
+    } else {
+      (void)grain;
+      Exec::for_each(n, f);
     }
-    Exec::for_each(n, f);
   }
   template <class R, class F>
   static R reduce(index_t n, const F& f) {
     if constexpr (Exec::backend == Backend::Cpu) {
-      if (n < 4096) {
+      if (n < kCpuParallelMin) {
         R total{};
         for (index_t i = 0; i < n; ++i) total += f(i);
         return total;
@@ -221,17 +251,24 @@ class DemSystemT final : public DemSystem {
   ContactForces kernel(const ParticleArrays& p, double dt) const {
     const int cur = hist_;
     auto* self = const_cast<DemSystemT*>(this);
-    return ContactForces{p, self->sids_.data(), self->cell_start_.data(), self->hp_[cur].data(), self->hx_[cur].data(),
-                         self->hp_[1 - cur].data(), self->hx_[1 - cur].data(), self->box_force_.data(),
-                         self->overflow_.data(), nullptr, grid_, wall_set(), law_, cfg_.gravity, cfg_.fluid_density, dt};
+    ContactForces k{p, self->sids_.data(), self->cell_start_.data(), self->hp_[cur].data(), self->hx_[cur].data(),
+                    self->hp_[1 - cur].data(), self->hx_[1 - cur].data(), self->box_force_.data(),
+                    self->overflow_.data(), nullptr, grid_, wall_set(), law_, cfg_.gravity, cfg_.fluid_density, dt};
+    k.max_radius = rmax_;
+    k.wrapped = wrapped_;
+    return k;
   }
 
   // Sort by cell, find the cells' first particles, evaluate every contact; the new history becomes current.
   void forces(double dt) {
     if (n_ == 0) return;
-    CellSort<Exec>::sort(keys_.data(), ids_.data(), skeys_.data(), sids_.data(), n_, key_bits());
-    launch(grid_.cells() + 1, CellStart{skeys_.data(), n_, cell_start_.data()});
-    launch(n_, kernel(arrays(), dt));
+    if constexpr (Exec::backend == Backend::Cpu) {
+      CellSort<Exec>::sort_cells(keys_.data(), sids_.data(), cell_start_.data(), n_, grid_.cells());
+    } else {
+      CellSort<Exec>::sort(keys_.data(), ids_.data(), skeys_.data(), sids_.data(), n_, key_bits());
+      launch(grid_.cells() + 1, CellStart{skeys_.data(), n_, cell_start_.data()});
+    }
+    launch(n_, kernel(arrays(), dt), 64);  // the bulk of a step, its cost varies with the neighbours: small chunks
     hist_ = 1 - hist_;
   }
   // Forces again at the current positions without stretching the springs (after an input change).
@@ -261,8 +298,20 @@ class DemSystemT final : public DemSystem {
     return false;
   }
   void update_box_forces() {
+    if constexpr (Exec::backend == Backend::Cpu) {
+      for (size_t k = 0; k < boxes_.size(); ++k) box_fz_[k] = cpu_box_force(int(k)).z;
+      return;
+    }
     BoxForces b = reduce<BoxForces>(n_, SumBoxForces{box_force_.data()});
     for (size_t k = 0; k < boxes_.size(); ++k) box_fz_[k] = b.f[k].z;
+  }
+  // CPU: the force on box k summed serially in particle order (the sum SumBoxForces gives on one thread), so a
+  // free box moves the same for any number of threads; during advance() the team's driver thread sums it alone.
+  Vec3 cpu_box_force(int k) const {
+    const Vec3* bf = box_force_.data();
+    Vec3 f{};
+    for (index_t i = 0; i < n_; ++i) f += bf[i * kMaxBoxes + k];
+    return f;
   }
   void kick_boxes(double kick) {
     for (size_t k = 0; k < boxes_.size(); ++k)
@@ -293,6 +342,8 @@ class DemSystemT final : public DemSystem {
   Buffer<Vec3, Exec> hx_[2];  // history: tangential springs
   int hist_ = 0;
   long long steps_ = 0;
+  double rmax_ = 0;   // largest radius
+  int wrapped_ = 0;   // 1 once a step has wrapped the positions into the periodic range
 };
 
 }  // namespace caisson

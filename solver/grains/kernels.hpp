@@ -2,7 +2,8 @@
 // DEM kernels: CAISSON_HD functors applied per particle (or per cell) by CpuExec or CudaExec.
 // One DEM step (velocity Verlet, see dem_impl.hpp):
 //   KickDrift   v += kick F/m, w += kick T/I, x += dt v, wrap periodic axes, cell key
-//   (sort ids by cell key)   CellStart   first sorted index of every cell (binary search)
+//   (sort ids by cell key)   CellStart   first sorted index of every cell (binary search; the CPU's
+//                            counting sort yields both at once)
 //   ContactForces   all contacts of one particle, in a fixed order, summed per particle (no atomics)
 //   Kick        v += dt/2 F/m, w += dt/2 T/I
 #include "grains/dem_types.hpp"
@@ -132,6 +133,33 @@ struct ContactForces {
   Vec3 gravity;
   double fluid_density;  // buoyancy: 0 for none
   double dt;
+  // Skipping neighbour cells that cannot hold a contact (exact: the same contacts, in the same order):
+  // max_radius is the largest radius (0: no skipping); wrapped: every position lies inside the periodic range
+  // (true once a step has wrapped them), needed to skip across a periodic axis.
+  double max_radius = 0;
+  int wrapped = 0;
+
+  // GridGeom::separation, bit for bit, without its division. Positions wrapped into the period differ by less
+  // than a period, so rint(d / period) is k = +1 for d > period / 2, -1 for d < -period / 2, else 0 (a quotient
+  // that rounds to 0.5 rounds to 0, ties to even); d - period * k is then the same, but for d = -0, which the
+  // original turns into +0, as + 0.0 does. A wide period (6 cells or more) has every candidate within 0.49 of it:
+  // k = 0 there, without the arithmetic. Larger |d| (unwrapped positions before the first step): the original.
+  CAISSON_HD Vec3 separation(const Vec3& from, const Vec3& to) const {
+    Vec3 d = to - from;
+    for (int a = 0; a < 3; ++a)
+      if (g.periodic[a]) {
+        const double P = g.period[a], m = ::fabs(d[a]);
+        if (g.n[a] >= 6 && m < 0.49 * P) {
+          d[a] = d[a] + 0.0;
+        } else if (m < P) {
+          const double k = double(int(d[a] > 0.5 * P) - int(d[a] < -0.5 * P));
+          d[a] = (d[a] - P * k) + 0.0;
+        } else {
+          d[a] -= P * ::rint(d[a] / P);
+        }
+      }
+    return d;
+  }
 
   CAISSON_HD Vec3 old_spring(index_t i, int partner) const {
     const int* hp = hist_partner_old + i * kHistorySlots;
@@ -177,25 +205,45 @@ struct ContactForces {
     };
 
     // Spheres in the 27 neighbouring cells, visited in sorted order (same order on every backend).
+    // below[a] / above[a]: a lower bound of the squared distance along axis a from x_i to any particle of the
+    // cell below / above its own: the distance to the cell face, less 1e-6 of a cell for the rounding of the cell
+    // assignment (a particle clamped into a border cell lies beyond its far face, further away). A cell whose
+    // bound reaches (r_i + max radius)^2 (plus 1e-9) holds no contact: every one of its candidates would fail the
+    // d2 >= rs * rs test below, so skipping it changes nothing.
     int c0[3];
-    for (int a = 0; a < 3; ++a) c0[a] = g.coord(xi_, a);
+    double below[3], above[3];
+    for (int a = 0; a < 3; ++a) {
+      c0[a] = g.coord(xi_, a);
+      below[a] = above[a] = 0;
+      if (max_radius > 0 && (wrapped || !g.periodic[a])) {
+        const double h = 1.0 / g.inv_cell[a], u = (xi_[a] - g.lo[a]) * g.inv_cell[a] - c0[a];
+        const double lo_gap = (u - 1e-6) * h, hi_gap = (1 - u - 1e-6) * h;
+        below[a] = lo_gap > 0 ? lo_gap * lo_gap : 0;
+        above[a] = hi_gap > 0 ? hi_gap * hi_gap : 0;
+      }
+    }
+    const double reach = ri + max_radius, far = max_radius > 0 ? reach * reach * (1 + 1e-9) : 1e300;
     for (int oz = -1; oz <= 1; ++oz) {
       int cz = c0[2] + oz;
-      if (g.periodic[2]) cz = (cz + g.n[2]) % g.n[2];
+      if (g.periodic[2]) cz = cz < 0 ? cz + g.n[2] : (cz >= g.n[2] ? cz - g.n[2] : cz);
       else if (cz < 0 || cz >= g.n[2]) continue;
+      const double bz = oz < 0 ? below[2] : (oz > 0 ? above[2] : 0.0);
       for (int oy = -1; oy <= 1; ++oy) {
         int cy = c0[1] + oy;
-        if (g.periodic[1]) cy = (cy + g.n[1]) % g.n[1];
+        if (g.periodic[1]) cy = cy < 0 ? cy + g.n[1] : (cy >= g.n[1] ? cy - g.n[1] : cy);
         else if (cy < 0 || cy >= g.n[1]) continue;
+        const double bzy = bz + (oy < 0 ? below[1] : (oy > 0 ? above[1] : 0.0));
+        if (bzy >= far) continue;
         for (int ox = -1; ox <= 1; ++ox) {
           int cx = c0[0] + ox;
-          if (g.periodic[0]) cx = (cx + g.n[0]) % g.n[0];
+          if (g.periodic[0]) cx = cx < 0 ? cx + g.n[0] : (cx >= g.n[0] ? cx - g.n[0] : cx);
           else if (cx < 0 || cx >= g.n[0]) continue;
+          if (bzy + (ox < 0 ? below[0] : (ox > 0 ? above[0] : 0.0)) >= far) continue;
           const int cell = (cz * g.n[1] + cy) * g.n[0] + cx;
           for (int q = cell_start[cell]; q < cell_start[cell + 1]; ++q) {
             const int j = sorted_ids[q];
             if (j == i) continue;
-            const Vec3 d = g.separation(xi_, p.x[j]);
+            const Vec3 d = separation(xi_, p.x[j]);
             const double rj = p.radius[j], rs = ri + rj, d2 = dot(d, d);
             if (d2 >= rs * rs) continue;
             const double dist = ::sqrt(d2);
