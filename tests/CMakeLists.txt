@@ -27,6 +27,8 @@ caisson_test(test_coupling validation test_coupling.cpp)
 caisson_test(test_grains_long long test_grains_long.cpp)
 caisson_test(test_piping unit test_piping.cpp)
 caisson_test(test_darcy unit test_darcy.cpp)
+caisson_test(test_bucket validation test_bucket.cpp)
+target_compile_definitions(test_bucket PRIVATE CAISSON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_definitions(test_scene PRIVATE CAISSON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 if(CAISSON_HAVE_CUDA)
@@ -42,6 +44,9 @@ set_tests_properties(cli_bad_scenes PROPERTIES LABELS unit)
 add_test(NAME cli_run_demo COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_run.sh $<TARGET_FILE:caisson>
          ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli_run_demo PROPERTIES LABELS unit)
+add_test(NAME cli_bucket COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_bucket.sh $<TARGET_FILE:caisson>
+         ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_bucket PROPERTIES LABELS validation)
 add_test(NAME cli_watchdog COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_watchdog.sh $<TARGET_FILE:caisson>
          ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli_watchdog PROPERTIES LABELS unit)

@@ -6,7 +6,7 @@
 set -u
 caisson=$1; src=$2
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
-demo="$src/data/scenes/demo.toml"; pois="$src/data/scenes/poiseuille.toml"
+demo="$src/data/scenes/bucket_fluid.toml"; pois="$src/data/scenes/poiseuille.toml"
 fail() { echo "FAIL: $*"; exit 1; }
 expect_exit() {  # code pattern command...
   local code=$1 pat=$2; shift 2

@@ -5,7 +5,9 @@ set -eu
 caisson=$1; src=$2
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
 "$caisson" info "$src/data/scenes/demo.toml" | tee "$tmp/info.txt"
-grep -q "tau 0.528" "$tmp/info.txt"
+grep -q "tau 0.502827" "$tmp/info.txt"      # acoustic scaling from the paper's grid (data/scenes/demo.toml)
+grep -q "particles    from the bed file" "$tmp/info.txt"
+grep -q "12 per fluid step\|2 per fluid step" "$tmp/info.txt"
 grep -q "bytes/cell" "$tmp/info.txt"
 "$caisson" run "$src/data/scenes/poiseuille.toml" --steps 400 --out "$tmp/run"
 for f in scene.toml monitors.csv steering.csv; do test -s "$tmp/run/$f"; done

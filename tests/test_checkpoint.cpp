@@ -32,7 +32,7 @@ fs::path tmpdir(const std::string& tag) {
 // Steering requested at fixed steps, so the restarted part sees changes made before and after the checkpoint.
 void steer(Simulation& sim, const std::string& scene_name) {
   const long long s = sim.step_count();
-  if (scene_name == "demo") {
+  if (scene_name == "bucket_fluid") {
     if (s == 15) sim.control().request("suction.velocity_m_s", 0.004);
     if (s == 45) sim.control().request("output.every_steps", 7);
   } else {
@@ -104,7 +104,7 @@ TEST_P(Restart, ContinuesBitForBit) {
   fs::remove_all(dir);
 }
 INSTANTIATE_TEST_SUITE_P(Scenes, Restart,
-                         ::testing::Combine(::testing::Values("demo", "poiseuille"),
+                         ::testing::Combine(::testing::Values("bucket_fluid", "poiseuille"),
                                             ::testing::Values(Precision::Double, Precision::Float)),
                          [](const auto& i) {
                            return std::string(std::get<0>(i.param)) + "_" + to_string(std::get<1>(i.param));
@@ -112,7 +112,7 @@ INSTANTIATE_TEST_SUITE_P(Scenes, Restart,
 
 TEST(Checkpoint, FaultWhileWritingKeepsThePreviousOne) {
   ASSERT_TRUE(checkpoint_available()) << "this test is built only with HDF5";
-  Scene sc = scene("demo");
+  Scene sc = scene("bucket_fluid");
   fs::path dir = tmpdir("fault");
   const std::string file = (dir / "step.h5").string();
   Simulation sim(sc, Backend::Cpu, Precision::Double);
@@ -143,7 +143,7 @@ TEST(Checkpoint, FaultWhileWritingKeepsThePreviousOne) {
 
 TEST(Checkpoint, RefusesAnotherSceneOrPrecisionOrATruncatedFile) {
   ASSERT_TRUE(checkpoint_available()) << "this test is built only with HDF5";
-  Scene demo = scene("demo"), pois = scene("poiseuille");
+  Scene demo = scene("bucket_fluid"), pois = scene("poiseuille");
   fs::path dir = tmpdir("refuse");
   const std::string file = (dir / "step.h5").string();
   Simulation sim(pois, Backend::Cpu, Precision::Double);

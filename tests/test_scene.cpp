@@ -108,10 +108,43 @@ TEST(Scene, BoundaryOnPeriodicAxisIsRejected) {
   EXPECT_NE(e.find("periodic"), std::string::npos) << e;
 }
 TEST(Scene, ShippedScenesLoad) {
-  for (const char* f : {"demo.toml", "poiseuille.toml"}) {
+  for (const char* f : {"demo.toml", "poiseuille.toml", "bucket_fluid.toml", "bucket_small.toml", "c1.toml", "c2.toml",
+                        "c3.toml", "c4.toml", "c5.toml", "c5_pushed.toml", "bed_demo.toml", "bed_seed.toml",
+                        "bed_small.toml"}) {
     Scene s = load_scene(std::string(CAISSON_SOURCE_DIR) + "/data/scenes/" + f);
     EXPECT_GT(s.total_steps(), 0) << f;
     EXPECT_GT(s.lattice.tau, 0.5) << f;
+  }
+}
+// The resolved scene of a bucket (wall, grains, coupling) reads back to the same scene.
+TEST(Scene, ResolvedBucketSceneRoundTrips) {
+  Scene a = load_scene(std::string(CAISSON_SOURCE_DIR) + "/data/scenes/c5.toml");
+  Scene b = parse_scene(scene_to_toml(a), "resolved.toml");
+  EXPECT_EQ(a.lattice.nx, b.lattice.nx);
+  EXPECT_DOUBLE_EQ(a.lattice.dt_s, b.lattice.dt_s);
+  EXPECT_EQ(b.wall.free, true);
+  EXPECT_DOUBLE_EQ(a.wall.force_N, b.wall.force_N);
+  EXPECT_DOUBLE_EQ(a.wall.mass_kg, b.wall.mass_kg);
+  EXPECT_EQ(a.particles.bed_file, b.particles.bed_file);
+  EXPECT_EQ(a.particles.dem.substeps, b.particles.dem.substeps);
+  EXPECT_DOUBLE_EQ(a.particles.dem.collision_time_s, b.particles.dem.collision_time_s);
+  EXPECT_EQ(a.coupling.weighting, b.coupling.weighting);
+  EXPECT_EQ(a.output_every, b.output_every);
+  EXPECT_EQ(a.monitors, b.monitors);
+}
+TEST(Scene, WallModeIsCheckedByName) {
+  const std::string c1 = std::string(CAISSON_SOURCE_DIR) + "/data/scenes/c1.toml";
+  try {
+    load_scene(c1, {"wall.mode=loose"});
+    FAIL() << "accepted wall.mode = loose";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("wall.mode"), std::string::npos) << e.what();
+  }
+  try {
+    load_scene(c1, {"wall.force_N=1.0"});
+    FAIL() << "accepted a force on a fixed wall";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("wall.force_N"), std::string::npos) << e.what();
   }
 }
 TEST(Scene, ResolvedSceneRoundTrips) {

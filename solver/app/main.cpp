@@ -74,6 +74,24 @@ void write_file(const fs::path& p, const std::string& text) {
 }
 
 // The x-z plane through block row y of the fields (SI units), for diagnosing an instability.
+// The bucket's end-of-run outputs: per-particle state (particles.csv) and summary.toml (piping, the wall).
+void write_bucket_outputs(const Simulation& sim, const fs::path& dir) {
+  if (sim.grains() && sim.grains()->size() > 0) write_file(dir / "particles.csv", sim.particles_csv());
+  if (!sim.scene().wall.present) return;
+  const Simulation::WallNow w = sim.wall();
+  std::string o = fmt::format("# end of the run (written by caisson run)\n[run]\nstep = {}\ntime_s = {:.17g}\n\n"
+                              "[wall]\ntip_m = {:.17g}\nembedment_m = {:.17g}\nvelocity_m_s = {:.17g}\n\n",
+                              sim.step_count(), sim.time_s(), w.lo.z, sim.bed_surface_m() - w.lo.z, w.velocity_m_s);
+  if (sim.has_particles()) {
+    const PipingDetector& p = sim.piping();
+    o += fmt::format("[piping]\ndetected = {}\npeak_dP_Pa = {:.17g}\nmobilised_grains = {}\npath_grains = {}\n",
+                     p.detected(), p.peak_Pa(), p.mobilised_count(), p.path_length());
+    if (p.detected())
+      o += fmt::format("onset_time_s = {:.17g}\ndetection_time_s = {:.17g}\n", p.onset_time_s(), p.detection_time_s());
+  }
+  write_file(dir / "summary.toml", o);
+}
+
 void write_diagnosis_slice(const Simulation& sim, int y, const fs::path& file) {
   const MacroFields m = sim.fluid().macroscopic();
   const LatticeScene& L = sim.scene().lattice;
@@ -125,6 +143,10 @@ int cmd_run(const RunArgs& a) {
   Precision precision = parse_precision(a.precision);
   require_backend(backend);
   if (a.checkpoint_every < 0) throw InputError("--checkpoint-every: must be 0 (never) or more");
+  if ((a.checkpoint_every > 0 || !a.restart.empty()) &&
+      (scene.particles.present || (scene.wall.present && scene.wall.free)))
+    throw CapabilityError(fmt::format("{}: checkpoints hold the fluid only so far, and this scene has grains or a "
+                                      "free wall (drop --checkpoint-every / --restart)", scene.file));
   if ((a.checkpoint_every > 0 || !a.restart.empty()) && !checkpoint_available())
     throw CapabilityError("--checkpoint-every/--restart: this caisson was built without HDF5 (install libhdf5-dev "
                           "and reconfigure)");
@@ -207,6 +229,10 @@ int cmd_run(const RunArgs& a) {
         const auto& al = sim.alarm();
         fs::path snap = tmp / fmt::format("diagnosis_step{}.csv", al.step);
         write_diagnosis_slice(sim, al.y, snap);
+        try {
+          write_bucket_outputs(sim, tmp);
+        } catch (const std::exception&) {  // the state may be broken: the monitors and the slice are what counts
+        }
         mon.close();
         steer.close();
         finish_insitu();
@@ -242,6 +268,7 @@ int cmd_run(const RunArgs& a) {
     if (sim.step_count() % sim.output_every() != 0) mon << monitor_csv(sim.monitors()) << "\n";
     mon.close();
     steer.close();
+    write_bucket_outputs(sim, tmp);
     MonitorRow last = sim.monitors();
     if (!std::isfinite(last.mass_kg) || !std::isfinite(last.max_velocity_m_s))
       throw InstabilityError(fmt::format("step {}: the fluid state is no longer finite", sim.step_count()));
@@ -249,6 +276,14 @@ int cmd_run(const RunArgs& a) {
     fs::rename(tmp, out);
     fmt::print("run directory: {}  ({:.2f} s, {:.1f} MLUPS)\n", out.string(), bar.elapsed(),
                cells * total / bar.elapsed() / 1e6);
+    if (sim.has_particles() && sim.scene().wall.present) {
+      const PipingDetector& p = sim.piping();
+      if (p.detected())
+        fmt::print("piping: detected at {:.4g} s, onset {:.4g} s (dP peak {:.4g} Pa, a path of {} mobilised grains)\n",
+                   p.detection_time_s(), p.onset_time_s(), p.peak_Pa(), p.path_length());
+      else
+        fmt::print("piping: not detected (dP peak {:.4g} Pa, {} mobilised grains)\n", p.peak_Pa(), p.mobilised_count());
+    }
   } catch (...) {
     std::error_code ec;
     fs::remove_all(tmp, ec);

@@ -27,7 +27,7 @@ CAISSON_HD inline int atomic_increment(int* p) {
   return __atomic_fetch_add(p, 1, __ATOMIC_RELAXED);
 #endif
 }
-CAISSON_HD inline void atomic_add(double* p, double v) {
+CAISSON_HD CAISSON_FORCEINLINE void atomic_add(double* p, double v) {
 #if defined(__CUDA_ARCH__)
   atomicAdd(p, v);
 #else

@@ -1,4 +1,5 @@
 #include "core/scene.hpp"
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -34,6 +35,12 @@ double SuctionSpec::flow_rate_from_velocity(double u) const {
 
 double LatticeScene::mach() const { return max_velocity * std::sqrt(3.0); }
 int LatticeScene::cell_of(double x_m) const { return static_cast<int>(std::floor(x_m / dx_m)); }
+
+std::vector<ObstacleBox> Scene::solid_boxes() const {
+  std::vector<ObstacleBox> b = obstacles;
+  if (wall.present) b.push_back(ObstacleBox{wall.min_m, wall.max_m});
+  return b;
+}
 
 long long Scene::total_steps() const {
   if (steps > 0) return steps;
@@ -211,6 +218,14 @@ Scene build(const toml::table& root, const std::string& file) {
   L.nz = static_cast<int>(std::llround(s.size_m.z / L.dx_m));
   if (L.nx < 1 || L.ny < 1 || L.nz < 1)
     r.fail("resolution", fmt::format("the domain has fewer than one cell along an axis ({} x {} x {})", L.nx, L.ny, L.nz));
+  // A periodic axis must hold a whole number of cells (the fluid's period is n dx, the grains' the size).
+  for (int a = 0; a < 3; ++a) {
+    const int n = a == 0 ? L.nx : a == 1 ? L.ny : L.nz;
+    if (s.periodic[a] && std::abs(n * L.dx_m - s.size_m[a]) > 1e-6 * L.dx_m + 1e-9 * s.size_m[a])
+      r.fail("resolution", fmt::format("the periodic axis {} ({:.6g} m) is not a whole number of cells of {:.6g} m "
+                                       "({:.4f}); choose a resolution that divides it", "xyz"[a], s.size_m[a], L.dx_m,
+                                       s.size_m[a] / L.dx_m));
+  }
   double cells = static_cast<double>(L.nx) * L.ny * L.nz;
   if (cells > 4e9) r.fail("resolution", fmt::format("{:.3g} cells is more than this build addresses", cells));
   L.nu = f.kinematic_viscosity_m2_s * L.dt_s / (L.dx_m * L.dx_m);
@@ -285,6 +300,27 @@ Scene build(const toml::table& root, const std::string& file) {
       if (!(o.max_m[a] > o.min_m[a])) r.fail(p + ".max_m", "must be above min_m on every axis");
     s.obstacles.push_back(o);
   }
+  if (r.has_section("wall")) {
+    WallSpec& w = s.wall;
+    w.present = true;
+    w.min_m = r.get_vec3("wall.min_m");
+    w.max_m = r.get_vec3("wall.max_m");
+    check_inside(r, "wall.min_m", w.min_m, s.size_m);
+    check_inside(r, "wall.max_m", w.max_m, s.size_m);
+    for (int a = 0; a < 3; ++a)
+      if (!(w.max_m[a] > w.min_m[a])) r.fail("wall.max_m", "must be above min_m on every axis");
+    const std::string mode = r.get_string("wall.mode", "fixed");
+    if (mode != "fixed" && mode != "free") r.fail("wall.mode", "expected \"fixed\" or \"free\" (got \"" + mode + "\")");
+    w.free = mode == "free";
+    w.force_N = r.get_double("wall.force_N", 0.0);
+    w.density_kg_m3 = r.get_double("wall.density_kg_m3", 7850.0);
+    require_positive(r, "wall.density_kg_m3", w.density_kg_m3);
+    const Vec3 e = w.max_m - w.min_m;
+    w.mass_kg = r.get_double("wall.mass_kg", w.density_kg_m3 * e.x * e.y * e.z);
+    require_positive(r, "wall.mass_kg", w.mass_kg);
+    if (!w.free && r.has("wall.force_N")) r.fail("wall.force_N", "a fixed wall takes no force; set mode = \"free\"");
+    if (!w.free && r.has("wall.mass_kg")) r.fail("wall.mass_kg", "a fixed wall has no mass to set; set mode = \"free\"");
+  }
 
   double ma = L.mach();
   if (ma > 0.1)
@@ -311,14 +347,43 @@ Scene build(const toml::table& root, const std::string& file) {
   if (s.steps < 0) r.fail("run.steps", "must not be negative");
   if (s.time_s < 0) r.fail("run.time_s", "must not be negative");
   if (s.steps > 0 && s.time_s > 0) r.fail("run", "give steps or time_s, not both");
-  s.output_every = r.get_int("output.every_steps", 100);
+  if (r.has("output.every_steps") && r.has("output.every_s")) r.fail("output", "give every_steps or every_s, not both");
+  if (r.has("output.every_s")) {  // a cadence in time holds when the resolution (and so dt) changes
+    const double e = r.get_double("output.every_s");
+    require_positive(r, "output.every_s", e);
+    s.output_every = std::max(1LL, (long long)std::llround(e / L.dt_s));
+  } else {
+    s.output_every = r.get_int("output.every_steps", 100);
+  }
   if (s.output_every < 1) r.fail("output.every_steps", "must be at least 1");
-  s.monitors = r.get_strings("output.monitors", {"mass", "kinetic_energy", "max_velocity"});
-  for (auto& m : s.monitors)
-    if (m != "mass" && m != "kinetic_energy" && m != "max_velocity" && m != "flow_rate_x")
-      r.fail("output.monitors", "unknown monitor \"" + m + "\" (known: mass, kinetic_energy, max_velocity, flow_rate_x)");
-
   read_particle_sections(r, s);
+  // Monitors: the fluid's always-cheap sums, and those of the bucket (they need the wall, the grains or both).
+  std::vector<std::string> dflt = {"mass", "kinetic_energy", "max_velocity"};
+  if (s.wall.present) dflt.insert(dflt.end(), {"dP", "embedment"});
+  if (s.wall.present && s.suction.enabled) dflt.push_back("flow_balance");
+  if (s.particles.present) dflt.push_back("grains");
+  if (s.particles.present && s.wall.present) dflt.push_back("piping");
+  s.monitors = r.get_strings("output.monitors", dflt);
+  for (auto& m : s.monitors) {
+    static const char* known[] = {"mass", "kinetic_energy", "max_velocity", "flow_rate_x", "dP", "embedment",
+                                  "flow_balance", "grains", "piping"};
+    if (std::find(std::begin(known), std::end(known), m) == std::end(known))
+      r.fail("output.monitors", "unknown monitor \"" + m + "\" (known: mass, kinetic_energy, max_velocity, "
+                                "flow_rate_x, dP, embedment, flow_balance, grains, piping)");
+    if ((m == "dP" || m == "embedment") && !s.wall.present)
+      r.fail("output.monitors", "monitor \"" + m + "\" needs a [wall] section");
+    if (m == "flow_balance" && !(s.wall.present && s.suction.enabled))
+      r.fail("output.monitors", "monitor \"flow_balance\" needs a [wall] and a [suction] section");
+    if (m == "grains" && !s.particles.present)
+      r.fail("output.monitors", "monitor \"grains\" needs a [particles] section");
+    if (m == "piping" && !(s.particles.present && s.wall.present))
+      r.fail("output.monitors", "monitor \"piping\" needs [particles] and [wall] sections");
+  }
+  if (s.particles.present && s.particles.fixed && s.wall.free)
+    r.fail("particles.fixed", "fixed grains need a fixed wall (the DEM, which moves a free wall, does not run)");
+  if (s.wall.free && s.wall.present && s.solid_boxes().size() > 4)
+    r.fail("wall", "the DEM takes at most 4 boxes (obstacles and the wall)");
+
   const std::string op = r.get_string("coupling.solid_operator", to_string(s.coupling.solid_operator));
   if (!parse(op, s.coupling.solid_operator))
     r.fail("coupling.solid_operator", "expected \"noble-torczynski\", \"superposition\" or \"bounce-back\" (got \"" +
@@ -383,6 +448,13 @@ std::string scene_to_toml(const Scene& s) {
     o += fmt::format("[suction]\nvelocity_m_s = {:.17g}\nalpha = {:.17g}\nbucket_radius_m = {:.17g}\nramp_s = {:.17g}\n\n",
                      s.suction.velocity_m_s, s.suction.alpha, s.suction.bucket_radius_m, s.suction.ramp_s);
   for (auto& ob : s.obstacles) o += fmt::format("[[obstacle]]\nmin_m = {}\nmax_m = {}\n\n", v3(ob.min_m), v3(ob.max_m));
+  if (s.wall.present) {
+    o += fmt::format("[wall]\nmin_m = {}\nmax_m = {}\nmode = \"{}\"\n", v3(s.wall.min_m), v3(s.wall.max_m),
+                     s.wall.free ? "free" : "fixed");
+    if (s.wall.free) o += fmt::format("force_N = {:.17g}\nmass_kg = {:.17g}\n", s.wall.force_N, s.wall.mass_kg);
+    o += "\n";
+  }
+  o += particles_to_toml(s);
   o += fmt::format("[coupling]\nsolid_operator = \"{}\"\nweighting = \"{}\"\noverlap_samples = {}\n\n",
                    to_string(s.coupling.solid_operator), to_string(s.coupling.weighting), s.coupling.overlap_samples);
   o += "[run]\n";
@@ -437,6 +509,22 @@ std::string describe_scene(const Scene& s, const std::string& backend, const std
                      s.suction.alpha, s.suction.bucket_radius_m, s.suction.velocity_m_s / L.velocity_scale(),
                      s.suction.ramp_s > 0 ? fmt::format(", ramped over {:.4g} s", s.suction.ramp_s) : "");
   o += fmt::format("obstacles    {}\n", s.obstacles.size());
+  if (s.wall.present) {
+    const WallSpec& w = s.wall;
+    o += fmt::format("wall         [{:.4g},{:.4g},{:.4g}]..[{:.4g},{:.4g},{:.4g}] m, tip at z = {:.4g} m ({:.1f} cells), ",
+                     w.min_m.x, w.min_m.y, w.min_m.z, w.max_m.x, w.max_m.y, w.max_m.z, w.tip_m(), w.tip_m() / L.dx_m);
+    if (w.free)
+      o += fmt::format("free along z: force {:.4g} N down, mass {:.4g} kg; the fluid sees it as a moving coupled box\n",
+                       w.force_N, w.mass_kg);
+    else
+      o += "fixed; the fluid sees it as a no-slip obstacle\n";
+  }
+  o += describe_particles(s);
+  {
+    std::string m;
+    for (auto& k : s.monitors) m += (m.empty() ? "" : ", ") + k;
+    o += fmt::format("monitors     {}\n", m);
+  }
   o += fmt::format("coupling     partially saturated cells: {} operator, B from {}, overlap {}\n",
                    to_string(s.coupling.solid_operator), to_string(s.coupling.weighting),
                    s.coupling.overlap_samples ? fmt::format("{}^3 sub-samples", s.coupling.overlap_samples)

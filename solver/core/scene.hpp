@@ -56,6 +56,20 @@ struct ObstacleBox {  // an axis-aligned no-slip box inside the fluid
   Vec3 min_m, max_m;
 };
 
+// [wall]: the bucket wall segment (CASES.md), a rigid box the grains touch (a DEM box) and the fluid flows round;
+// min_m, max_m, mode = "fixed" | "free", and for a free wall force_N, mass_kg or density_kg_m3. Fixed: the fluid sees it as a no-slip obstacle (cells whose centre lies inside, as [[obstacle]]). Free: it has
+// one vertical degree of freedom, pushed down by force_N (F_segment; no gravity acts on it) and resisted by the
+// grains and the fluid; the fluid sees it through the coupling (a moving box of partially saturated cells).
+struct WallSpec {
+  bool present = false;
+  Vec3 min_m, max_m;        // the box at the start
+  bool free = false;
+  double force_N = 0;       // free: downward force on the segment
+  double mass_kg = 0;       // free: mass of the segment (default: density_kg_m3 x volume)
+  double density_kg_m3 = 7850;
+  double tip_m() const { return min_m.z; }
+};
+
 // [coupling]: the partially saturated cells method (coupling/psm.hpp), for scenes with particles or a coupled
 // wall. solid_operator: "noble-torczynski" (default), "superposition" (MODEL.md) or "bounce-back" (fixed solids
 // only); weighting: "tau" (B = eps (tau - 1/2) / ((1 - eps) + tau - 1/2), default) or "eps" (B = eps);
@@ -112,6 +126,7 @@ struct Scene {
   FluidSpec fluid;
   std::vector<BoundarySpec> boundaries;  // faces not named and not periodic are no-slip
   std::vector<ObstacleBox> obstacles;
+  WallSpec wall;                         // [wall]
   SuctionSpec suction;
   WatchdogSpec watchdog;
   ParticleSpec particles;  // [particles], [dem], [bed] (core/scene_particles.hpp)
@@ -125,6 +140,8 @@ struct Scene {
 
   LatticeScene lattice;
   long long total_steps() const;
+  // Every rigid box the grains meet: the obstacles, then the wall (its start position).
+  std::vector<ObstacleBox> solid_boxes() const;
 };
 
 // Parse and validate; throws InputError ("file:line: key: problem") on any defect.

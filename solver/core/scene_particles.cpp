@@ -1,4 +1,5 @@
 #include "core/scene_particles.hpp"
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fmt/format.h>
@@ -35,6 +36,7 @@ void read_particle_sections(const TomlReader& r, Scene& s) {
     if (!(p.region_max_m[a] > p.region_min_m[a]))
       r.fail("particles.region_max_m", "must be above region_min_m on every axis");
   p.seed = r.get_int("particles.seed", 1);
+  p.fixed = r.get_bool("particles.fixed", false);
   p.porosity = r.get_double("particles.porosity", 0.36);
   if (!(p.porosity > 0 && p.porosity < 1)) r.fail("particles.porosity", "must be in (0, 1)");
   const int given = int(r.has("particles.count")) + int(r.has("particles.fill_height_m")) + int(r.has("particles.bed_file"));
@@ -65,10 +67,7 @@ void read_particle_sections(const TomlReader& r, Scene& s) {
   if (!(d.restitution > 0 && d.restitution <= 1)) r.fail("dem.restitution", "must be in (0, 1]");
   d.poisson_ratio = r.get_double("dem.poisson_ratio");
   if (!(d.poisson_ratio > -1 && d.poisson_ratio < 0.5)) r.fail("dem.poisson_ratio", "must be in (-1, 0.5)");
-  d.substeps = int(r.get_int("dem.substeps", 1));
-  if (d.substeps < 1) r.fail("dem.substeps", "must be at least 1");
   const double dt = s.lattice.dt_s;
-  d.dt_s = dt / d.substeps;
   const int tc = int(r.has("dem.collision_time_s")) + int(r.has("dem.collision_time_steps"));
   if (tc != 1) r.fail("dem", "give exactly one of collision_time_s, collision_time_steps");
   if (r.has("dem.collision_time_s")) {
@@ -79,6 +78,13 @@ void read_particle_sections(const TomlReader& r, Scene& s) {
     positive(r, "dem.collision_time_steps", n);
     d.collision_time_s = n * dt;
   }
+  // Sub-steps: given, or (absent) the fewest with dt / n <= T_C / 10, so that a scene keeps its grains when its
+  // resolution (and so the fluid dt) changes.
+  d.substeps_auto = !r.has("dem.substeps");
+  d.substeps = d.substeps_auto ? std::max(1, int(std::ceil(10 * dt / d.collision_time_s * (1 - 1e-12))))
+                               : int(r.get_int("dem.substeps"));
+  if (d.substeps < 1) r.fail("dem.substeps", "must be at least 1");
+  d.dt_s = dt / d.substeps;
   d.gravity_m_s2 = r.get_vec3("dem.gravity_m_s2", Vec3{0, 0, -9.81});
   d.buoyancy = r.get_bool("dem.buoyancy", false);
   if (d.dt_s > d.collision_time_s / 10 * (1 + 1e-12))
@@ -99,6 +105,28 @@ void read_particle_sections(const TomlReader& r, Scene& s) {
   positive(r, "bed.overlap_tolerance", b.overlap_tolerance);
 }
 
+std::string particles_to_toml(const Scene& s) {
+  const ParticleSpec& p = s.particles;
+  if (!p.present) return "";
+  auto v3 = [](const Vec3& v) { return fmt::format("[{:.17g}, {:.17g}, {:.17g}]", v.x, v.y, v.z); };
+  std::string o = fmt::format("[particles]\ndensity_kg_m3 = {:.17g}\ndiameter_min_m = {:.17g}\ndiameter_max_m = {:.17g}\n",
+                              p.density_kg_m3, p.diameter_min_m, p.diameter_max_m);
+  if (!p.bed_file.empty())
+    o += fmt::format("bed_file = \"{}\"\n", std::filesystem::absolute(p.bed_file).string());
+  else
+    o += fmt::format("count = {}\nseed = {}\nregion_min_m = {}\nregion_max_m = {}\n", p.count, p.seed,
+                     v3(p.region_min_m), v3(p.region_max_m));
+  o += fmt::format("porosity = {:.17g}\nfixed = {}\n\n", p.porosity, p.fixed);
+  const DemSpec& d = p.dem;
+  o += fmt::format("[dem]\nfriction = {:.17g}\nrestitution = {:.17g}\npoisson_ratio = {:.17g}\ncollision_time_s = {:.17g}\n"
+                   "substeps = {}\ngravity_m_s2 = {}\nbuoyancy = {}\n\n", d.friction, d.restitution, d.poisson_ratio,
+                   d.collision_time_s, d.substeps, v3(d.gravity_m_s2), d.buoyancy);
+  const BedSpec& b = p.bed;
+  o += fmt::format("[bed]\nkinetic_energy_threshold = {:.17g}\nmax_time_s = {:.17g}\ndt_s = {:.17g}\n"
+                   "overlap_tolerance = {:.17g}\n\n", b.kinetic_energy_threshold, b.max_time_s, b.dt_s, b.overlap_tolerance);
+  return o;
+}
+
 std::string describe_particles(const Scene& s) {
   const ParticleSpec& p = s.particles;
   if (!p.present) return "";
@@ -108,11 +136,12 @@ std::string describe_particles(const Scene& s) {
                      p.diameter_min_m, p.diameter_max_m, p.density_kg_m3);
   else
     o += fmt::format("particles    from the bed file {}, rho {:.6g} kg/m^3\n", p.bed_file, p.density_kg_m3);
+  if (p.fixed) o += "             fixed: held in place, the DEM does not run\n";
   const DemSpec& d = p.dem;
   o += fmt::format("dem          mu_p {:.4g}, e {:.4g}, nu_p {:.4g}, T_C {:.4g} s = {:.4g} DEM steps of {:.4g} s "
-                   "({} per fluid step), buoyancy {}\n",
+                   "({} per fluid step{}), buoyancy {}\n",
                    d.friction, d.restitution, d.poisson_ratio, d.collision_time_s, d.collision_time_s / d.dt_s, d.dt_s,
-                   d.substeps, d.buoyancy ? "on" : "off");
+                   d.substeps, d.substeps_auto ? ", auto: the fewest with dt / n <= T_C / 10" : "", d.buoyancy ? "on" : "off");
   return o;
 }
 

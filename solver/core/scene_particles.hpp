@@ -9,6 +9,7 @@
 // [bed]        kinetic_energy_threshold (mean kinetic energy per sphere over m g D of the mean sphere),
 //              max_time_s, dt_s (DEM step for settling; default the DEM step of the run),
 //              overlap_tolerance (largest overlap a bed file may have, fraction of the smaller diameter)
+//              particles.fixed = true holds the grains in place (a porous solid: checks of the flow against Darcy)
 #include <string>
 #include "core/vec3.hpp"
 
@@ -21,6 +22,7 @@ struct DemSpec {
   double friction = 0.5, restitution = 0.9, poisson_ratio = 0.25;
   double collision_time_s = 0;  // resolved: from collision_time_s or collision_time_steps * dt
   int substeps = 1;
+  bool substeps_auto = false;   // not given: the fewest with dt / substeps <= T_C / 10
   double dt_s = 0;              // resolved DEM step: fluid dt / substeps
   Vec3 gravity_m_s2{0, 0, -9.81};
   bool buoyancy = false;        // rho_f V g against gravity, rho_f = fluid.density_kg_m3
@@ -42,6 +44,7 @@ struct ParticleSpec {
   Vec3 region_min_m, region_max_m;
   long long seed = 1;
   std::string bed_file;          // resolved relative to the scene file
+  bool fixed = false;            // grains held where the bed puts them (the DEM does not run; a fixed wall only)
   DemSpec dem;
   BedSpec bed;
   double mean_diameter() const { return 0.5 * (diameter_min_m + diameter_max_m); }
@@ -49,6 +52,8 @@ struct ParticleSpec {
 
 // Reads [particles], [dem] and [bed] (after [domain] and [resolution]); throws InputError on any defect.
 void read_particle_sections(const TomlReader& r, Scene& s);
+// The particle sections as TOML (part of scene_to_toml; the bed file as an absolute path).
+std::string particles_to_toml(const Scene& s);
 // `caisson info` lines for the particle part (empty when the scene has none).
 std::string describe_particles(const Scene& s);
 

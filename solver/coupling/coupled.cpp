@@ -9,6 +9,7 @@ CoupledSystem::CoupledSystem(FluidSolver& fluid, DemSystem& dem, const CouplingS
   if (substeps_ < 1) throw std::invalid_argument("coupling: substeps must be at least 1");
   force_.assign(dem_.size() + boxes_.size(), Vec3{});
   torque_.assign(force_.size(), Vec3{});
+  for (int k : boxes_) box_applied_z_.push_back(dem_.box(k).applied_force_z);
 }
 
 SolidSet CoupledSystem::solids() const {
@@ -29,7 +30,8 @@ SolidSet CoupledSystem::solids() const {
 }
 
 void CoupledSystem::step() {
-  fluid_.set_solids(solids());
+  if (!frozen_ || !mapped_) fluid_.set_solids(solids());
+  mapped_ = true;
   fluid_.step();
   const SolidForces f = fluid_.solid_forces();
   const double F = sc_.force(), T = sc_.torque();
@@ -41,6 +43,10 @@ void CoupledSystem::step() {
   if (np > 0) {
     dem_.set_hydrodynamic(std::vector<Vec3>(force_.begin(), force_.begin() + long(np)),
                           std::vector<Vec3>(torque_.begin(), torque_.begin() + long(np)));
+  }
+  if (frozen_) return;
+  for (size_t k = 0; k < boxes_.size(); ++k) {
+    if (dem_.box(boxes_[k]).free_z) dem_.set_box_applied_force(boxes_[k], box_applied_z_[k] + force_[np + k].z);
   }
   dem_.advance(substeps_);
 }

@@ -19,11 +19,14 @@ struct CouplingScales {
 class CoupledSystem {
  public:
   // substeps: DEM steps per fluid step (dem.config().dt * substeps must equal one fluid step).
-  // coupled_boxes: which DEM boxes take part in the coupling (the bucket wall), in order.
+  // coupled_boxes: which DEM boxes take part in the coupling (the bucket wall), in order. A coupled box free
+  // along z feels the fluid: its applied force becomes the one it had here plus the fluid's vertical force.
   CoupledSystem(FluidSolver& fluid, DemSystem& dem, const CouplingScales& scales, int substeps,
                 std::vector<int> coupled_boxes = {});
 
   void step();                       // one fluid step and its DEM sub-steps
+  // Frozen: the solids stay where they are (mapped once), the DEM does not run; forces are still summed.
+  void set_frozen(bool f) { frozen_ = f; }
   void run(long long steps) { for (long long k = 0; k < steps; ++k) step(); }
 
   // Hydrodynamic force and torque of the last step, DEM units: one per particle, then one per coupled box.
@@ -42,7 +45,9 @@ class CoupledSystem {
   DemSystem& dem_;
   CouplingScales sc_;
   int substeps_;
+  bool frozen_ = false, mapped_ = false;
   std::vector<int> boxes_;
+  std::vector<double> box_applied_z_;  // the external force on each coupled box that is free along z
   std::vector<Vec3> force_, torque_;
 };
 

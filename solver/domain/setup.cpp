@@ -163,7 +163,10 @@ FluidSetup make_fluid_setup(const Scene& scene) {
         }
       }
   // Obstacles: fluid cells whose centres lie inside a box become no-slip.
-  for (const ObstacleBox& o : scene.obstacles)
+  // Obstacles and a fixed bucket wall are no-slip cells; a free wall is a moving box of the coupling instead.
+  std::vector<ObstacleBox> boxes = scene.obstacles;
+  if (scene.wall.present && !scene.wall.free) boxes.push_back(ObstacleBox{scene.wall.min_m, scene.wall.max_m});
+  for (const ObstacleBox& o : boxes)
     for (int z = 0; z < L.nz; ++z)
       for (int y = 0; y < L.ny; ++y)
         for (int x = 0; x < L.nx; ++x) {

@@ -7,19 +7,29 @@
 
 namespace caisson {
 
+#define CAISSON_D3Q27_CX 0, 1, -1, 0, 0, 0, 0, 1, -1, 1, -1, 1, -1, 1, -1, 0, 0, 0, 0, 1, -1, 1, -1, 1, -1, -1, 1
+#define CAISSON_D3Q27_CY 0, 0, 0, 1, -1, 0, 0, 1, -1, -1, 1, 0, 0, 0, 0, 1, -1, 1, -1, 1, -1, 1, -1, -1, 1, 1, -1
+#define CAISSON_D3Q27_CZ 0, 0, 0, 0, 0, 1, -1, 0, 0, 0, 0, 1, -1, -1, 1, 1, -1, -1, 1, 1, -1, -1, 1, 1, -1, 1, -1
+
+// On the host the tables live at namespace scope: where a loop is not fully unrolled (the coupled kernel's loop
+// over solid slots), a function-local table would be rebuilt on the stack at every call; GCC did not inline them
+// (9% of a coupled CPU step in perf). On the device the local constexpr table folds after unrolling.
+namespace lattice_tables {
+inline constexpr int cx[27] = {CAISSON_D3Q27_CX};
+inline constexpr int cy[27] = {CAISSON_D3Q27_CY};
+inline constexpr int cz[27] = {CAISSON_D3Q27_CZ};
+}  // namespace lattice_tables
+
 struct D3Q27Table {
-  CAISSON_HD static constexpr int cx(int q) {
-    constexpr int t[27] = {0, 1, -1, 0, 0, 0, 0, 1, -1, 1, -1, 1, -1, 1, -1, 0, 0, 0, 0, 1, -1, 1, -1, 1, -1, -1, 1};
-    return t[q];
-  }
-  CAISSON_HD static constexpr int cy(int q) {
-    constexpr int t[27] = {0, 0, 0, 1, -1, 0, 0, 1, -1, -1, 1, 0, 0, 0, 0, 1, -1, 1, -1, 1, -1, 1, -1, -1, 1, 1, -1};
-    return t[q];
-  }
-  CAISSON_HD static constexpr int cz(int q) {
-    constexpr int t[27] = {0, 0, 0, 0, 0, 1, -1, 0, 0, 0, 0, 1, -1, -1, 1, 1, -1, -1, 1, 1, -1, -1, 1, 1, -1, 1, -1};
-    return t[q];
-  }
+#if defined(__CUDA_ARCH__)
+#define CAISSON_TABLE(name, list) { constexpr int t[27] = {list}; return t[q]; }
+#else
+#define CAISSON_TABLE(name, list) { return lattice_tables::name[q]; }
+#endif
+  CAISSON_HD CAISSON_FORCEINLINE static constexpr int cx(int q) CAISSON_TABLE(cx, CAISSON_D3Q27_CX)
+  CAISSON_HD CAISSON_FORCEINLINE static constexpr int cy(int q) CAISSON_TABLE(cy, CAISSON_D3Q27_CY)
+  CAISSON_HD CAISSON_FORCEINLINE static constexpr int cz(int q) CAISSON_TABLE(cz, CAISSON_D3Q27_CZ)
+#undef CAISSON_TABLE
 };
 
 template <int Q_>

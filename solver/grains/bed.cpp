@@ -281,10 +281,11 @@ Spheres generate_bed(const Scene& scene, Backend backend, BedReport& rep,
                   rep.first.time, rep.first.steps, rep.first.kinetic_ratio));
 
   // 2. Cut the embedded wall boxes out, drop spheres above the domain, add the walls, settle again.
+  const std::vector<ObstacleBox> walls = scene.solid_boxes();
   Spheres kept;
   for (size_t i = 0; i < s.size(); ++i) {
     bool hit = false;
-    for (auto& o : scene.obstacles) {
+    for (auto& o : walls) {
       Vec3 q;
       for (int a = 0; a < 3; ++a) q[a] = std::min(std::max(s.position[i][a], o.min_m[a]), o.max_m[a]);
       if (length(q - s.position[i]) < s.radius[i]) hit = true;
@@ -294,12 +295,12 @@ Spheres generate_bed(const Scene& scene, Backend backend, BedReport& rep,
     kept.add(s.position[i], s.radius[i], s.density[i]);
   }
   s = kept;
-  if (!scene.obstacles.empty()) {
+  if (!walls.empty()) {
     c = dem_config(scene, b.dt_s, true, top);
-    if (scene.obstacles.size() > size_t(kMaxBoxes))
+    if (walls.size() > size_t(kMaxBoxes))
       throw InputError(fmt::format("{}: bed: {} obstacles, the DEM takes at most {} boxes", scene.file,
-                                   scene.obstacles.size(), kMaxBoxes));
-    for (auto& o : scene.obstacles) {
+                                   walls.size(), kMaxBoxes));
+    for (auto& o : walls) {
       BoxWall w;
       w.lo = o.min_m;
       w.hi = o.max_m;
@@ -326,7 +327,7 @@ Spheres generate_bed(const Scene& scene, Backend backend, BedReport& rep,
   rep.porosity_zlo = 2 * p.diameter_max_m;
   rep.porosity_zhi = hmax - 2 * p.diameter_max_m;
   std::vector<BoxWall> boxes;
-  for (auto& o : scene.obstacles) boxes.push_back(BoxWall{o.min_m, o.max_m});
+  for (auto& o : walls) boxes.push_back(BoxWall{o.min_m, o.max_m});
   rep.porosity = rep.porosity_zhi > rep.porosity_zlo
                      ? slab_porosity(s, Vec3{}, scene.size_m, rep.porosity_zlo, rep.porosity_zhi, boxes)
                      : std::nan("");

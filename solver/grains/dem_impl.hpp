@@ -122,6 +122,10 @@ class DemSystemT final : public DemSystem {
     boxes_[k] = b;
     forces_at_rest();
   }
+  void set_box_applied_force(int k, double force_z) override {
+    if (k < 0 || k >= int(boxes_.size())) throw InputError(fmt::format("dem: no box {}", k));
+    boxes_[k].applied_force_z = force_z;
+  }
   void set_planes(const std::vector<PlaneWall>& planes) override {
     if (planes.size() > size_t(kMaxPlanes))
       throw InputError(fmt::format("dem: {} planes (at most {})", planes.size(), kMaxPlanes));

@@ -64,6 +64,8 @@ class DemSystem {
   virtual void set_external(const std::vector<Vec3>& force) = 0;
   virtual void set_gravity(const Vec3& g) = 0;
   virtual void set_box(int k, const BoxWall& b) = 0;  // move / change a box (e.g. add the wall's load)
+  // The external vertical force on box k (free along z) from now on; nothing else changes (no force update).
+  virtual void set_box_applied_force(int k, double force_z) = 0;
   virtual void set_planes(const std::vector<PlaneWall>& planes) = 0;
 
   // Host copies.

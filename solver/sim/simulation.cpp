@@ -1,8 +1,10 @@
 #include "sim/simulation.hpp"
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <fmt/format.h>
 #include "core/error.hpp"
+#include "grains/bed.hpp"
 
 namespace caisson {
 
@@ -10,23 +12,175 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 // 17 significant digits: a double read back is the same double, so replay compares bit for bit.
 std::string csv_num(double v) { return std::isfinite(v) ? fmt::format("{:.17g}", v) : "nan"; }
+// BoundaryForce (fluid/kernels.hpp) of a fluid at rest at rho0 = 1: every link into the slot carries 2 w_q.
+template <class L>
+double rest_force_z(const FluidSetup& s, int slot) {
+  const BlockGeometry& g = s.geometry;
+  double F = 0;
+  for (int z = 0; z < g.nz; ++z)
+    for (int y = 0; y < g.ny; ++y)
+      for (int x = 0; x < g.nx; ++x) {
+        const index_t i = g.index(x, y, z);
+        if (cell::type(s.flags[i]) != cell::Fluid) continue;
+        for (int q = 1; q < L::Q; ++q) {
+          const std::uint8_t sf = s.flags[i - g.offset(L::cx(q), L::cy(q), L::cz(q))];
+          const int t = cell::type(sf);
+          if ((t == cell::Wall || t == cell::Velocity) && cell::slot(sf) == slot) F -= L::cz(q) * 2.0 * L::w(q);
+        }
+      }
+  return F;
+}
 }  // namespace
 
 std::string monitor_header() {
   return "step,time_s,dP_Pa,embedment_m,mean_contact_force_N,mean_particle_speed_m_s,mean_hydro_force_N,"
-         "max_displacement_m,piping,mass_kg,kinetic_energy_J,max_velocity_m_s";
+         "max_displacement_m,piping,mass_kg,kinetic_energy_J,max_velocity_m_s,inflow_m3_s,outflow_m3_s,"
+         "wall_velocity_m_s,wall_fluid_force_N,wall_grain_force_N";
 }
 std::string monitor_csv(const MonitorRow& r) {
-  return fmt::format("{},{},{},{},{},{},{},{},{},{},{},{}", r.step, csv_num(r.time_s), csv_num(r.dP_Pa),
+  return fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}", r.step, csv_num(r.time_s), csv_num(r.dP_Pa),
                      csv_num(r.embedment_m), csv_num(r.mean_contact_force_N), csv_num(r.mean_particle_speed_m_s),
                      csv_num(r.mean_hydro_force_N), csv_num(r.max_displacement_m), r.piping, csv_num(r.mass_kg),
-                     csv_num(r.kinetic_energy_J), csv_num(r.max_velocity_m_s));
+                     csv_num(r.kinetic_energy_J), csv_num(r.max_velocity_m_s), csv_num(r.inflow_m3_s),
+                     csv_num(r.outflow_m3_s), csv_num(r.wall_velocity_m_s), csv_num(r.wall_fluid_force_N),
+                     csv_num(r.wall_grain_force_N));
 }
 
 Simulation::Simulation(const Scene& scene, Backend backend, Precision precision)
-    : scene_(scene), output_every_(scene.output_every) {
+    : scene_(scene), output_every_(scene.output_every), bed_surface_m_(kNaN) {
   fluid_ = FluidSolver::create(make_fluid_setup(scene_), backend, precision);
+  setup_grains(backend);
+  setup_probes();
+  // The momentum exchange on a fixed wall includes the reference pressure rho0 c_s^2 on its tip: the force of the
+  // fluid at rest (rho0 = 1) is the zero of the reported force. (A coupled box feels no such force.)
+  if (scene_.wall.present && !scene_.wall.free)
+    wall_force_ref_N_ = scene_.fluid.lattice == LatticeKind::D3Q27
+                            ? rest_force_z<Lattice<27>>(fluid_->setup(), kObstacleSlot)
+                            : rest_force_z<Lattice<19>>(fluid_->setup(), kObstacleSlot);
+  wall_force_ref_N_ *= scene_.lattice.force_scale();
   update_suction();
+}
+
+bool Simulation::has_monitor(const char* m) const {
+  return std::find(scene_.monitors.begin(), scene_.monitors.end(), m) != scene_.monitors.end();
+}
+
+// The grains and the walls they meet, in SI units, coupled to the fluid (one lattice unit is dx, dt and
+// rho_f dx^3). A free wall without grains still lives in the DEM, as its only box.
+void Simulation::setup_grains(Backend backend) {
+  const ParticleSpec& p = scene_.particles;
+  const bool free_wall = scene_.wall.present && scene_.wall.free;
+  if (!p.present && !free_wall) return;
+  const LatticeScene& L = scene_.lattice;
+  Spheres s;
+  if (p.present) {
+    if (p.bed_file.empty())
+      throw InputError(fmt::format("{}: particles: a run starts from a settled bed: set particles.bed_file (make one "
+                                   "with `caisson bed`, from a scene with count or fill_height_m)", scene_.file));
+    std::array<double, 3> period{};
+    for (int a = 0; a < 3; ++a) period[a] = scene_.periodic[a] ? scene_.size_m[a] : 0;
+    s = read_bed_file(p.bed_file, p.bed.overlap_tolerance, period);
+    for (size_t i = 0; i < s.size(); ++i) {
+      const double d = 2 * s.radius[i];
+      if (d < p.diameter_min_m * (1 - 1e-6) || d > p.diameter_max_m * (1 + 1e-6))
+        throw InputError(fmt::format("{}: sphere {} has diameter {:.4g} m, outside the scene's {:.4g}..{:.4g} m "
+                                     "(a bed of another scene?)", p.bed_file, i, d, p.diameter_min_m, p.diameter_max_m));
+      for (int a = 0; a < 3; ++a)
+        if (!scene_.periodic[a] && (s.position[i][a] < 0 || s.position[i][a] > scene_.size_m[a]))
+          throw InputError(fmt::format("{}: sphere {} lies outside the domain ({} = {:.4g} m)", p.bed_file, i,
+                                       "xyz"[a], s.position[i][a]));
+    }
+  }
+  DemConfig c = dem_config(scene_, p.present ? p.dem.dt_s : L.dt_s, true);
+  if (!p.present) {  // no contacts to resolve: any valid law and grid
+    c.collision_time = 10 * c.dt;
+    c.cell_size = std::min({scene_.size_m.x, scene_.size_m.y, scene_.size_m.z}) / 3;
+  }
+  for (const ObstacleBox& o : scene_.obstacles) c.boxes.push_back(BoxWall{o.min_m, o.max_m});
+  std::vector<int> coupled_boxes;
+  if (scene_.wall.present) {
+    BoxWall w{scene_.wall.min_m, scene_.wall.max_m};
+    if (free_wall) {
+      w.free_z = true;
+      w.mass = scene_.wall.mass_kg;
+      w.applied_force_z = -scene_.wall.force_N;
+      coupled_boxes.push_back(int(c.boxes.size()));
+    }
+    wall_box_ = int(c.boxes.size());
+    c.boxes.push_back(w);
+  }
+  check_dem_config(c, s, scene_.file + ": dem");
+  dem_ = DemSystem::create(c, s, backend);
+  CouplingScales sc;
+  sc.length = L.dx_m, sc.time = L.dt_s, sc.mass = L.rho_kg_m3 * L.dx_m * L.dx_m * L.dx_m;
+  coupled_ = std::make_unique<CoupledSystem>(*fluid_, *dem_, sc, p.present ? p.dem.substeps : 1, coupled_boxes);
+  coupled_->set_frozen(p.present && p.fixed);
+  if (s.size() > 0) {  // the bed surface: 98th percentile of the sphere tops (robust to a few loose spheres)
+    std::vector<double> tops;
+    for (size_t i = 0; i < s.size(); ++i) tops.push_back(s.position[i].z + s.radius[i]);
+    std::sort(tops.begin(), tops.end());
+    bed_surface_m_ = tops[size_t(0.98 * double(tops.size() - 1))];
+  }
+}
+
+// Probes of the bucket monitors: the cells next to the wall at 95% of the height (whole depth), and the top
+// layer of cells under the pressure face left of the wall and under the suction face right of it.
+void Simulation::setup_probes() {
+  if (!scene_.wall.present) return;
+  const LatticeScene& L = scene_.lattice;
+  auto clampi = [](int v, int lo, int hi) { return std::max(lo, std::min(hi, v)); };
+  const int kz = clampi(int(std::lround(0.95 * scene_.size_m.z / L.dx_m - 0.5)), 0, L.nz - 1);
+  const int il = clampi(int(std::ceil(scene_.wall.min_m.x / L.dx_m - 0.5)) - 1, 0, L.nx - 1);
+  const int ir = clampi(int(std::floor(scene_.wall.max_m.x / L.dx_m - 0.5)) + 1, 0, L.nx - 1);
+  probe_left_ = CellBox{il, 0, kz, il + 1, L.ny, kz + 1};
+  probe_right_ = CellBox{ir, 0, kz, ir + 1, L.ny, kz + 1};
+  for (const BoundarySpec& b : scene_.boundaries) {
+    if (b.face != Face::ZPlus || !(b.suction || b.type == BcType::Pressure)) continue;
+    int x0 = 0, x1 = L.nx;
+    if (b.limited) {
+      x0 = clampi(int(std::ceil(b.from_m.x / L.dx_m - 0.5)), 0, L.nx);
+      x1 = clampi(int(std::floor(b.to_m.x / L.dx_m - 0.5)) + 1, x0, L.nx);
+    }
+    (b.suction ? outflow_layer_ : inflow_layer_) = CellBox{x0, 0, L.nz - 1, x1, L.ny, L.nz};
+  }
+}
+
+Simulation::WallNow Simulation::wall() const {
+  WallNow w;
+  w.lo = scene_.wall.min_m, w.hi = scene_.wall.max_m;
+  if (!scene_.wall.present) return w;
+  if (dem_ && wall_box_ >= 0) {
+    const BoxWall& b = dem_->box(wall_box_);
+    w.lo = b.lo, w.hi = b.hi, w.velocity_m_s = b.velocity_z;
+    w.grain_force_N = dem_->size() > 0 ? dem_->box_force(wall_box_).z : 0.0;
+  }
+  if (scene_.wall.free) w.fluid_force_N = coupled_->box_hydro_force(0).z;
+  else w.fluid_force_N = fluid_->boundary_force(kObstacleSlot).z * scene_.lattice.force_scale() - wall_force_ref_N_;
+  return w;
+}
+
+void Simulation::update_piping(double dP_Pa) {
+  if (!std::isfinite(dP_Pa)) return;
+  const Spheres st = dem_->state();
+  const std::vector<Vec3> d = dem_->displacements();
+  const WallNow w = wall();
+  GrainSnapshot g;
+  g.position = &st.position, g.radius = &st.radius, g.displacement = &d;
+  g.period_y = scene_.periodic[1] ? scene_.size_m.y : 0.0;
+  piping_.update(time_s(), dP_Pa, WallGeometry{w.lo.x, w.hi.x, w.lo.z}, g);
+}
+
+std::string Simulation::particles_csv() const {
+  std::string o = "id,x_m,y_m,z_m,radius_m,displacement_m,speed_m_s,coordination,contact_force_sum_N\n";
+  if (!dem_) return o;
+  const Spheres s = dem_->state();
+  const std::vector<Vec3> d = dem_->displacements();
+  const std::vector<int> z = dem_->coordination();
+  const std::vector<double> f = dem_->contact_force_sums();
+  for (size_t i = 0; i < s.size(); ++i)
+    o += fmt::format("{},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{},{:.9g}\n", i, s.position[i].x, s.position[i].y,
+                     s.position[i].z, s.radius[i], norm(d[i]), norm(s.velocity[i]), z[i], f[i]);
+  return o;
 }
 
 void Simulation::update_suction() {
@@ -76,9 +230,11 @@ void Simulation::apply_setting(const std::string& key, double value) {
 void Simulation::step() {
   for (auto& [k, v] : control_.take_pending()) apply_setting(k, v);
   if (scene_.suction.enabled && scene_.suction.ramp_s > 0 && time_s() <= scene_.suction.ramp_s) update_suction();
-  fluid_->step();
+  if (coupled_) coupled_->step();
+  else fluid_->step();
   const long long s = step_count();
   if (scene_.watchdog.enabled && s % scene_.watchdog.every_steps == 0) check_stability();
+  if (s % output_every_ == 0 && has_particles() && has_monitor("piping")) update_piping(monitors().dP_Pa);
   for (auto& o : observers_)
     if (s % (o.every > 0 ? o.every : output_every_) == 0) o.f(StepView{*this, s, time_s()});
 }
@@ -116,6 +272,9 @@ void Simulation::run(long long steps) {
 void Simulation::add_observer(long long every, Observer f) { observers_.push_back({every, std::move(f)}); }
 
 SimState Simulation::export_state() const {
+  if (dem_)
+    throw CapabilityError(fmt::format("{}: checkpoints hold the fluid only so far; this scene has grains or a free "
+                                      "wall", scene_.file));
   SimState s;
   s.time_step = fluid_->time_step();
   s.populations = fluid_->populations();
@@ -163,6 +322,29 @@ MonitorRow Simulation::monitors() const {
   r.mass_kg = s.mass * cell_mass;
   r.kinetic_energy_J = s.kinetic * cell_mass * L.velocity_scale() * L.velocity_scale();
   r.max_velocity_m_s = s.max_speed * L.velocity_scale();
+  r.inflow_m3_s = r.outflow_m3_s = r.wall_velocity_m_s = r.wall_fluid_force_N = r.wall_grain_force_N = kNaN;
+  if (scene_.wall.present) {
+    const WallNow w = wall();
+    r.wall_velocity_m_s = w.velocity_m_s, r.wall_fluid_force_N = w.fluid_force_N, r.wall_grain_force_N = w.grain_force_N;
+    if (has_monitor("dP")) {
+      const FluidSums a = fluid_->sums(probe_left_), b = fluid_->sums(probe_right_);
+      r.dP_Pa = (a.mass / a.cells - b.mass / b.cells) / 3.0 * L.pressure_scale();
+    }
+    if (has_monitor("embedment")) r.embedment_m = bed_surface_m_ - w.lo.z;
+    if (has_monitor("flow_balance")) {
+      const double q = L.dx_m * L.dx_m * L.dx_m / L.dt_s;  // lattice volume flux (rho0 = 1) -> m^3/s
+      r.inflow_m3_s = -fluid_->sums(inflow_layer_).mz * q;
+      r.outflow_m3_s = fluid_->sums(outflow_layer_).mz * q;
+    }
+  }
+  if (has_particles() && has_monitor("grains")) {
+    const DemSums g = dem_->sums();
+    r.mean_contact_force_N = g.contact_force_sum / g.count;
+    r.mean_particle_speed_m_s = g.speed_sum / g.count;
+    r.mean_hydro_force_N = g.hydro_force_sum / g.count;
+    r.max_displacement_m = g.max_displacement;
+  }
+  r.piping = piping_.detected() ? 1 : 0;
   return r;
 }
 

@@ -8,8 +8,11 @@
 #include <vector>
 #include "backend/backend.hpp"
 #include "core/scene.hpp"
+#include "coupling/coupled.hpp"
 #include "fluid/fluid_solver.hpp"
+#include "grains/dem_system.hpp"
 #include "sim/control.hpp"
+#include "sim/piping.hpp"
 
 namespace caisson {
 
@@ -27,6 +30,8 @@ struct MonitorRow {  // one row of monitors.csv, SI units (NaN where the scene h
   double dP_Pa, embedment_m, mean_contact_force_N, mean_particle_speed_m_s, mean_hydro_force_N, max_displacement_m;
   int piping = 0;
   double mass_kg = 0, kinetic_energy_J = 0, max_velocity_m_s = 0;
+  double inflow_m3_s, outflow_m3_s;  // through the pressure face left of the wall and the suction face right of it
+  double wall_velocity_m_s, wall_fluid_force_N, wall_grain_force_N;  // vertical, up positive
 };
 std::string monitor_header();
 std::string monitor_csv(const MonitorRow& r);
@@ -58,7 +63,26 @@ class Simulation {
   ControlBlock& control() { return control_; }
   const std::vector<AppliedChange>& applied_changes() const { return applied_; }
 
-  MonitorRow monitors() const;
+  MonitorRow monitors() const;  // the row of now; piping is the detector's latched state
+
+  // The bucket application (scenes with [particles] and/or [wall]). Grains: the DEM in SI units, coupled to the
+  // fluid; null without [particles] (and without a free wall, which lives in the DEM as a box).
+  const DemSystem* grains() const { return dem_.get(); }
+  const CoupledSystem* coupling() const { return coupled_.get(); }
+  bool has_particles() const { return dem_ && dem_->size() > 0; }
+  struct WallNow {
+    Vec3 lo, hi;                 // m
+    double velocity_m_s = 0;     // vertical
+    double fluid_force_N = 0;    // vertical force of the fluid on the wall, less that of the fluid at rest
+    double grain_force_N = 0;    // vertical force of the grains on the wall
+  };
+  WallNow wall() const;          // the [wall] now (its start position when the scene has none)
+  double bed_surface_m() const { return bed_surface_m_; }  // of the bed at the start (NaN without grains)
+  // Per-particle state (SI): id, centre, radius, accumulated displacement, speed, coordination number and the sum
+  // of contact-force magnitudes; CSV with a header row.
+  std::string particles_csv() const;
+  // Piping (sim/piping.hpp): fed at every output step with the monitors' dP and the grains.
+  const PipingDetector& piping() const { return piping_; }
   const Scene& scene() const { return scene_; }
   const FluidSolver& fluid() const { return *fluid_; }
   FluidSolver& fluid() { return *fluid_; }
@@ -94,6 +118,17 @@ class Simulation {
   long long output_every_;
   double suction_now_ = 0.0;
   Alarm alarm_;
+  std::unique_ptr<DemSystem> dem_;
+  std::unique_ptr<CoupledSystem> coupled_;
+  int wall_box_ = -1;            // index of the wall among the DEM boxes
+  double bed_surface_m_;
+  double wall_force_ref_N_ = 0;  // fixed wall: the force of the fluid at rest (reference pressure on the tip)
+  PipingDetector piping_;
+  void update_piping(double dP_Pa);
+  CellBox probe_left_, probe_right_, inflow_layer_, outflow_layer_;
+  bool has_monitor(const char* m) const;
+  void setup_grains(Backend backend);
+  void setup_probes();
   void update_suction();
 };
 

@@ -34,6 +34,7 @@ const ValidationCase* find_validation_case(const std::string& name);
 
 // Fluid cases (validate/fluid_cases.cpp).
 ValidationResult validate_poiseuille(const ValidateOptions& o);
+ValidationResult validate_bucket_darcy(const ValidateOptions& o);  // validate/bucket_cases.cpp
 ValidationResult validate_couette(const ValidateOptions& o);
 ValidationResult validate_taylor_green(const ValidateOptions& o);
 ValidationResult validate_pressure_channel(const ValidateOptions& o);

@@ -27,6 +27,8 @@ const std::vector<ValidationCase>& validation_cases() {
        validate_settling_sphere},
       {"fixed-bed", "flow through a random packing of fixed spheres: permeability against Kozeny-Carman",
        validate_fixed_bed},
+      {"bucket-darcy", "suction bucket with fixed grains: dP against a Darcy solution, linearity, mass balance",
+       validate_bucket_darcy},
       {"shear-wall", "fixed sphere near a wall in linear shear: drag and lift against Zeng et al. (2009)",
        validate_shear_wall},
   };

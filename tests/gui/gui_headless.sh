@@ -8,7 +8,7 @@ set -eu
 gui=$1; headless=$2; caisson=$3; check=$4; src=$5
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
 # `caisson-gui --headless` hands over to caisson-gui-headless (no GLX in this process, no display needed).
-env -u DISPLAY "$gui" --headless "$src/data/scenes/demo.toml" --steps 240 --out "$tmp/run" \
+env -u DISPLAY "$gui" --headless "$src/data/scenes/bucket_fluid.toml" --steps 240 --out "$tmp/run" \
   --set suction.velocity_m_s=0.00842@80 --set output.every_steps=20@100 --probe-latency 6 \
   --screenshot "$tmp/frame.png" --layout "$tmp/layout.json" | tee "$tmp/log.txt"
 for f in scene.toml monitors.csv steering.csv run_info.toml; do test -s "$tmp/run/$f"; done

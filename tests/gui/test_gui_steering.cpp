@@ -15,7 +15,7 @@ using namespace caisson;
 namespace fs = std::filesystem;
 
 namespace {
-const std::string kDemo = std::string(CAISSON_SOURCE_DIR) + "/data/scenes/demo.toml";
+const std::string kDemo = std::string(CAISSON_SOURCE_DIR) + "/data/scenes/bucket_fluid.toml";
 constexpr long long kStep = 40, kSteps = 140;
 // the demo's suction (C3: Q = 4.2 L/min, alpha 0.63), then doubled
 const double kU0 = load_scene(kDemo).suction.velocity_m_s, kU1 = 2 * kU0;

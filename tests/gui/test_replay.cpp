@@ -15,7 +15,7 @@ namespace fs = std::filesystem;
 
 namespace {
 Scene demo() {
-  Scene s = load_scene(std::string(CAISSON_SOURCE_DIR) + "/data/scenes/demo.toml");
+  Scene s = load_scene(std::string(CAISSON_SOURCE_DIR) + "/data/scenes/bucket_fluid.toml");
   s.output_every = 10;
   return s;
 }
