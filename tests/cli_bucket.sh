@@ -25,7 +25,9 @@ for run in c1 demo; do
   /usr/bin/python3 "$src/solver/plots/plot_bucket.py" "$d"
   test -s "$d/images/dP_embedment.png"; test -s "$d/images/bed.png"
 done
-[ "$(($(wc -l < "$tmp/c1/particles.csv") - 1))" -eq 10004 ] || { echo "c1: expected 10004 particles"; exit 1; }
+# every grain of the bed file is in particles.csv
+nbed=$(grep -v '^#' "$src/data/scenes/seed_bed.csv" | tail -n +2 | wc -l)
+[ "$(($(wc -l < "$tmp/c1/particles.csv") - 1))" -eq "$nbed" ] || { echo "c1: expected $nbed particles"; exit 1; }
 # the suction draws: dP is positive at the end of the demo's first 0.2 s
 awk -F, 'END{if(!($3>0)){print "dP at the end " $3; exit 1}}' "$tmp/demo/monitors.csv"
 expect_exit 2 "outside the scene's" "$caisson" run "$src/data/scenes/c1.toml" --set resolution.particle_diameter_cells=2.2 \

@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 #include "core/error.hpp"
 #include "core/scene.hpp"
+#include "grains/bed.hpp"
 #include "sim/simulation.hpp"
 #include "validate/cases.hpp"
 
@@ -134,4 +135,29 @@ TEST(BucketDarcy, CoarseAgainstDarcyLinearAndBalanced) {
   EXPECT_LE(r.metrics.at("linearity"), 0.05);
   EXPECT_LE(r.metrics.at("mass_balance"), 1e-3);
   EXPECT_TRUE(r.passed);
+}
+
+// C5*: the wall pushed into a settled bed from above instead of cut out: no sphere is deleted, none overlaps the wall
+// at its final place by more than the bed's tolerance, and the grains it displaced raise the bed beside it.
+TEST(PushedWall, DisplacesTheGrainsInsteadOfDeletingThem) {
+  const Scene placed = load_scene(kScenes + "bed_small.toml");
+  const Scene pushed = load_scene(kScenes + "bed_small.toml", {"bed.push_wall=true"});
+  BedReport rp, rq;
+  const Spheres a = generate_bed(placed, Backend::Cpu, rp);
+  const Spheres b = generate_bed(pushed, Backend::Cpu, rq);
+  EXPECT_GT(rp.removed_at_wall, 0);
+  EXPECT_EQ(rq.removed_at_wall, 0);
+  EXPECT_EQ(b.size(), size_t(placed.particles.count));
+  EXPECT_TRUE(rq.second.settled);
+  const ObstacleBox w = pushed.solid_boxes().back();
+  double worst = 0;
+  for (size_t i = 0; i < b.size(); ++i) {
+    Vec3 q;
+    for (int k = 0; k < 3; ++k) q[k] = std::min(std::max(b.position[i][k], w.min_m[k]), w.max_m[k]);
+    worst = std::max(worst, (b.radius[i] - length(q - b.position[i])) / (2 * b.radius[i]));
+  }
+  std::printf("pushed wall: %zu spheres kept (placed: %zu), largest overlap with the wall %.3g D, bed height %.4g m "
+              "(placed: %.4g m)\n", b.size(), a.size(), worst, rq.bed_height, rp.bed_height);
+  EXPECT_LT(worst, pushed.particles.bed.overlap_tolerance);
+  EXPECT_GT(rq.bed_height, rp.bed_height);
 }

@@ -103,6 +103,9 @@ void read_particle_sections(const TomlReader& r, Scene& s) {
     r.fail("bed.dt_s", fmt::format("{:.4g} s exceeds T_C / 10 = {:.4g} s", b.dt_s, d.collision_time_s / 10));
   b.overlap_tolerance = r.get_double("bed.overlap_tolerance", 0.02);
   positive(r, "bed.overlap_tolerance", b.overlap_tolerance);
+  b.push_wall = r.get_bool("bed.push_wall", false);
+  b.push_speed_m_s = r.get_double("bed.push_speed_m_s", 0.05);
+  positive(r, "bed.push_speed_m_s", b.push_speed_m_s);
 }
 
 std::string particles_to_toml(const Scene& s) {
@@ -123,7 +126,8 @@ std::string particles_to_toml(const Scene& s) {
                    d.collision_time_s, d.substeps, v3(d.gravity_m_s2), d.buoyancy);
   const BedSpec& b = p.bed;
   o += fmt::format("[bed]\nkinetic_energy_threshold = {:.17g}\nmax_time_s = {:.17g}\ndt_s = {:.17g}\n"
-                   "overlap_tolerance = {:.17g}\n\n", b.kinetic_energy_threshold, b.max_time_s, b.dt_s, b.overlap_tolerance);
+                   "overlap_tolerance = {:.17g}\npush_wall = {}\npush_speed_m_s = {:.17g}\n\n", b.kinetic_energy_threshold,
+                   b.max_time_s, b.dt_s, b.overlap_tolerance, b.push_wall, b.push_speed_m_s);
   return o;
 }
 

@@ -8,7 +8,8 @@
 //              (a multiple of the fluid dt), substeps (DEM steps per fluid step), gravity_m_s2, buoyancy
 // [bed]        kinetic_energy_threshold (mean kinetic energy per sphere over m g D of the mean sphere),
 //              max_time_s, dt_s (DEM step for settling; default the DEM step of the run),
-//              overlap_tolerance (largest overlap a bed file may have, fraction of the smaller diameter)
+//              overlap_tolerance (largest overlap a bed file may have, fraction of the smaller diameter),
+//              push_wall, push_speed_m_s (push the wall in from above instead of cutting it out)
 //              particles.fixed = true holds the grains in place (a porous solid: checks of the flow against Darcy)
 #include <string>
 #include "core/vec3.hpp"
@@ -33,6 +34,10 @@ struct BedSpec {
   double max_time_s = 3.0;
   double dt_s = 0;               // 0: dem.dt_s
   double overlap_tolerance = 0.02;
+  // push_wall: the wall is pushed into the settled bed from above its surface at push_speed_m_s (C5*, "pushed")
+  // instead of being placed and the spheres it overlaps deleted ("wished in place").
+  bool push_wall = false;
+  double push_speed_m_s = 0.05;
 };
 
 struct ParticleSpec {

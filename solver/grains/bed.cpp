@@ -280,8 +280,22 @@ Spheres generate_bed(const Scene& scene, Backend backend, BedReport& rep,
   say(fmt::format("bed: {} after {:.3g} s ({} steps), kinetic ratio {:.3g}", rep.first.settled ? "at rest" : "NOT at rest",
                   rep.first.time, rep.first.steps, rep.first.kinetic_ratio));
 
-  // 2. Cut the embedded wall boxes out, drop spheres above the domain, add the walls, settle again.
-  const std::vector<ObstacleBox> walls = scene.solid_boxes();
+  // 2. Cut the embedded wall boxes out, drop spheres above the domain, add the walls, settle again. With
+  //    bed.push_wall the last box (the bucket wall) is not cut out: it starts with its tip above the bed and is
+  //    driven down into it at bed.push_speed_m_s (C5*).
+  std::vector<ObstacleBox> walls = scene.solid_boxes();
+  const bool push = b.push_wall && !walls.empty();
+  ObstacleBox pushed;
+  double travel = 0;
+  if (push) {
+    pushed = walls.back();
+    walls.pop_back();
+    double surface = 0;
+    for (size_t i = 0; i < s.size(); ++i)
+      if (s.position[i].x + s.radius[i] > pushed.min_m.x && s.position[i].x - s.radius[i] < pushed.max_m.x)
+        surface = std::max(surface, s.position[i].z + s.radius[i]);
+    travel = std::max(0.0, surface + 0.5 * p.diameter_max_m - pushed.min_m.z);
+  }
   Spheres kept;
   for (size_t i = 0; i < s.size(); ++i) {
     bool hit = false;
@@ -295,9 +309,9 @@ Spheres generate_bed(const Scene& scene, Backend backend, BedReport& rep,
     kept.add(s.position[i], s.radius[i], s.density[i]);
   }
   s = kept;
-  if (!walls.empty()) {
-    c = dem_config(scene, b.dt_s, true, top);
-    if (walls.size() > size_t(kMaxBoxes))
+  if (!walls.empty() || push) {
+    c = dem_config(scene, b.dt_s, true, std::max(top, scene.size_m.z + travel));
+    if (walls.size() + (push ? 1 : 0) > size_t(kMaxBoxes))
       throw InputError(fmt::format("{}: bed: {} obstacles, the DEM takes at most {} boxes", scene.file,
                                    walls.size(), kMaxBoxes));
     for (auto& o : walls) {
@@ -308,7 +322,22 @@ Spheres generate_bed(const Scene& scene, Backend backend, BedReport& rep,
     }
     say(fmt::format("bed: removed {} spheres overlapping the wall box(es), {} above the domain; settling again",
                     rep.removed_at_wall, rep.removed_above));
+    if (push) {
+      BoxWall w{pushed.min_m, pushed.max_m};
+      w.lo.z += travel, w.hi.z += travel;
+      w.velocity_z = -b.push_speed_m_s;  // a fixed box driven at a set velocity
+      c.boxes.push_back(w);
+    }
     auto dem = DemSystem::create(c, s, backend);
+    if (push) {
+      const int k = int(c.boxes.size()) - 1;
+      const long long n = std::llround(travel / b.push_speed_m_s / c.dt);
+      say(fmt::format("bed: pushing the wall {:.4g} m into the bed at {:.3g} m/s ({} steps)", travel, b.push_speed_m_s, n));
+      dem->advance(int(n));
+      BoxWall w = dem->box(k);
+      w.velocity_z = 0, w.lo.z = pushed.min_m.z, w.hi.z = pushed.max_m.z;  // exactly where the scene puts it
+      dem->set_box(k, w);
+    }
     rep.second = settle(*dem, b.kinetic_energy_threshold, b.max_time_s);
     s = dem->state();
     say(fmt::format("bed: {} after {:.3g} s ({} steps), kinetic ratio {:.3g}",
@@ -328,6 +357,7 @@ Spheres generate_bed(const Scene& scene, Backend backend, BedReport& rep,
   rep.porosity_zhi = hmax - 2 * p.diameter_max_m;
   std::vector<BoxWall> boxes;
   for (auto& o : walls) boxes.push_back(BoxWall{o.min_m, o.max_m});
+  if (push) boxes.push_back(BoxWall{pushed.min_m, pushed.max_m});
   rep.porosity = rep.porosity_zhi > rep.porosity_zlo
                      ? slab_porosity(s, Vec3{}, scene.size_m, rep.porosity_zlo, rep.porosity_zhi, boxes)
                      : std::nan("");
