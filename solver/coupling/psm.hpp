@@ -85,9 +85,10 @@ struct MapSpheres {
   int side;     // edge of the bounding cube in cells (the same for all spheres: the largest)
   int samples;  // 0: linear approximation; s > 0: s^3 sub-samples per cell (the reference)
   CAISSON_HD void operator()(index_t k) const {
-    const index_t cube = index_t(side) * side * side;
-    const int p = int(k / cube);
-    const int l = int(k % cube);
+    // 32-bit division (64-bit division costs several times more on both backends); the launch checks the range.
+    const unsigned cube = unsigned(side) * unsigned(side) * unsigned(side);
+    const int p = int(unsigned(k) / cube);
+    const int l = int(unsigned(k) % cube);
     const Vec3 xp = s.x[p];
     const double R = s.r[p];
     // Cube starts at the cell containing x_p - R - 1 (cell centres at integer + 1/2).

@@ -4,7 +4,9 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 #include "backend/buffer.hpp"
+#include "core/error.hpp"
 #include "fluid/fluid_solver.hpp"
 
 namespace caisson {
@@ -97,6 +99,9 @@ class FluidSolverT final : public FluidSolver {
     Exec::for_each(n_, ClearCellSolids{cs.count});
     if (ns > 0) {
       const int side = int(std::ceil(2 * rmax)) + 3;
+      if (double(ns) * side * side * side >= 4294967296.0)
+        throw CapabilityError("coupling: " + std::to_string(ns) + " spheres of radius " + std::to_string(rmax) +
+                              " cells are more than one mapping launch addresses");
       Exec::for_each(ns * side * side * side,
                      MapSpheres{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples});
     }
