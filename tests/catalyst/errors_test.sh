@@ -7,9 +7,9 @@ CAISSON=$1 SRC=$2 WORK=$3
 rm -rf "$WORK" && mkdir -p "$WORK"
 fail() { echo "FAIL: $*"; exit 1; }
 
-"$CAISSON" run "$SRC/tests/catalyst/small_bucket.toml" --steps 300 --out "$WORK/run" \
-  --catalyst "$SRC/tests/catalyst/failing_pipeline.py" --catalyst-every 50 > "$WORK/run.log" 2>&1
-rc=$?
+. "$SRC/tests/catalyst/xretry.sh"
+run_logged "$WORK/run.log" "$CAISSON" run "$SRC/tests/catalyst/small_bucket.toml" --steps 300 --out "$WORK/run" --force \
+  --catalyst "$SRC/tests/catalyst/failing_pipeline.py" --catalyst-every 50
 grep -v '^\[' "$WORK/run.log" | grep -v WARN | tail -6
 [ $rc -eq 2 ] || fail "exit $rc, expected 2"
 grep -q 'RuntimeError: deliberate failure in the test pipeline at step 100' "$WORK/run.log" || fail "the Python error is not shown"
@@ -23,9 +23,8 @@ last=$(tail -1 "$WORK/run/monitors.csv" | cut -d, -f1)
 [ "$last" = 100 ] || fail "monitors.csv ends at step $last, expected 100"
 
 printf 'from paraview import catalyst\noptions = catalyst.Options(\n' > "$WORK/syntax_error.py"
-"$CAISSON" run "$SRC/tests/catalyst/small_bucket.toml" --steps 100 --out "$WORK/run2" --catalyst "$WORK/syntax_error.py" \
-  > "$WORK/run2.log" 2>&1
-rc=$?
+run_logged "$WORK/run2.log" "$CAISSON" run "$SRC/tests/catalyst/small_bucket.toml" --steps 100 --out "$WORK/run2" --force \
+  --catalyst "$WORK/syntax_error.py"
 [ $rc -eq 2 ] || fail "syntax error: exit $rc, expected 2"
 grep -q 'SyntaxError' "$WORK/run2.log" || fail "syntax error: the Python error is not shown"
 

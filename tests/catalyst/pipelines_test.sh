@@ -8,10 +8,10 @@ CHECK="/usr/bin/python3 $SRC/tests/catalyst/check_png.py"
 rm -rf "$WORK" && mkdir -p "$WORK"
 fail() { echo "FAIL: $*"; exit 1; }
 
-env -u DISPLAY CAISSON_CATALYST_EXTRACTS=1 "$CAISSON" run "$SRC/tests/catalyst/small_bucket.toml" --steps 200 \
-  --out "$WORK/run" --catalyst "$SRC/pipelines/pressure_field.py" --catalyst "$SRC/pipelines/piping_channels.py" \
-  --catalyst-every 100 > "$WORK/run.log" 2>&1
-rc=$?
+. "$SRC/tests/catalyst/xretry.sh"
+run_logged "$WORK/run.log" env -u DISPLAY CAISSON_CATALYST_EXTRACTS=1 "$CAISSON" run "$SRC/tests/catalyst/small_bucket.toml" \
+  --steps 200 --out "$WORK/run" --force --catalyst "$SRC/pipelines/pressure_field.py" \
+  --catalyst "$SRC/pipelines/piping_channels.py" --catalyst-every 100
 grep -v '^\[' "$WORK/run.log" | grep -v 'WARN' | tail -8
 [ $rc -eq 0 ] || fail "caisson run exited $rc"
 grep -q 'rendering under .*xvfb-run' "$WORK/run.log" || fail "no word that it rendered under xvfb-run"
@@ -38,8 +38,9 @@ $CHECK "$WORK/run/images/piping_000200.png" --size 900 600 --cmap coolwarm:0.25 
 
 # The same scripts, unchanged, in pvbatch on the saved extracts.
 for p in pressure_field piping_channels; do
-  xvfb-run -a -n $((100 + RANDOM % 20000)) pvbatch "$SRC/pipelines/$p.py" "$WORK/run" "$WORK/offline" > "$WORK/offline_$p.log" 2>&1 \
-    || { tail -20 "$WORK/offline_$p.log"; fail "pvbatch $p.py"; }
+  run_logged "$WORK/offline_$p.log" xvfb-run -a -n $((100 + RANDOM % 20000)) -s "-ac -screen 0 1280x1024x24" \
+    pvbatch "$SRC/pipelines/$p.py" "$WORK/run" "$WORK/offline"
+  [ $rc -eq 0 ] || { tail -20 "$WORK/offline_$p.log"; fail "pvbatch $p.py"; }
   grep "steps from" "$WORK/offline_$p.log"
 done
 for step in 000100 000200; do
