@@ -159,6 +159,11 @@ Simulation::WallNow Simulation::wall() const {
   return w;
 }
 
+double Simulation::differential_pressure() const {
+  const FluidSums a = fluid_->sums(probe_left_), b = fluid_->sums(probe_right_);
+  return (a.mass / a.cells - b.mass / b.cells) / 3.0 * scene_.lattice.pressure_scale();
+}
+
 void Simulation::update_piping(double dP_Pa) {
   if (!std::isfinite(dP_Pa)) return;
   const Spheres st = dem_->state();
@@ -234,7 +239,7 @@ void Simulation::step() {
   else fluid_->step();
   const long long s = step_count();
   if (scene_.watchdog.enabled && s % scene_.watchdog.every_steps == 0) check_stability();
-  if (s % output_every_ == 0 && has_particles() && has_monitor("piping")) update_piping(monitors().dP_Pa);
+  if (s % output_every_ == 0 && has_particles() && has_monitor("piping")) update_piping(differential_pressure());
   for (auto& o : observers_)
     if (s % (o.every > 0 ? o.every : output_every_) == 0) o.f(StepView{*this, s, time_s()});
 }
@@ -326,10 +331,7 @@ MonitorRow Simulation::monitors() const {
   if (scene_.wall.present) {
     const WallNow w = wall();
     r.wall_velocity_m_s = w.velocity_m_s, r.wall_fluid_force_N = w.fluid_force_N, r.wall_grain_force_N = w.grain_force_N;
-    if (has_monitor("dP")) {
-      const FluidSums a = fluid_->sums(probe_left_), b = fluid_->sums(probe_right_);
-      r.dP_Pa = (a.mass / a.cells - b.mass / b.cells) / 3.0 * L.pressure_scale();
-    }
+    if (has_monitor("dP")) r.dP_Pa = differential_pressure();
     if (has_monitor("embedment")) r.embedment_m = bed_surface_m_ - w.lo.z;
     if (has_monitor("flow_balance")) {
       const double q = L.dx_m * L.dx_m * L.dx_m / L.dt_s;  // lattice volume flux (rho0 = 1) -> m^3/s

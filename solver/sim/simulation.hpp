@@ -125,6 +125,7 @@ class Simulation {
   double wall_force_ref_N_ = 0;  // fixed wall: the force of the fluid at rest (reference pressure on the tip)
   PipingDetector piping_;
   void update_piping(double dP_Pa);
+  double differential_pressure() const;  // dP of the probes next to the wall, Pa (two small reductions)
   CellBox probe_left_, probe_right_, inflow_layer_, outflow_layer_;
   bool has_monitor(const char* m) const;
   void setup_grains(Backend backend);
