@@ -30,7 +30,9 @@ struct Outcome {
 Outcome run(const std::vector<std::string>& sets, const std::string& name, int interface_requests = 0) {
   gui::Options o;
   o.scene = kDemo;
-  o.steps = kSteps;
+  // A run that makes interface requests goes on until all of them are applied (then the interface ends it):
+  // on a loaded machine a fixed step count can end before the interface has seen enough snapshots.
+  o.steps = interface_requests ? 1000000 : kSteps;
   o.sets = sets;
   o.out = (fs::temp_directory_path() / fmt::format("caisson-test-gui-{}-{}", name, ::getpid())).string();
   o.force = true;
@@ -42,6 +44,8 @@ Outcome run(const std::vector<std::string>& sets, const std::string& name, int i
     if (s.acquire()) {
       const gui::Snapshot& f = s.front();
       if (f.finished) break;
+      if (interface_requests && made == interface_requests && f.changes.size() >= size_t(interface_requests))
+        s.set_target_steps(f.step);  // all applied: end the run at this step
       if (made < interface_requests && f.serial > last_serial + 1) {
         s.request("output.every_steps", double(f.output_every));
         made++, last_serial = f.serial;
