@@ -103,6 +103,35 @@ TEST(FreeWall, AcceleratesAsForceOverMassAgainstTheFluid) {
               -F / m * t, fluid_max, F);
 }
 
+// The free wall's force is steerable (wall.force_N, applied at a step boundary): from the step after the change the
+// wall accelerates under the new force; a scene without a free wall refuses the key.
+TEST(FreeWall, SteeredForceTakesEffectAtTheNextStep) {
+  const double F = 0.02, m = 0.02;
+  const Scene sc = free_wall_scene(F, m);
+  Simulation sim(sc, Backend::Cpu, Precision::Double);
+  const double dt = sc.lattice.dt_s;
+  sim.run(20);
+  double v0 = sim.wall().velocity_m_s;
+  sim.step();
+  const double a_before = (sim.wall().velocity_m_s - v0) / dt;
+  EXPECT_NEAR(a_before, (-F + sim.wall().fluid_force_N) / m, 1e-9 * F / m);
+  sim.apply_setting("wall.force_N", 3 * F);
+  v0 = sim.wall().velocity_m_s;
+  sim.step();
+  const double a_after = (sim.wall().velocity_m_s - v0) / dt;
+  EXPECT_NEAR(a_after, (-3 * F + sim.wall().fluid_force_N) / m, 1e-9 * F / m);
+  EXPECT_LT(a_after, 2.5 * a_before);  // (both downward: the steered force is three times the scene's)
+  std::printf("free wall acceleration %.6g m/s^2 before, %.6g m/s^2 after steering F from %.3g to %.3g N\n", a_before,
+              a_after, F, 3 * F);
+  Simulation fixed(load_scene(kScenes + "bucket_fluid.toml"), Backend::Cpu, Precision::Double);
+  try {
+    fixed.apply_setting("wall.force_N", 1.0);
+    FAIL() << "a scene without a free wall took wall.force_N";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("no free wall"), std::string::npos) << e.what();
+  }
+}
+
 // With grains and no force the wall stays where it was placed: the bed holds it (0.15 s, 1% of a diameter).
 TEST(FreeWall, StaysPutOnTheGrainsWithoutForce) {
   const Scene sc = load_scene(kScenes + "bucket_small.toml", {"wall.mode=free", "wall.force_N=0.0",

@@ -28,6 +28,8 @@ class CoupledSystem {
   // Frozen: the solids stay where they are (mapped once), the DEM does not run; forces are still summed.
   void set_frozen(bool f) { frozen_ = f; }
   void run(long long steps) { for (long long k = 0; k < steps; ++k) step(); }
+  // The external (non-fluid) vertical force on coupled box k (DEM units), e.g. steered by the interface.
+  void set_box_external_force_z(int k, double f) { box_applied_z_.at(size_t(k)) = f; }
 
   // Hydrodynamic force and torque of the last step, DEM units: one per particle, then one per coupled box.
   const std::vector<Vec3>& hydro_force() const { return force_; }

@@ -225,9 +225,15 @@ void Simulation::apply_setting(const std::string& key, double value) {
       throw InputError(fmt::format("{}: {} gives Mach above 0.1 at this resolution", key, value));
     scene_.suction.velocity_m_s = u;
     update_suction();
+  } else if (key == "wall.force_N") {  // the free wall's F_segment, downward positive (scene [wall] force_N)
+    if (!scene_.wall.present || !scene_.wall.free)
+      throw InputError(fmt::format("{}: the scene has no free wall ([wall] mode = \"free\")", key));
+    if (!std::isfinite(value)) throw InputError(fmt::format("{}: must be a finite force in N (got {})", key, value));
+    scene_.wall.force_N = value;
+    coupled_->set_box_external_force_z(0, -value);
   } else {
     throw InputError(fmt::format("{}: not a steerable setting (known: output.every_steps, suction.velocity_m_s, "
-                                 "suction.flow_rate_l_min, fluid.body_acceleration_m_s2.x|y|z)", key));
+                                 "suction.flow_rate_l_min, wall.force_N, fluid.body_acceleration_m_s2.x|y|z)", key));
   }
   applied_.push_back({step_count(), key, value});
 }
