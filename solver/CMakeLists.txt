@@ -27,6 +27,7 @@ add_library(caisson_solver
   coupling/coupled.cpp
   bench/lbm_bench.cpp
   bench/dem_bench.cpp
+  bench/coupled_bench.cpp
 )
 target_compile_definitions(caisson_solver PRIVATE
   CAISSON_PLOT_SCRIPT_DEFAULT="${CMAKE_CURRENT_SOURCE_DIR}/plots/plot_series.py"

@@ -424,6 +424,10 @@ int main(int argc, char** argv) {
   bench->add_option("--size", bsize, "cells per edge");
   bench->add_option("--steps", bsteps);
   bench->add_option("--json", bjson);
+  std::string bscene = "data/scenes/c3.toml";
+  std::vector<std::string> bsets;
+  bench->add_option("--scene", bscene, "coupled: the bucket scene (default data/scenes/c3.toml)");
+  bench->add_option("--set", bsets, "coupled: KEY=VALUE scene override (several allowed)");
 
   std::string rdir, rbackend, rprecision;
   std::string bed_scene, bed_out, bed_backend = "cpu";
@@ -460,6 +464,8 @@ int main(int argc, char** argv) {
       if (blist || bname.empty()) {
         fmt::print("lbm   fluid stream-collide: MLUPS and fraction of copy bandwidth\n");
         fmt::print("dem   grains: particle-steps per second on a dense packing of 1e4, 1e5, 1e6 spheres\n");
+        fmt::print("coupled  the whole coupled step of a bucket scene (--scene, --set): GLUPS, share of the coupling, "
+                   "projected full C3\n");
         return blist ? 0 : 2;
       }
       if (bname == "dem") {
@@ -468,6 +474,18 @@ int main(int argc, char** argv) {
         o.size = bsize;  // spheres (0: 1e4, 1e5 and 1e6)
         o.steps = bsteps;
         std::string text = bench_dem(o);
+        if (!bjson.empty()) write_file(bjson, text);
+        return 0;
+      }
+      if (bname == "coupled") {
+        CoupledBenchOptions o;
+        o.backend = parse_backend(bbackend);
+        if (!bprecision.empty()) o.precision = parse_precision(bprecision);
+        if (!blattice.empty()) bsets.push_back("fluid.lattice=" + blattice);
+        o.scene = bscene;
+        o.sets = bsets;
+        o.steps = bsteps;
+        std::string text = bench_coupled(o);
         if (!bjson.empty()) write_file(bjson, text);
         return 0;
       }
