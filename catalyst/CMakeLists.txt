@@ -13,6 +13,8 @@ add_library(caisson_catalyst SHARED
   adaptor.cpp
   fluid_channel.cpp
   bucket_channel.cpp
+  particles_channel.cpp
+  contacts_channel.cpp
 )
 target_include_directories(caisson_catalyst PUBLIC ${PROJECT_SOURCE_DIR}
   $<TARGET_PROPERTY:caisson_solver,INTERFACE_INCLUDE_DIRECTORIES>)

@@ -22,7 +22,8 @@
 namespace caisson::catalyst {
 
 const std::vector<ChannelFactory>& channel_registry() {
-  static const std::vector<ChannelFactory> r = {make_fluid_channel, make_bucket_channel};
+  static const std::vector<ChannelFactory> r = {make_fluid_channel, make_bucket_channel,
+                                                       make_particles_channel, make_contacts_channel};
   return r;
 }
 
@@ -57,6 +58,9 @@ struct Adaptor::Impl {
   std::vector<std::string> scripts;
   AdaptorStats stats;
   bool finalized = false;
+  bool called = false;
+  Clock::time_point last_end;  // when the last call returned, at step last_step
+  long long last_step = 0;
 
   void check(const std::string& what, long long errors_before, int ok) {
     if (ok && window->errors == errors_before) return;
@@ -109,8 +113,17 @@ Adaptor::~Adaptor() {
 
 void Adaptor::coprocess(const Simulation& sim) {
   Impl& m = *impl_;
-  m.stats.calls++;
   auto t0 = Clock::now();
+  if (m.called && sim.step_count() > m.last_step) {
+    m.stats.seconds_between += std::chrono::duration<double>(t0 - m.last_end).count();
+    m.stats.steps_between += sim.step_count() - m.last_step;
+  }
+  m.stats.calls++;
+  struct Stamp {  // however the call ends (a pipeline may throw)
+    Impl& m;
+    long long step;
+    ~Stamp() { m.called = true, m.last_step = step, m.last_end = Clock::now(); }
+  } stamp{m, sim.step_count()};
   m.description->SetTimeData(sim.time_s(), vtkIdType(sim.step_count()));
   long long e0 = m.window->errors;
   const int active = m.processor->RequestDataDescription(m.description);
@@ -167,6 +180,15 @@ std::string Adaptor::summary() const {
       s.calls, s.active_calls, 1e3 * s.seconds_first,
       1e3 * (s.seconds_request + s.seconds_prepare + s.seconds_execute) / later, 1e3 * s.seconds_prepare / later,
       1e3 * s.seconds_execute / later, 1e3 * s.seconds_request / std::max<double>(1.0, double(s.calls - 1)));
+  if (s.steps_between > 0 && s.active_calls > 1) {
+    // The overhead of one output per 1000 steps: a later call against 1000 steps of the run between calls.
+    const double step = s.seconds_between / double(s.steps_between);
+    const double call = (s.seconds_request + s.seconds_prepare + s.seconds_execute) / later;
+    out += fmt::format(
+        "catalyst: the run between calls took {:.3f} ms per step ({} steps); one call per 1000 steps would add "
+        "{:.2f}% to the run time ({:.1f} ms per call / {:.0f} ms per 1000 steps)\n",
+        1e3 * step, s.steps_between, 100.0 * call / (call + 1000.0 * step), 1e3 * call, 1e6 * step);
+  }
   for (auto& [name, cs] : s.channels) {
     out += fmt::format("catalyst: channel {} prepared {} times ({:.2f} ms each); fields:", name, cs.prepared,
                        cs.prepared ? 1e3 * cs.seconds / double(cs.prepared) : 0.0);

@@ -41,6 +41,10 @@ struct AdaptorStats {
   double seconds_execute = 0;   // the pipelines themselves (vtkCPProcessor::CoProcess)
   // ... and all of the first one (at construction: ParaView imports the scripts, which build their pipelines).
   double seconds_first = 0;
+  // The run outside the adaptor between its calls (the solver's steps and whatever else the program does
+  // there), from the end of one call to the start of the next: the per-step time the overhead compares with.
+  double seconds_between = 0;
+  long long steps_between = 0;
   std::map<std::string, ChannelStats> channels;
 };
 

@@ -1,10 +1,12 @@
-// Channel `bucket`: the bucket wall (the scene's obstacle boxes) as a closed surface, vtkPolyData with
-// six quads per box, coordinates in metres. Field data:
+// Channel `bucket`: the bucket wall as a closed surface, vtkPolyData with six quads per box, coordinates in
+// metres. The boxes are the scene's obstacle boxes, then the [wall] at its current position (a free or driven
+// wall moves: the mesh follows it on every call). Field data:
 //   force_N [N] (3 components): the force of the fluid on all obstacle cells (momentum exchange on the
-//     obstacle boundary slot), lattice force times the scene's force scale;
-//   embedment_m [m]: how deep the wall tip reaches below the free surface (the top of the domain) until
-//     the bed exists; then it becomes the depth below the bed surface.
-// Cell data (part of the mesh, always there): box_id, which obstacle box a face belongs to.
+//     obstacle boundary slot), lattice force times the scene's force scale; plus, for a free [wall] (a coupled
+//     box), the fluid's force on that box (CoupledSystem::box_hydro_force);
+//   embedment_m [m]: how deep the wall tip reaches below the bed surface (Simulation::bed_surface_m(), as the
+//     monitors' embedment), or below the top of the domain in a scene without grains.
+// Cell data (part of the mesh, always there): box_id, which box a face belongs to (the wall is the last).
 #include <vtkCellArray.h>
 #include <vtkCellData.h>
 #include <vtkDataObject.h>
@@ -16,6 +18,7 @@
 #include <vtkPolyData.h>
 #include <vtkSmartPointer.h>
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include "catalyst/channels.hpp"
 #include "sim/simulation.hpp"
@@ -26,33 +29,7 @@ namespace {
 
 class BucketChannel : public Channel {
  public:
-  explicit BucketChannel(const Simulation& sim) {
-    const Scene& s = sim.scene();
-    vtkNew<vtkPoints> pts;
-    pts->SetDataTypeToDouble();
-    vtkNew<vtkCellArray> quads;
-    vtkNew<vtkIntArray> id;
-    id->SetName("box_id");
-    // Corner k of a box: bit 0 -> x max, bit 1 -> y max, bit 2 -> z max. Faces wound outwards.
-    static const int face[6][4] = {{0, 4, 6, 2}, {1, 3, 7, 5}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 2, 3, 1}, {4, 5, 7, 6}};
-    double tip = std::numeric_limits<double>::infinity();
-    for (size_t b = 0; b < s.obstacles.size(); ++b) {
-      const ObstacleBox& o = s.obstacles[b];
-      const vtkIdType base = pts->GetNumberOfPoints();
-      for (int k = 0; k < 8; ++k)
-        pts->InsertNextPoint(k & 1 ? o.max_m.x : o.min_m.x, k & 2 ? o.max_m.y : o.min_m.y, k & 4 ? o.max_m.z : o.min_m.z);
-      for (auto& f : face) {
-        vtkIdType ids[4] = {base + f[0], base + f[1], base + f[2], base + f[3]};
-        quads->InsertNextCell(4, ids);
-        id->InsertNextValue(int(b));
-      }
-      tip = std::min(tip, o.min_m.z);
-    }
-    poly_->SetPoints(pts);
-    poly_->SetPolys(quads);
-    poly_->GetCellData()->AddArray(id);
-    embedment_m_ = s.obstacles.empty() ? 0.0 : s.size_m.z - tip;
-  }
+  explicit BucketChannel(const Simulation& sim) { build(sim); }
   std::string name() const override { return "bucket"; }
   std::vector<FieldSpec> fields() const override {
     return {{"force_N", vtkDataObject::FIELD}, {"embedment_m", vtkDataObject::FIELD}};
@@ -60,15 +37,18 @@ class BucketChannel : public Channel {
 
   vtkDataObject* prepare(const Simulation& sim, const std::vector<std::string>& wanted) override {
     auto want = [&](const char* f) { return std::find(wanted.begin(), wanted.end(), f) != wanted.end(); };
+    if (sim.scene().wall.present) build(sim);  // the wall may have moved
     vtkFieldData* fd = poly_->GetFieldData();
     fd->Initialize();
     if (want("force_N")) {
       const Force3 F = sim.fluid().boundary_force(kObstacleSlot);
       const double fs = sim.scene().lattice.force_scale();
+      Vec3 f{F.x * fs, F.y * fs, F.z * fs};
+      if (sim.scene().wall.free && sim.coupling()) f += sim.coupling()->box_hydro_force(0);
       vtkNew<vtkDoubleArray> a;
       a->SetName("force_N");
       a->SetNumberOfComponents(3);
-      a->InsertNextTuple3(F.x * fs, F.y * fs, F.z * fs);
+      a->InsertNextTuple3(f.x, f.y, f.z);
       fd->AddArray(a);
     }
     if (want("embedment_m")) {
@@ -82,6 +62,45 @@ class BucketChannel : public Channel {
   }
 
  private:
+  void build(const Simulation& sim) {
+    const Scene& s = sim.scene();
+    std::vector<ObstacleBox> boxes = s.obstacles;
+    if (s.wall.present) {  // the DEM's box after the obstacles' (Simulation::setup_grains), else where it starts
+      ObstacleBox w{s.wall.min_m, s.wall.max_m};
+      const DemSystem* dem = sim.grains();
+      if (dem && dem->config().boxes.size() == s.obstacles.size() + 1) {
+        const BoxWall& b = dem->box(int(s.obstacles.size()));
+        w = ObstacleBox{b.lo, b.hi};
+      }
+      boxes.push_back(w);
+    }
+    vtkNew<vtkPoints> pts;
+    pts->SetDataTypeToDouble();
+    vtkNew<vtkCellArray> quads;
+    vtkNew<vtkIntArray> id;
+    id->SetName("box_id");
+    // Corner k of a box: bit 0 -> x max, bit 1 -> y max, bit 2 -> z max. Faces wound outwards.
+    static const int face[6][4] = {{0, 4, 6, 2}, {1, 3, 7, 5}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 2, 3, 1}, {4, 5, 7, 6}};
+    double tip = std::numeric_limits<double>::infinity();
+    for (size_t b = 0; b < boxes.size(); ++b) {
+      const ObstacleBox& o = boxes[b];
+      const vtkIdType base = pts->GetNumberOfPoints();
+      for (int k = 0; k < 8; ++k)
+        pts->InsertNextPoint(k & 1 ? o.max_m.x : o.min_m.x, k & 2 ? o.max_m.y : o.min_m.y, k & 4 ? o.max_m.z : o.min_m.z);
+      for (auto& f : face) {
+        vtkIdType ids[4] = {base + f[0], base + f[1], base + f[2], base + f[3]};
+        quads->InsertNextCell(4, ids);
+        id->InsertNextValue(int(b));
+      }
+      tip = std::min(tip, o.min_m.z);
+    }
+    poly_->SetPoints(pts);
+    poly_->SetPolys(quads);
+    poly_->GetCellData()->AddArray(id);
+    const double top = std::isfinite(sim.bed_surface_m()) ? sim.bed_surface_m() : s.size_m.z;
+    embedment_m_ = boxes.empty() ? 0.0 : top - tip;
+  }
+
   vtkNew<vtkPolyData> poly_;
   double embedment_m_ = 0;
 };

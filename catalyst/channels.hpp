@@ -1,7 +1,7 @@
 #pragma once
 // Catalyst channels: each one translates one part of the simulation into a VTK data object, building
-// only the fields a pipeline asked for. A new channel (particles, contacts when the DEM lands) is one
-// class and one line in channel_registry() (channels.cpp); the others stay untouched.
+// only the fields a pipeline asked for. A new channel is one class (one file) and one line in
+// channel_registry() (adaptor.cpp); the others stay untouched.
 #include <functional>
 #include <memory>
 #include <string>
@@ -39,5 +39,7 @@ const std::vector<ChannelFactory>& channel_registry();
 // The channels (one file each).
 std::unique_ptr<Channel> make_fluid_channel(const Simulation& sim);   // fluid_channel.cpp
 std::unique_ptr<Channel> make_bucket_channel(const Simulation& sim);  // bucket_channel.cpp
+std::unique_ptr<Channel> make_particles_channel(const Simulation& sim);  // particles_channel.cpp
+std::unique_ptr<Channel> make_contacts_channel(const Simulation& sim);   // contacts_channel.cpp
 
 }  // namespace caisson::catalyst
