@@ -54,6 +54,10 @@ class Frontend {
     std::snprintf(shot_path_, sizeof shot_path_, "%s", "caisson-gui.png");
     const std::string& v = s.options().view;
     field_ = v == "pressure" ? kPressure : v == "solid" ? kSolid : kSpeed;
+    const std::string& g = s.options().grains;
+    show_grains_ = g != "none";
+    grain_q_ = g == "contact_force" ? kGrainContactForce : g == "speed" ? kGrainSpeed : kGrainDisplacement;
+    wall_force_N_ = f.wall.force_N;
   }
   ~Frontend() { glDeleteTextures(1, &tex_); }
 
@@ -69,6 +73,8 @@ class Frontend {
     draw_plots(f);
   }
   const Layout& layout() const { return layout_; }
+  const std::vector<std::string>& plotted() const { return plotted_; }  // the plots of the last frame
+  size_t grains_drawn() const { return grains_drawn_; }                  // grain circles of the last frame
   // A screenshot the user asked for (button): the path, once, after the frame that asked.
   bool take_screenshot_request(std::string& path) {
     if (!shot_requested_) return false;
@@ -93,6 +99,10 @@ class Frontend {
     ImGui::Text("%s | step %lld / %lld | t = %.4f s | %.2f MLUPS | %s (%s) %s | frame %.1f ms | %s", state, f.step,
                 f.target_steps, f.time_s, f.mlups, f.backend.c_str(), f.precision.c_str(), f.device.c_str(),
                 frame_ms_, s_.scene().name.c_str());
+    if (f.piping) {
+      ImGui::SameLine();
+      ImGui::TextColored(ImVec4(1, 0.55f, 0.1f, 1), "| PIPING detected (onset t = %.4g s)", f.piping_onset_s);
+    }
     if (f.yield_ms > 0.05) {
       ImGui::SameLine();
       ImGui::Text("| solver yields %.1f ms/step for the frame rate", f.yield_ms);
@@ -133,6 +143,18 @@ class Frontend {
       }
       ImGui::Separator();
     }
+    if (f.wall.present) {
+      const WallState& wl = f.wall;
+      ImGui::Text("Wall (%s): tip z = %.4g mm", wl.free ? "free along z" : "fixed", wl.lo.z * 1e3);
+      ImGui::Text("v = %.4g mm/s (up +)", wl.velocity_m_s * 1e3);
+      ImGui::Text("force of the fluid %.4g N, grains %.4g N", wl.fluid_force_N, wl.grain_force_N);
+      if (wl.free) {  // F_segment, steerable (wall.force_N)
+        ImGui::Text("applied force %.4g N (down)", wl.force_N);
+        ImGui::InputDouble("F [N]##wall", &wall_force_N_, 0.01, 0.1, "%.4g");
+        if (ImGui::Button("Apply wall force")) s_.request("wall.force_N", wall_force_N_);
+      }
+      ImGui::Separator();
+    }
     ImGui::TextUnformatted("Run");
     if (ImGui::Button(f.paused ? "Resume" : "Pause")) f.paused ? s_.resume() : s_.pause();
     ImGui::SameLine();
@@ -160,6 +182,15 @@ class Frontend {
     ImGui::RadioButton("pressure", &field_, kPressure);
     ImGui::SameLine();
     ImGui::RadioButton("solid", &field_, kSolid);
+    if (f.grains.total > 0) {
+      ImGui::Checkbox("grains by", &show_grains_);
+      ImGui::SameLine();
+      ImGui::RadioButton("displ.", &grain_q_, kGrainDisplacement);
+      ImGui::SameLine();
+      ImGui::RadioButton("contact F", &grain_q_, kGrainContactForce);
+      ImGui::SameLine();
+      ImGui::RadioButton("speed##grains", &grain_q_, kGrainSpeed);
+    }
     int y = f.slice.y;
     const int ny = s_.scene().lattice.ny;
     if (ny > 1 && ImGui::SliderInt("y cell", &y, 0, ny - 1)) s_.set_slice_y(y);
@@ -208,14 +239,30 @@ class Frontend {
     uploaded_field_ = field_;
   }
 
+  // x (or z) in metres -> pixels of the slice image (the halo ring is one cell on each side; z points up)
+  struct SliceMap {
+    ImVec2 p, size;
+    float scale;
+    double dx;
+    float x(double x_m) const { return p.x + float((x_m / dx + 1) * scale); }
+    float z(double z_m) const { return p.y + size.y - float((z_m / dx + 1) * scale); }
+    float len(double l_m) const { return float(l_m / dx * scale); }
+  };
+
   void draw_slice(const Snapshot& f) {
     static const char* names[] = {"flow speed [m/s]", "pressure [Pa]", "solid fraction"};
+    static const char* grain_names[] = {"accumulated displacement [m]", "contact-force sum [N]", "speed [m/s]"};
     window("Slice", layout_.slice);
     ImGui::Text("%s at y cell %d (x-z plane, halo ring = boundaries: grey walls, cyan suction, magenta pressure)",
                 names[field_], f.slice.y);
+    const bool grains = show_grains_ && f.grains.total > 0;
+    grains_drawn_ = 0;
+    if (f.grains.total > 0)
+      ImGui::Text("grains cut by the plane y = %.4g mm: %zu of %zu%s%s", f.grains.plane_y_m * 1e3, f.grains.size(),
+                  f.grains.total, grains ? ", coloured by " : " (hidden)", grains ? grain_names[grain_q_] : "");
     if (tex_w_ > 0) {
       const ImVec2 avail = ImGui::GetContentRegionAvail();
-      const float bar_w = 90;
+      const float bar_w = grains ? 190 : 90;
       const float scale = std::min((avail.x - bar_w - 20) / tex_w_, avail.y / tex_h_);
       const ImVec2 size(tex_w_ * scale, tex_h_ * scale);
       const ImVec2 p = ImGui::GetCursorScreenPos();
@@ -223,63 +270,120 @@ class Frontend {
       ImGui::Image((ImTextureID)(intptr_t)tex_, size, ImVec2(0, 1), ImVec2(1, 0));
       layout_.slice_image = {p.x, p.y, p.x + size.x, p.y + size.y};
       ImDrawList* dl = ImGui::GetWindowDrawList();
-      // the bucket wall (obstacle boxes), outlined
       const LatticeScene& L = s_.scene().lattice;
-      for (auto& ob : s_.scene().obstacles) {
-        const float x0 = p.x + float((ob.min_m.x / L.dx_m + 1) * scale), x1 = p.x + float((ob.max_m.x / L.dx_m + 1) * scale);
-        const float z0 = p.y + size.y - float((ob.min_m.z / L.dx_m + 1) * scale);
-        const float z1 = p.y + size.y - float((std::min(ob.max_m.z / L.dx_m, double(L.nz)) + 1) * scale);
-        dl->AddRect(ImVec2(x0, z1), ImVec2(x1, z0), IM_COL32(255, 255, 255, 255), 0, 0, 2);
+      const SliceMap m{p, size, scale, L.dx_m};
+      dl->PushClipRect(p, ImVec2(p.x + size.x, p.y + size.y), true);
+      if (grains) draw_grains(dl, m, f.grains);
+      // the obstacles, and the bucket wall where it is now (a free wall moves), outlined
+      const double top = L.nz * L.dx_m;
+      for (auto& ob : s_.scene().obstacles)
+        dl->AddRect(ImVec2(m.x(ob.min_m.x), m.z(std::min(ob.max_m.z, top))), ImVec2(m.x(ob.max_m.x), m.z(ob.min_m.z)),
+                    col(kWallOutline), 0, 0, 2);
+      layout_.wall = {0, 0, 0, 0};
+      if (f.wall.present) {
+        const Rect r{m.x(f.wall.lo.x), m.z(std::min(f.wall.hi.z, top)), m.x(f.wall.hi.x), m.z(f.wall.lo.z)};
+        dl->AddRect(ImVec2(r.x0, r.y0), ImVec2(r.x1, r.y1), col(kWallOutline), 0, 0, 2);
+        layout_.wall = r;
       }
-      // colour bar with its range
+      dl->PopClipRect();
+      // colour bars with their ranges: the field's, and the grains' to its right
       const float bx = p.x + size.x + 12, by0 = p.y + 14, by1 = p.y + size.y - 14, bw = 22;
-      const int nseg = 64;
-      for (int k = 0; k < nseg; ++k) {
-        const float a = by1 - (by1 - by0) * (k + 1) / nseg, b = by1 - (by1 - by0) * k / nseg;
-        dl->AddRectFilled(ImVec2(bx, std::floor(a)), ImVec2(bx + bw, std::ceil(b)), col(colormap((k + 0.5) / nseg)));
-      }
-      layout_.colour_bar = {bx, by0, bx + bw, by1};
-      dl->AddText(ImVec2(bx, p.y), IM_COL32_WHITE, fmt::format("{:.3g}", hi_).c_str());
-      dl->AddText(ImVec2(bx, by1 + 1), IM_COL32_WHITE, fmt::format("{:.3g}", lo_).c_str());
+      layout_.colour_bar = colour_bar(dl, bx, by0, by1, bw, lo_, hi_, colormap);
+      layout_.grain_bar = {0, 0, 0, 0};
+      if (grains) layout_.grain_bar = colour_bar(dl, bx + 95, by0, by1, bw, glo_, ghi_, grain_colormap);
     }
     ImGui::End();
   }
 
-  // One plot of a monitor against time (sample index), with the suction changes marked.
+  Rect colour_bar(ImDrawList* dl, float bx, float by0, float by1, float bw, float lo, float hi, Rgb (*map)(double)) {
+    const int nseg = 64;
+    for (int k = 0; k < nseg; ++k) {
+      const float a = by1 - (by1 - by0) * (k + 1) / nseg, b = by1 - (by1 - by0) * k / nseg;
+      dl->AddRectFilled(ImVec2(bx, std::floor(a)), ImVec2(bx + bw, std::ceil(b)), col(map((k + 0.5) / nseg)));
+    }
+    dl->AddText(ImVec2(bx, by0 - 14), IM_COL32_WHITE, fmt::format("{:.3g}", hi).c_str());
+    dl->AddText(ImVec2(bx, by1 + 1), IM_COL32_WHITE, fmt::format("{:.3g}", lo).c_str());
+    return {bx, by0, bx + bw, by1};
+  }
+
+  // Each grain the plane cuts: a circle of its intersection radius at its x, z, in the grain colour map over the
+  // range of the grains shown (their colour bar), with a dark rim.
+  void draw_grains(ImDrawList* dl, const SliceMap& m, const GrainSlice& g) {
+    const std::vector<float>& v = g.value[grain_q_];
+    glo_ = FLT_MAX, ghi_ = -FLT_MAX;
+    for (float x : v)
+      if (std::isfinite(x)) glo_ = std::min(glo_, x), ghi_ = std::max(ghi_, x);
+    if (glo_ > ghi_) glo_ = 0, ghi_ = 1;
+    if (!(ghi_ > glo_)) ghi_ = glo_ + std::max(1e-12f, std::fabs(glo_) * 1e-6f);  // all the same (at the start)
+    for (size_t i = 0; i < g.size(); ++i) {
+      const ImVec2 c(m.x(g.x_m[i]), m.z(g.z_m[i]));
+      const float r = m.len(g.r_m[i]);
+      dl->AddCircleFilled(c, r, col(grain_colormap((v[i] - glo_) / (ghi_ - glo_))));
+      if (r > 3) dl->AddCircle(c, r, col(kGrainOutline), 0, 1.0f);
+    }
+    grains_drawn_ = g.size();
+  }
+
+  // One plot of a monitor against simulated time, with the steering changes marked (orange: suction, light blue:
+  // the wall's force). Decimated to about two points per pixel column.
   void plot(const char* name, const std::vector<float>& v, const Snapshot& f, float h) {
-    if (!all_finite(v)) return;
-    const std::string overlay = fmt::format("{} = {:.4g}", name, v.back());
-    ImGui::PlotLines(fmt::format("##{}", name).c_str(), v.data(), int(v.size()), 0, overlay.c_str(), FLT_MAX, FLT_MAX,
-                     ImVec2(ImGui::GetContentRegionAvail().x, h));
-    const ImVec2 a = ImGui::GetItemRectMin(), b = ImGui::GetItemRectMax();
     const auto& t = f.series.t_s;
-    if (t.size() < 2) return;
+    if (!all_finite(v) || t.size() != v.size()) return;
+    plotted_.push_back(name);
+    ImGui::InvisibleButton(fmt::format("##{}", name).c_str(), ImVec2(ImGui::GetContentRegionAvail().x, h));
+    const ImVec2 a = ImGui::GetItemRectMin(), b = ImGui::GetItemRectMax();
     ImDrawList* dl = ImGui::GetWindowDrawList();
+    dl->AddRectFilled(a, b, ImGui::GetColorU32(ImGuiCol_FrameBg));
+    float lo = *std::min_element(v.begin(), v.end()), hi = *std::max_element(v.begin(), v.end());
+    if (!(hi > lo)) {
+      const float d = std::max(1e-12f, 0.5f * std::fabs(lo));
+      lo -= d, hi += d;
+    }
+    const double t0 = t.front(), t1 = std::max(double(t.back()), t0 + f.dt_s);
+    const float pad = 3;
+    auto X = [&](double tt) { return a.x + pad + (b.x - a.x - 2 * pad) * float((tt - t0) / (t1 - t0)); };
+    auto Y = [&](float y) { return b.y - pad - (b.y - a.y - 2 * pad) * (y - lo) / (hi - lo); };
     for (auto& c : f.changes) {
-      if (c.key.rfind("suction.", 0) != 0) continue;
-      const float tc = float(double(c.step) * f.dt_s);
-      const size_t i = std::lower_bound(t.begin(), t.end(), tc) - t.begin();
-      const float x = a.x + (b.x - a.x) * float(std::min(i, t.size() - 1)) / float(t.size() - 1);
-      dl->AddLine(ImVec2(x, a.y), ImVec2(x, b.y), col(kMarkerColour), 1.5f);
+      const bool suction = c.key.rfind("suction.", 0) == 0, wall = c.key == "wall.force_N";
+      if (!suction && !wall) continue;
+      const double tc = double(c.step) * f.dt_s;
+      if (tc < t0 || tc > t1) continue;
+      dl->AddLine(ImVec2(X(tc), a.y), ImVec2(X(tc), b.y), col(suction ? kMarkerColour : kWallForceMarkerColour), 1.5f);
+    }
+    const size_t n = v.size(), stride = std::max<size_t>(1, n / size_t(std::max(1.f, 2 * (b.x - a.x))));
+    pts_.clear();
+    for (size_t i = 0; i < n; i += stride) pts_.push_back(ImVec2(X(t[i]), Y(v[i])));
+    if ((n - 1) % stride) pts_.push_back(ImVec2(X(t[n - 1]), Y(v[n - 1])));
+    if (pts_.size() >= 2) dl->AddPolyline(pts_.data(), int(pts_.size()), ImGui::GetColorU32(ImGuiCol_PlotLines), 0, 1.f);
+    dl->AddText(ImVec2(a.x + 6, a.y + 2), IM_COL32_WHITE, fmt::format("{} = {:.4g}", name, v.back()).c_str());
+    const std::string range = fmt::format("{:.3g} .. {:.3g}", lo, hi);
+    dl->AddText(ImVec2(b.x - 8 - ImGui::CalcTextSize(range.c_str()).x, a.y + 2), IM_COL32(170, 170, 170, 255),
+                range.c_str());
+    if (ImGui::IsItemHovered()) {  // the sample under the mouse
+      const double tm = t0 + (ImGui::GetIO().MousePos.x - a.x - pad) / (b.x - a.x - 2 * pad) * (t1 - t0);
+      const size_t i = std::min<size_t>(n - 1, std::lower_bound(t.begin(), t.end(), float(tm)) - t.begin());
+      ImGui::SetTooltip("t = %.5g s: %s = %.6g", t[i], name, v[i]);
     }
   }
 
   void draw_plots(const Snapshot& f) {
     window("Monitors", layout_.plots);
     const Series& s = f.series;
-    ImGui::Text("monitors against time, %zu samples to t = %.4g s (orange: suction changes)", s.t_s.size(),
-                s.t_s.empty() ? 0.0 : s.t_s.back());
+    ImGui::Text("monitors against time, %zu samples to t = %.4g s (orange: suction changes%s)", s.t_s.size(),
+                s.t_s.empty() ? 0.0 : s.t_s.back(), f.wall.free ? ", light blue: wall force changes" : "");
     struct P { const char* name; const std::vector<float>* v; };
     std::vector<P> ps;
     for (P p : {P{"dP [Pa]", &s.dP_Pa}, P{"embedment [m]", &s.embedment_m}, P{"mean contact force [N]", &s.contact_N},
                 P{"mean particle speed [m/s]", &s.particle_speed_m_s}})
       if (all_finite(*p.v)) ps.push_back(p);
     if (ps.empty()) ps = {P{"kinetic energy [J]", &s.kinetic_J}, P{"max velocity [m/s]", &s.max_velocity_m_s}};
+    if (f.wall.free) ps.push_back(P{"wall velocity [m/s]", &s.wall_velocity_m_s});
     if (s_.suction().present) {
       ps.push_back(P{"outflow measured [L/min]", &s.outflow_l_min});
       ps.push_back(P{"suction applied [m/s]", &s.suction_m_s});
     }
     const float h = std::max(30.f, (ImGui::GetContentRegionAvail().y - 4.f * ps.size()) / float(ps.size()) - 2.f);
+    plotted_.clear();
     for (auto& p : ps) plot(p.name, *p.v, f, h);
     ImGui::End();
   }
@@ -288,21 +392,32 @@ class Frontend {
   Layout layout_{};
   GLuint tex_ = 0;
   int tex_w_ = 0, tex_h_ = 0, field_ = kSpeed, uploaded_field_ = -1, every_ = 1;
-  float lo_ = 0, hi_ = 1;
+  float lo_ = 0, hi_ = 1, glo_ = 0, ghi_ = 1;
   std::vector<unsigned char> rgba_;
-  double u_mm_s_ = 0, q_l_min_ = 0, ramp_s_ = 0.5, body_[3] = {0, 0, 0}, frame_ms_ = 0;
-  bool by_q_ = false, ramp_ = false, shot_requested_ = false;
+  std::vector<ImVec2> pts_;
+  std::vector<std::string> plotted_;
+  size_t grains_drawn_ = 0;
+  int grain_q_ = kGrainDisplacement;
+  double u_mm_s_ = 0, q_l_min_ = 0, ramp_s_ = 0.5, body_[3] = {0, 0, 0}, frame_ms_ = 0, wall_force_N_ = 0;
+  bool by_q_ = false, ramp_ = false, shot_requested_ = false, show_grains_ = true;
   long long run_to_ = 0;
   char shot_path_[512];
 };
 
-void write_layout(const std::string& path, const Layout& l, int w, int h) {
+void write_layout(const std::string& path, const Frontend& fe, const Snapshot& f, int w, int h) {
+  const Layout& l = fe.layout();
   auto r = [](const Rect& x) { return fmt::format("[{:.1f}, {:.1f}, {:.1f}, {:.1f}]", x.x0, x.y0, x.x1, x.y1); };
+  std::string plots;
+  for (auto& p : fe.plotted()) plots += fmt::format("{}\"{}\"", plots.empty() ? "" : ", ", p);
   std::ofstream o(path);
   o << fmt::format(
       "{{\"width\": {}, \"height\": {}, \"status\": {}, \"steering\": {}, \"slice\": {}, \"plots\": {}, "
-      "\"slice_image\": {}, \"colour_bar\": {}}}\n",
-      w, h, r(l.status), r(l.steering), r(l.slice), r(l.plots), r(l.slice_image), r(l.colour_bar));
+      "\"slice_image\": {}, \"colour_bar\": {}, \"grain_bar\": {}, \"wall\": {}, \"slice_cells\": [{}, {}], "
+      "\"grains_drawn\": {}, \"grains_cut\": {}, \"grains_total\": {}, \"wall_lo_z_m\": {:.9g}, "
+      "\"plots_drawn\": [{}]}}\n",
+      w, h, r(l.status), r(l.steering), r(l.slice), r(l.plots), r(l.slice_image), r(l.colour_bar), r(l.grain_bar),
+      r(l.wall), f.slice.w, f.slice.h, fe.grains_drawn(), f.grains.size(), f.grains.total,
+      f.wall.present ? f.wall.lo.z : 0.0, plots);
 }
 }  // namespace
 
@@ -329,6 +444,15 @@ int run_frontend(Session& session, Platform& platform) {
   const Options& opt = session.options();
   Frontend fe(session);
   const auto started = Clock::now();
+  // Headless latency probe: the run is held short of its end, one step per request not yet made, so that every
+  // probe is applied before the end however slow the interface is next to the solver (on a loaded machine a short
+  // run could end first); each request releases one step, and the run still ends at its step count.
+  const long long end_step = session.target_steps();
+  const int n_probe = platform.interactive() ? 0 : std::max(0, opt.probe_latency);
+  auto hold = [&](int made) {
+    if (n_probe > 0) session.set_target_steps(std::max(0LL, end_step - (n_probe - made)));
+  };
+  hold(0);
   session.start();
   std::vector<double> frame_ms, frame_ms_running, frame_ms_idle, interval_ms;
   auto last = Clock::now();
@@ -376,24 +500,27 @@ int run_frontend(Session& session, Platform& platform) {
       const bool ok = write_screenshot(shot, w, h);
       fmt::print("screenshot {}: {}\n", shot, ok ? "written" : "FAILED");
     }
-    // Headless: the interface itself makes the probe requests, one every few frames, each after the last one
-    // showed up in a snapshot, as a person at a slider would.
-    if (opt.probe_latency > 0 && probes < opt.probe_latency && !f.finished && frames_done % 3 == 0 &&
-        f.serial > probe_serial) {
+    // Headless: the interface itself makes the probe requests, one a frame at most, each once the last one has
+    // been applied and shown in a snapshot, as a person at a slider would.
+    if (probes < n_probe && f.step < end_step && f.serial > probe_serial && f.error.empty() &&
+        session.latency().publish_ms.size() >= size_t(probes)) {
       session.request("output.every_steps", double(f.output_every));
       probes++;
-      probe_serial = f.serial + 1;
+      probe_serial = f.serial;
+      hold(probes);
     }
-    frames_done = f.finished ? frames_done + 1 : 0;
+    const bool at_end = f.finished && (platform.interactive() || f.step >= end_step);  // not a probe's hold
+    frames_done = at_end ? frames_done + 1 : 0;
     const bool stuck = !platform.interactive() && !f.error.empty() && f.paused;  // the watchdog stopped it
-    const bool done_headless = !platform.interactive() && ((f.finished && frames_done >= 3 && int(frame_ms.size()) >= opt.min_frames) || stuck);
+    const bool done_headless =
+        !platform.interactive() && ((at_end && frames_done >= 3 && int(frame_ms.size()) >= opt.min_frames) || stuck);
     const bool done_scripted = platform.interactive() && !opt.screenshot.empty() && f.finished && frames_done >= 3;
     if (done_headless || done_scripted) {
       if (!opt.screenshot.empty()) {
         shot_ok = write_screenshot(opt.screenshot, w, h);
         fmt::print("screenshot {}: {}\n", opt.screenshot, shot_ok ? "written" : "FAILED");
       }
-      if (!opt.layout.empty()) write_layout(opt.layout, fe.layout(), w, h);
+      if (!opt.layout.empty()) write_layout(opt.layout, fe, f, w, h);
       platform.present();
       break;
     }

@@ -8,6 +8,8 @@ struct Layout {
   Rect status, steering, slice, plots;  // the four windows
   Rect slice_image{0, 0, 0, 0};         // where the slice texture was drawn (filled in while drawing)
   Rect colour_bar{0, 0, 0, 0};
+  Rect grain_bar{0, 0, 0, 0};           // the grains' colour bar (when grains are drawn)
+  Rect wall{0, 0, 0, 0};                // the [wall] outline as drawn (when the scene has one)
 };
 
 inline Layout make_layout(float w, float h) {

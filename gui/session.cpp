@@ -39,6 +39,10 @@ int parse_options(int argc, char** argv, Options& o) {
   app.add_option("--view", o.view, "the slice shows: speed, pressure or solid")
       ->check(CLI::IsMember({"speed", "pressure", "solid"}));
   app.add_option("--min-frames", o.min_frames, "headless: render at least this many frames");
+  app.add_option("--grains", o.grains, "the grains in the slice coloured by: displacement, contact_force, speed, none")
+      ->check(CLI::IsMember({"displacement", "contact_force", "speed", "none"}));
+  app.add_option("--override", o.overrides, "scene override KEY=VALUE (as caisson run --set; several allowed)")
+      ->take_all();
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -50,7 +54,7 @@ int parse_options(int argc, char** argv, Options& o) {
 }
 
 Session::Session(const Options& o) : opt_(o) {
-  scene_ = load_scene(o.scene);
+  scene_ = load_scene(o.scene, o.overrides);
   backend_ = parse_backend(o.backend);
   precision_ = parse_precision(o.precision);
   require_backend(backend_);
@@ -210,10 +214,37 @@ void Session::sample(const StepView& v) {
     u = suction_.sign * double(c) * scene_.lattice.velocity_scale();
   }
   s.suction_m_s.push_back(float(u));
+  s.wall_velocity_m_s.push_back(float(r.wall_velocity_m_s));
   if (!std::isfinite(r.kinetic_energy_J) || !std::isfinite(r.mass_kg)) {
     error_ = fmt::format("step {}: the fluid state is no longer finite (paused)", v.step);
     error_code_ = 3;
     sim_->control().pause();
+  }
+}
+
+// Only the grains the plane y = (y + 1/2) dx cuts: the interface draws their intersection circles.
+void Session::copy_grains(GrainSlice& g, int y) const {
+  const DemSystem* dem = sim_->grains();
+  g.total = dem ? dem->size() : 0;
+  g.x_m.clear(), g.z_m.clear(), g.r_m.clear();
+  for (auto& v : g.value) v.clear();
+  g.plane_y_m = (y + 0.5) * scene_.lattice.dx_m;
+  if (g.total == 0) return;
+  const Spheres st = dem->state();
+  const std::vector<Vec3> d = dem->displacements();
+  const std::vector<double> fc = dem->contact_force_sums();
+  const double period = scene_.periodic[1] ? scene_.size_m.y : 0.0;
+  for (size_t i = 0; i < st.size(); ++i) {
+    double dy = st.position[i].y - g.plane_y_m;
+    if (period > 0) dy -= period * std::round(dy / period);  // the nearest periodic image
+    const double r = st.radius[i];
+    if (std::abs(dy) >= r) continue;
+    g.x_m.push_back(float(st.position[i].x));
+    g.z_m.push_back(float(st.position[i].z));
+    g.r_m.push_back(float(std::sqrt(r * r - dy * dy)));
+    g.value[kGrainDisplacement].push_back(float(norm(d[i])));
+    g.value[kGrainContactForce].push_back(float(fc[i]));
+    g.value[kGrainSpeed].push_back(float(norm(st.velocity[i])));
   }
 }
 
@@ -249,6 +280,17 @@ void Session::publish() {
                     L.velocity_scale();
   }
 
+  WallState& w = s.wall;
+  w.present = scene_.wall.present, w.free = scene_.wall.present && scene_.wall.free;
+  if (w.present) {
+    const Simulation::WallNow now = sim_->wall();
+    w.lo = now.lo, w.hi = now.hi, w.velocity_m_s = now.velocity_m_s;
+    w.fluid_force_N = now.fluid_force_N, w.grain_force_N = now.grain_force_N;
+    w.force_N = sim_->scene().wall.force_N;  // as steered (apply_setting keeps it there)
+  }
+  s.piping = sim_->piping().detected();
+  s.piping_onset_s = sim_->piping().onset_time_s();
+
   // The x-z slice at mid-depth (or the chosen y), halo ring included so that the boundaries show.
   const MacroFields m = f.macroscopic();
   const BlockGeometry& g = m.g;
@@ -278,6 +320,7 @@ void Session::publish() {
         if (t == cell::Ghost) sl.solid[k] = 0.f;
       }
     }
+  copy_grains(s.grains, y);
   const auto t1 = Clock::now();
   s.build_ms = ms_between(t0, t1);
   snapshot_cost_s_ = s.build_ms / 1000.0;

@@ -34,6 +34,8 @@ struct Options {
   std::string view = "speed";  // the slice's field: speed, pressure or solid
   bool fps_guard = false;   // throttle the solver when frames get slow (always on in a window with --backend cpu)
   int min_frames = 0;       // headless: render at least this many frames (frame time with the solver idle)
+  std::string grains = "displacement";  // the grains in the slice coloured by: displacement, contact_force, speed, none
+  std::vector<std::string> overrides;   // scene overrides KEY=VALUE (as `caisson run --set`), before the run starts
 };
 // Parses caisson-gui's command line; returns -1 to go on, else the exit code (help, bad arguments).
 int parse_options(int argc, char** argv, Options& o);
@@ -54,6 +56,7 @@ struct SuctionInfo {
 
 struct Series {  // monitor history at the output cadence (float: what ImGui plots take)
   std::vector<float> t_s, dP_Pa, embedment_m, contact_N, particle_speed_m_s, kinetic_J, max_velocity_m_s;
+  std::vector<float> wall_velocity_m_s;  // vertical, up positive (NaN without a [wall])
   std::vector<float> outflow_l_min;   // measured through the suction patch
   std::vector<float> suction_m_s;     // applied suction at the sample
 };
@@ -66,6 +69,26 @@ struct Slice {  // x-z plane at one y, including the halo ring (boundaries), row
   std::vector<unsigned char> kind;
 };
 
+// The grains that the slice plane cuts (|dy| < r, periodic y by the nearest image), copied on the solver thread:
+// the centre's x and z, the radius of the intersection circle sqrt(r^2 - dy^2), and the three quantities the
+// interface colours them by. SI units.
+enum GrainQuantity { kGrainDisplacement = 0, kGrainContactForce, kGrainSpeed, kGrainQuantities };
+struct GrainSlice {
+  size_t total = 0;      // grains in the scene (0: the scene has none, nothing is copied)
+  double plane_y_m = 0;  // where the slice plane is (the centre of its cells)
+  std::vector<float> x_m, z_m, r_m;
+  std::vector<float> value[kGrainQuantities];  // displacement [m], contact-force sum [N], speed [m/s]
+  size_t size() const { return x_m.size(); }
+};
+
+struct WallState {  // the [wall] at the snapshot (Simulation::wall()); a free wall moves
+  bool present = false, free = false;
+  Vec3 lo, hi;                  // m
+  double velocity_m_s = 0;      // vertical, up positive
+  double fluid_force_N = 0, grain_force_N = 0;  // vertical forces on it, up positive
+  double force_N = 0;           // free: the applied F_segment, downward positive (wall.force_N)
+};
+
 struct Snapshot {
   long long serial = 0, step = 0, target_steps = 0, output_every = 0;
   double time_s = 0, dt_s = 0, mlups = 0, build_ms = 0, yield_ms = 0;
@@ -76,6 +99,10 @@ struct Snapshot {
   Vec3 body_acceleration;
   Series series;
   Slice slice;
+  GrainSlice grains;
+  WallState wall;
+  bool piping = false;
+  double piping_onset_s = kNaN;
   std::vector<AppliedChange> changes;
   std::chrono::steady_clock::time_point published;
 };
@@ -102,6 +129,7 @@ class Session {
   // A linear ramp of one setting from `from` to `to` over `steps` steps, requested every `every` steps.
   void ramp(const std::string& key, double from, double to, long long steps, long long every = 10);
   void set_target_steps(long long s) { target_ = s; }
+  long long target_steps() const { return target_; }
   void set_slice_y(int y) { slice_y_ = y; }
   // The solver thread sleeps this long after every step, so that a CPU solver sharing the cores with the
   // interface leaves it enough time for its frame rate (set by the interface's frame-rate guard).
@@ -117,6 +145,7 @@ class Session {
  private:
   void loop();
   void publish();
+  void copy_grains(GrainSlice& g, int y) const;
   void sample(const StepView& v);
   void apply_ramp();
   double measure_outflow() const;  // m^3/s out through the suction patch
