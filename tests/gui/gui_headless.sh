@@ -2,7 +2,8 @@
 # caisson-gui end to end, headless (OSMesa): a scripted, steered run of the demo writes the run directory of
 # `caisson run` (+ run_info.toml); its frame has the panels where they belong (check_frame, on pixels); the
 # interface's own steering requests are applied and timed; frame time with the solver running is printed;
-# `caisson replay` reproduces the monitors bit for bit and finds a tampered monitors.csv.
+# `caisson replay` reproduces the monitors bit for bit and finds a tampered monitors.csv. The probe holds the run
+# short of its end until its requests are applied (however loaded the machine), and the run still ends at step 240.
 #   gui_headless.sh CAISSON_GUI CAISSON_GUI_HEADLESS CAISSON CHECK_FRAME SOURCE_DIR
 set -eu
 gui=$1; headless=$2; caisson=$3; check=$4; src=$5
@@ -19,7 +20,7 @@ n=$(grep -c ",output.every_steps," "$tmp/run/steering.csv")
 grep -q "^frames: .*frame time with the solver running" "$tmp/log.txt"
 grep -q "^steering latency (6 requests)" "$tmp/log.txt"
 tail -1 "$tmp/run/monitors.csv" | grep -q "^240,"
-"$check" "$tmp/frame.png" "$tmp/layout.json"
+"$check" "$tmp/frame.png" "$tmp/layout.json" --grains-max 0  # (a scene without grains: none drawn)
 # replay: identical, then a tampered row is found (exit 1, with the step)
 "$caisson" replay "$tmp/run" | tee "$tmp/replay.txt"
 grep -q "^identical" "$tmp/replay.txt"
