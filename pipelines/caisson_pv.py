@@ -39,7 +39,8 @@ options.ExtractsOutputDirectory = OUT_DIR
 options.GlobalTrigger.Frequency = 1  # caisson calls the pipelines every --catalyst-every steps
 
 # Catalyst writes partitioned files (a .pvti/.pvtp index and the pieces in a folder beside it).
-_EXT = {"fluid": ("pvti", "VTI", XMLPartitionedImageDataReader), "bucket": ("pvtp", "VTP", XMLPartitionedPolydataReader)}
+_EXT = {"fluid": ("pvti", "VTI", XMLPartitionedImageDataReader), "bucket": ("pvtp", "VTP", XMLPartitionedPolydataReader),
+        "particles": ("pvtp", "VTP", XMLPartitionedPolydataReader), "contacts": ("pvtp", "VTP", XMLPartitionedPolydataReader)}
 _sources = {}
 _images = []
 
@@ -131,10 +132,11 @@ def flat(display):
     return display
 
 
-def colour_by(display, view, array, preset, title):
-    """Colour a display by a point array with a named preset and a scalar bar on the right; returns the map."""
+def colour_by(display, view, array, preset, title, assoc="POINTS", magnitude=False):
+    """Colour a display by an array (POINTS or CELLS; a vector by its magnitude) with a named preset and a
+    scalar bar on the right; returns the map."""
     from paraview.simple import ColorBy, GetColorTransferFunction, GetScalarBar
-    ColorBy(display, ("POINTS", array))
+    ColorBy(display, (assoc, array, "Magnitude") if magnitude else (assoc, array))
     lut = GetColorTransferFunction(array)
     lut.ApplyPreset(preset, True)
     bar = GetScalarBar(lut, view)
@@ -155,6 +157,40 @@ def show_wall(bucket, view):
     wall.DiffuseColor = [0.75, 0.75, 0.75]
     wall.AmbientColor = [0.75, 0.75, 0.75]
     return wall
+
+
+def show_grains(src, view, scale=1.0):
+    """Grains as flat discs of radius `radius` x scale facing the camera (Point Gaussian, 'Plain circle': one
+    colour per grain, no shading). `src` needs the point array radius [m]."""
+    from paraview.simple import Show
+    d = Show(src, view)
+    d.SetRepresentationType("Point Gaussian")
+    d.ShaderPreset = "Plain circle"
+    d.ScaleByArray = 1
+    d.SetScaleArray = ["POINTS", "radius"]
+    d.UseScaleFunction = 0  # the radius itself, not mapped through a transfer function
+    d.GaussianRadius = scale
+    return d
+
+
+def data(src):
+    """The VTK data object of a source (both modes run ParaView built-in: client and server are one)."""
+    return src.GetClientSideObject().GetOutputDataObject(0)
+
+
+def side_camera(view, box):
+    """Look along +y (the periodic depth) at the x-z plane of `box` (xmin, xmax, ymin, ymax, zmin, zmax)."""
+    x0, x1, y0, y1, z0, z1 = box
+    c = [0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.5 * (z0 + z1)]
+    view.CameraPosition = [c[0], y0 - 3.0 * (z1 - z0), c[2]]
+    view.CameraFocalPoint = c
+    view.CameraViewUp = [0.0, 0.0, 1.0]
+    view.CameraParallelProjection = 1
+    view.ResetCamera(x0, x1, y0, y1, z0, z1)
+
+
+def rescale(lut, lo, hi):
+    lut.RescaleTransferFunction(lo, hi if hi > lo else lo + 1e-12)
 
 
 def bounds(src):

@@ -14,7 +14,16 @@ gtest_discover_tests(test_catalyst_channels PROPERTIES LABELS unit RESOURCE_LOCK
 # Both pipelines in situ on the demo scene, their images checked, then again in pvbatch on the extracts.
 add_test(NAME catalyst_pipelines COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/pipelines_test.sh
          $<TARGET_FILE:caisson> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/pipelines)
+# The grain pipelines (piping channels, contact network, hydrodynamic forces) on a small coupled scene, the same way,
+# as two tests: in situ, then (a fixture on its run) the replay in pvbatch.
+add_test(NAME catalyst_grain_pipelines COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/grain_pipelines_test.sh
+         $<TARGET_FILE:caisson> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/grain_pipelines insitu)
+add_test(NAME catalyst_grain_pipelines_offline COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/grain_pipelines_test.sh
+         $<TARGET_FILE:caisson> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/grain_pipelines offline)
+set_tests_properties(catalyst_grain_pipelines PROPERTIES FIXTURES_SETUP catalyst_grain_run)
+set_tests_properties(catalyst_grain_pipelines_offline PROPERTIES FIXTURES_REQUIRED catalyst_grain_run)
 # A pipeline that fails: the Python error shown, exit 2, outputs kept; no display and no xvfb-run: exit 4.
 add_test(NAME catalyst_errors COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/errors_test.sh
          $<TARGET_FILE:caisson> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/errors)
-set_tests_properties(catalyst_pipelines catalyst_errors PROPERTIES LABELS unit TIMEOUT 300 RESOURCE_LOCK xvfb)
+set_tests_properties(catalyst_pipelines catalyst_grain_pipelines catalyst_grain_pipelines_offline catalyst_errors
+                     PROPERTIES LABELS unit TIMEOUT 300 RESOURCE_LOCK xvfb)
