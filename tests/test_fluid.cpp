@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstring>
 #include <gtest/gtest.h>
+#include "bench/bench.hpp"
 #include "core/error.hpp"
 #include "fluid/fluid_solver.hpp"
 #include "validate/cases.hpp"
@@ -150,4 +151,28 @@ TEST(Fluid, CudaBackendOnlyWhereItExists) {
     EXPECT_NE(std::string(e.what()).find("cuda"), std::string::npos);
     EXPECT_EQ(e.exit_code(), 4);
   }
+}
+
+// The stability map's cavity (caisson bench stability): a lid-driven 16^3 cube started impulsively. At tau = 0.5005
+// and lid velocity 0.1 (Re 9600 on 16 cells) plain TRT blows up within three lid passages; the Smagorinsky model
+// raises the local relaxation time where the shear is strong and keeps it bounded (speed below 1.05 lid
+// velocities); at tau = 0.55 (Re 96) plain TRT is stable.
+TEST(Fluid, StabilityMapCavityUnstableWithoutLesAndStableWithIt) {
+  StabilityBenchOptions o;
+  const int n = 16;
+  const long long steps = 3 * n * 10;  // three passages of the lid at 0.1
+  const StabilityOutcome plain = stability_run(o, n, 0.5005, 0.1, false, steps);
+  const StabilityOutcome les = stability_run(o, n, 0.5005, 0.1, true, steps);
+  const StabilityOutcome viscous = stability_run(o, n, 0.55, 0.1, false, steps);
+  std::printf("tau 0.5005, u 0.1: TRT %s at step %lld (%s); with LES max speed %.4f; tau 0.55: max speed %.4f\n",
+              plain.stable ? "stable" : "failed", plain.failed_step, plain.reason.c_str(), les.max_speed,
+              viscous.max_speed);
+  EXPECT_FALSE(plain.stable);
+  EXPECT_GT(plain.failed_step, 0);
+  EXPECT_TRUE(les.stable) << les.reason;
+  EXPECT_LT(les.max_speed, 0.105);
+  EXPECT_TRUE(viscous.stable) << viscous.reason;
+  EXPECT_LT(viscous.max_speed, 0.105);
+  EXPECT_GT(viscous.rho_min, 0.95);
+  EXPECT_LT(viscous.rho_max, 1.05);
 }

@@ -428,6 +428,13 @@ int main(int argc, char** argv) {
   std::vector<std::string> bsets;
   bench->add_option("--scene", bscene, "coupled: the bucket scene (default data/scenes/c3.toml)");
   bench->add_option("--set", bsets, "coupled: KEY=VALUE scene override (several allowed)");
+  std::string bcsv, bplot, bcollision;
+  bench->add_option("--csv", bcsv, "stability: one row per run");
+  bench->add_option("--plot", bplot, "stability: PNG of the map (needs --csv)");
+  bench->add_option("--collision", bcollision, "stability: TRT or SRT");
+  std::vector<double> btaus, blids;
+  bench->add_option("--tau", btaus, "stability: relaxation times to map (several allowed)");
+  bench->add_option("--lid", blids, "stability: lid velocities (lattice) to map (several allowed)");
 
   std::string rdir, rbackend, rprecision;
   std::string bed_scene, bed_out, bed_backend = "cpu";
@@ -464,6 +471,8 @@ int main(int argc, char** argv) {
       if (blist || bname.empty()) {
         fmt::print("lbm   fluid stream-collide: MLUPS and fraction of copy bandwidth\n");
         fmt::print("dem   grains: particle-steps per second on a dense packing of 1e4, 1e5, 1e6 spheres\n");
+        fmt::print("stability  stable or not over tau, lid velocity (Mach) and LES on a lid-driven cube (--csv, "
+                   "--plot)\n");
         fmt::print("coupled  the whole coupled step of a bucket scene (--scene, --set): GLUPS, share of the coupling, "
                    "projected full C3\n");
         return blist ? 0 : 2;
@@ -474,6 +483,25 @@ int main(int argc, char** argv) {
         o.size = bsize;  // spheres (0: 1e4, 1e5 and 1e6)
         o.steps = bsteps;
         std::string text = bench_dem(o);
+        if (!bjson.empty()) write_file(bjson, text);
+        return 0;
+      }
+      if (bname == "stability") {
+        StabilityBenchOptions o;
+        o.backend = parse_backend(bbackend);
+        if (!bprecision.empty()) o.precision = parse_precision(bprecision);
+        if (blattice == "D3Q19") o.lattice = LatticeKind::D3Q19;
+        else if (!blattice.empty() && blattice != "D3Q27")
+          throw InputError(fmt::format("--lattice {}: expected D3Q19 or D3Q27", blattice));
+        if (bcollision == "SRT") o.collision = CollisionKind::SRT;
+        else if (!bcollision.empty() && bcollision != "TRT")
+          throw InputError(fmt::format("--collision {}: expected TRT or SRT", bcollision));
+        o.size = bsize;
+        o.csv = bcsv;
+        o.plot = bplot;
+        o.taus = btaus;
+        o.lids = blids;
+        std::string text = bench_stability(o);
         if (!bjson.empty()) write_file(bjson, text);
         return 0;
       }

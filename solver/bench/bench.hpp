@@ -28,4 +28,26 @@ struct CoupledBenchOptions {
 // The whole coupled step of a scene (bench/coupled_bench.cpp); JSON text, a table on stdout.
 std::string bench_coupled(const CoupledBenchOptions& o);
 
+struct StabilityBenchOptions {
+  Backend backend = Backend::Cpu;
+  Precision precision = Precision::Double;
+  LatticeKind lattice = LatticeKind::D3Q27;
+  CollisionKind collision = CollisionKind::TRT;
+  int size = 0;                      // cells per edge of the cube (0: 16 on the CPU, 48 on the GPU)
+  std::vector<double> taus, lids;    // empty: the default map
+  bool les_both = true;              // each point without and with LES
+  double passages = 3.0;             // lid passages (N / u steps) per run
+  std::string csv, plot;             // outputs (the plot reads the CSV)
+};
+// Stable or not over tau, lid velocity and LES (bench/stability_bench.cpp); JSON text, a table on stdout.
+std::string bench_stability(const StabilityBenchOptions& o);
+// One point of the map: the lid-driven cube of n^3 cells for `steps` steps.
+struct StabilityOutcome {
+  bool stable = true;
+  long long failed_step = -1;  // the check (every 50 steps) that found it
+  std::string reason;
+  double max_speed = 0, rho_min = 1, rho_max = 1;
+};
+StabilityOutcome stability_run(const StabilityBenchOptions& o, int n, double tau, double lid, bool les, long long steps);
+
 }  // namespace caisson
