@@ -454,7 +454,8 @@ int run_frontend(Session& session, Platform& platform) {
   };
   hold(0);
   session.start();
-  std::vector<double> frame_ms, frame_ms_running, frame_ms_idle, interval_ms;
+  std::vector<double> frame_ms, frame_ms_running, frame_ms_idle, interval_ms, build_ms;
+  long long seen_serial = -1;
   auto last = Clock::now();
   int frames_done = 0, probes = 0;
   long long probe_serial = -1;
@@ -480,6 +481,7 @@ int run_frontend(Session& session, Platform& platform) {
     glFinish();
     const Snapshot& f = session.front();
     const auto t1 = Clock::now();
+    if (f.serial != seen_serial) build_ms.push_back(f.build_ms), seen_serial = f.serial;
     last_frame_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
     frame_ms.push_back(last_frame_ms);
     const double interval = std::chrono::duration<double, std::milli>(t0 - last).count();
@@ -548,6 +550,11 @@ int run_frontend(Session& session, Platform& platform) {
              frame_ms.size(), mean(frame_ms_running), percentile(frame_ms_running, 0.95),
              percentile(frame_ms_running, 1.0), frame_ms_running.size(), mean(interval_ms),
              1000.0 / mean(interval_ms));
+  if (!build_ms.empty())
+    fmt::print("snapshots: {} shown, built on the solver thread in mean {:.3f} ms, max {:.3f} ms (slice {}x{}, "
+               "{} of {} grains cut by its plane)\n",
+               build_ms.size(), mean(build_ms), percentile(build_ms, 1.0), f.slice.w, f.slice.h, f.grains.size(),
+               f.grains.total);
   if (frame_ms_idle.size() > 10)
     fmt::print("frame time with the solver idle: mean {:.2f} ms, p95 {:.2f} ms ({} frames)\n", mean(frame_ms_idle),
                percentile(frame_ms_idle, 0.95), frame_ms_idle.size());

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <thread>
@@ -116,4 +117,64 @@ TEST(GuiSession, InterfaceRequestsApplyAtStepBoundariesAndAreTimed) {
   EXPECT_LT(worst, 1000.0);  // a step of the demo takes milliseconds; a second means the request was stuck
   EXPECT_LT(shown, 2000.0);
   fs::remove_all(o.dir);
+}
+
+// The snapshot's grains are those the slice plane cuts, read here from the bed file itself: the session's first
+// snapshot (step 0, before the solver thread starts) has exactly the spheres with |dy| < r (dy to the plane at the
+// centre of the slice's cells, nearest periodic image), each at its x, z with radius sqrt(r^2 - dy^2); a scene
+// without grains copies none. The wall is the scene's [wall] at the start.
+TEST(GuiSession, SnapshotHasTheGrainsTheSlicePlaneCuts) {
+  const std::string scene = std::string(CAISSON_SOURCE_DIR) + "/data/scenes/bucket_small.toml";
+  const Scene sc = load_scene(scene);
+  gui::Options o;
+  o.scene = scene;
+  o.steps = 1;
+  o.out = (fs::temp_directory_path() / fmt::format("caisson-test-gui-grains-{}", ::getpid())).string();
+  o.force = true;
+  struct G { double x, z, r; };
+  std::vector<G> want;
+  size_t total = 0;
+  double plane = 0;
+  {
+    gui::Session s(o);
+    ASSERT_TRUE(s.acquire() || s.front().serial > 0);
+    const gui::Snapshot& f = s.front();
+    plane = (f.slice.y + 0.5) * sc.lattice.dx_m;
+    EXPECT_EQ(f.slice.y, sc.lattice.ny / 2);
+    EXPECT_NEAR(f.grains.plane_y_m, plane, 1e-12);
+    std::ifstream in(std::string(CAISSON_SOURCE_DIR) + "/data/scenes/small_bed.csv");
+    for (std::string l; std::getline(in, l);) {
+      if (l.empty() || l[0] == '#' || l[0] == 'x') continue;
+      double x, y, z, r, rho;
+      ASSERT_EQ(std::sscanf(l.c_str(), "%lf,%lf,%lf,%lf,%lf", &x, &y, &z, &r, &rho), 5) << l;
+      total++;
+      double dy = y - plane;
+      dy -= sc.size_m.y * std::round(dy / sc.size_m.y);
+      if (std::abs(dy) < r) want.push_back({x, z, std::sqrt(r * r - dy * dy)});
+    }
+    ASSERT_EQ(f.grains.total, total);
+    ASSERT_EQ(f.grains.size(), want.size());
+    ASSERT_GT(want.size(), 40u);
+    for (size_t i = 0; i < want.size(); ++i) {  // the DEM keeps the file's order
+      EXPECT_NEAR(f.grains.x_m[i], want[i].x, 1e-7) << i;
+      EXPECT_NEAR(f.grains.z_m[i], want[i].z, 1e-7) << i;
+      EXPECT_NEAR(f.grains.r_m[i], want[i].r, 1e-7) << i;
+      EXPECT_EQ(f.grains.value[gui::kGrainDisplacement][i], 0.f) << i;  // nothing has moved yet
+      EXPECT_EQ(f.grains.value[gui::kGrainSpeed][i], 0.f) << i;
+      EXPECT_GE(f.grains.value[gui::kGrainContactForce][i], 0.f) << i;
+    }
+    EXPECT_TRUE(f.wall.present);
+    EXPECT_FALSE(f.wall.free);
+    EXPECT_DOUBLE_EQ(f.wall.lo.z, sc.wall.min_m.z);
+    EXPECT_DOUBLE_EQ(f.wall.hi.x, sc.wall.max_m.x);
+    std::printf("slice plane y = %.4g m cuts %zu of %zu grains\n", plane, want.size(), total);
+    fs::remove_all(s.finish());
+  }
+  o.scene = kDemo;  // no grains
+  gui::Session s(o);
+  s.acquire();
+  EXPECT_EQ(s.front().grains.total, 0u);
+  EXPECT_EQ(s.front().grains.size(), 0u);
+  EXPECT_FALSE(s.front().wall.present);  // (its wall is an [[obstacle]])
+  fs::remove_all(s.finish());
 }
