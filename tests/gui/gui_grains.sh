@@ -16,7 +16,7 @@ export -n DISPLAY
 
 # 1. grains drawn (each grain covers about 40..250 px at this size; 2500 px is a third of what 80 cut grains give)
 "$headless" "$src/data/scenes/bucket_small.toml" --steps 60 --out "$tmp/g" --set output.every_steps=5@0 \
-  --screenshot "$tmp/g.png" --layout "$tmp/g.json" | tee "$tmp/g.txt"
+  --min-frames 40 --screenshot "$tmp/g.png" --layout "$tmp/g.json" > "$tmp/g.txt"
 "$check" "$tmp/g.png" "$tmp/g.json" --grains-min 2500
 grep -q '"grains_total": 3[0-9][0-9],' "$tmp/g.json" || { echo "expected the ~350 grains of small_bed.csv"; exit 1; }
 cut=$(sed 's/.*"grains_cut": \([0-9]*\).*/\1/' "$tmp/g.json")
@@ -28,7 +28,7 @@ done
 awk -F, 'NR > 1 { for (c = 3; c <= 6; ++c) if ($c == "" || $c == "nan") { print "row " NR " column " c ": " $c; bad = 1 } }
          END { exit bad }' "$tmp/g/monitors.csv"
 tail -1 "$tmp/g/monitors.csv" | grep -q "^60,"
-grep "^frames:" "$tmp/g.txt"
+grep -E "^(frames|frame time|snapshots)" "$tmp/g.txt"  # frame times with the grains drawn
 
 # 2. grains switched off
 "$headless" "$src/data/scenes/bucket_small.toml" --steps 20 --out "$tmp/n" --grains none \
