@@ -11,7 +11,14 @@
 //                    and the momentum each solid takes from the cell is added to its force and torque.
 // Slots are sorted by solid id in the collision, so that the sums do not depend on the order in which the
 // mapping threads wrote them: the CPU and GPU backends give the same numbers.
+// The force and torque sums: on the GPU atomics (their order varies from run to run); on the CPU each OpenMP
+// thread adds into its own slice of the sums, in the order of its cells (a static schedule), and the slices are
+// added in thread order after the step: the same numbers in every run with the same number of threads, which a
+// restarted run needs to continue bit for bit.
 #include <climits>
+#if !defined(__CUDA_ARCH__)
+#include <omp.h>
+#endif
 #include "backend/hd.hpp"
 #include "core/vec3.hpp"
 #include "coupling/options.hpp"
@@ -38,6 +45,7 @@ struct SolidArrays {
   const double* offset = nullptr;  // linear-approximation offset f_r of each sphere
   SolidBox box[kMaxSolidBoxes];
   double* force = nullptr;         // 6 per solid: force x, y, z, torque x, y, z (lattice units)
+  index_t force_slice = 0;         // CPU: doubles per thread slice of force (6 per solid); 0: atomics (GPU)
   int nx = 0, ny = 0, nz = 0;      // block size (wrap of periodic axes)
   int periodic[3] = {0, 0, 0};
 };
@@ -275,6 +283,20 @@ CAISSON_UNROLL
         Fx -= d * cx; Fy -= d * cy; Fz -= d * cz;
       }
       double* out = s.force + 6 * index_t(sid);
+#if !defined(__CUDA_ARCH__)
+      if (s.force_slice > 0) {  // CPU: this thread's own slice, no other thread writes it
+        out += s.force_slice * index_t(omp_get_thread_num());
+        out[0] += double(Fx);
+        out[1] += double(Fy);
+        out[2] += double(Fz);
+        if (sid < s.nspheres) {
+          out[3] += ry * double(Fz) - rz * double(Fy);
+          out[4] += rz * double(Fx) - rx * double(Fz);
+          out[5] += rx * double(Fy) - ry * double(Fx);
+        }
+        continue;
+      }
+#endif
       atomic_add(out + 0, double(Fx));
       atomic_add(out + 1, double(Fy));
       atomic_add(out + 2, double(Fz));

@@ -40,9 +40,16 @@ class FluidSolverT final : public FluidSolver {
   void step() override {
     const int odd = int(t_ & 1);
     if (coupled()) {
+      size_force_slices();
       Exec::for_each(solid_force_.size(), ZeroDoubles{solid_force_.data()});
       if (setup_.les) launch_psm<true>(odd);
       else launch_psm<false>(odd);
+      if constexpr (Exec::backend == Backend::Cpu) {  // the threads' slices, added in thread order
+        double* f = solid_force_.data();
+        const index_t m = solids_.force_slice, slices = solid_force_.size() / m;
+        for (index_t t = 1; t < slices; ++t)
+          for (index_t k = 0; k < m; ++k) f[k] += f[t * m + k];
+      }
     } else if (setup_.les) launch<true>(odd);
     else launch<false>(odd);
     // Ghosts feed the next odd step; what an odd step wrote into ghosts goes back to their images.
@@ -92,9 +99,8 @@ class FluidSolverT final : public FluidSolver {
     solids_.x = sx_.data(); solids_.v = sv_.data(); solids_.w = sw_.data(); solids_.r = sr_.data();
     solids_.offset = soff_.data();
     for (index_t b = 0; b < nb; ++b) solids_.box[b] = set.boxes[b];
-    solid_force_.resize(6 * nsolids_);
+    size_force_slices();
     Exec::for_each(solid_force_.size(), ZeroDoubles{solid_force_.data()});
-    solids_.force = solid_force_.data();
     const CellSolids cs = cells();
     Exec::for_each(n_, ClearCellSolids{cs.count});
     if (ns > 0) {
@@ -122,7 +128,7 @@ class FluidSolverT final : public FluidSolver {
     SolidForces out;
     std::vector<double> h;
     solid_force_.download(h);
-    const size_t m = h.size() / 6;
+    const size_t m = size_t(nsolids_);  // the first slice (the CPU's sum of its threads' slices)
     out.force.resize(m);
     out.torque.resize(m);
     for (size_t k = 0; k < m; ++k) {
@@ -200,6 +206,15 @@ class FluidSolverT final : public FluidSolver {
   CellSolids cells() const {
     return CellSolids{const_cast<int*>(cell_count_.data()), const_cast<int*>(cell_id_.data()),
                       const_cast<float*>(cell_eps_.data()), n_};
+  }
+  // The force and torque sums of the solids (coupling/psm.hpp): on the CPU one slice of 6 per solid for every
+  // OpenMP thread (each thread adds into its own: the same sums in every run), on the GPU one (atomics).
+  void size_force_slices() {
+    index_t slices = 1;
+    if constexpr (Exec::backend == Backend::Cpu) slices = std::max(1, omp_get_max_threads());
+    solids_.force_slice = Exec::backend == Backend::Cpu ? 6 * nsolids_ : 0;
+    solid_force_.resize(6 * nsolids_ * slices);
+    solids_.force = solid_force_.data();
   }
   template <bool LES>
   void launch_psm(int odd) {
