@@ -4,7 +4,8 @@
 #            PNG checked for content and its colour maps (and that the maps tell the pictures apart); the
 #            summary's overhead line; the extracts there.
 #   offline: the same scripts, unchanged, in pvbatch on those extracts; the images checked and compared with the
-#            in-situ ones (ctest runs it after insitu, as a fixture: two tests of about 20 s each, not one of 40).
+#            in-situ ones; then piping_channels on a copy of the last step with grains under the wall tip marked
+#            mobilised, which must ring them in white (ctest runs it after insitu, as a fixture).
 set -u
 CAISSON=$1 SRC=$2 WORK=$3 MODE=$4
 CHECK="/usr/bin/python3 $SRC/tests/catalyst/check_png.py"
@@ -46,6 +47,30 @@ sys.exit(0 if changed < 0.05 else 1)
 PY
     done
   done
+
+  # The mobilised grains stand out: the same step with the grains under the wall tip marked mobilised (the wall
+  # spans x 15..21 mm, its tip at z = 12 mm) shows them ringed in white; the unmarked picture has no such ring.
+  M="$WORK/mobilised"
+  rm -rf "$M" && mkdir -p "$M/extracts"
+  cp -r "$WORK/run/extracts/piping_channels" "$M/extracts/"
+  find "$M/extracts/piping_channels" -name '*_000000*' -prune -exec rm -rf {} + -o -name '*_000050*' -prune -exec rm -rf {} +
+  /usr/bin/python3 "$SRC/tests/catalyst/mobilise_extract.py" "$M/extracts/piping_channels/particles_000100" 0.009 0.027 0.012 \
+    || fail "could not mark grains mobilised"
+  run_logged "$WORK/offline_mobilised.log" xvfb-run -a -n $((100 + RANDOM % 20000)) -s "-ac -screen 0 1280x1024x24" \
+    pvbatch "$SRC/pipelines/piping_channels.py" "$M" "$M/out"
+  [ $rc -eq 0 ] || { tail -20 "$WORK/offline_mobilised.log"; fail "pvbatch piping_channels.py on the marked extract"; }
+  /usr/bin/python3 - "$WORK/offline/images/piping_000100.png" "$M/out/images/piping_000100.png" <<'PY' || fail "mobilised grains not ringed"
+import sys
+import numpy as np
+from PIL import Image
+def white(f):  # share of pure white pixels left of the scalar bars
+    a = np.asarray(Image.open(f).convert("RGB")).astype(int)[:, : int(0.72 * 900)]
+    return float((a.min(axis=2) >= 250).mean())
+before, after = white(sys.argv[1]), white(sys.argv[2])
+print("white rings: %.3f%% of pixels unmarked, %.3f%% with the grains under the tip mobilised (need < 0.1%% and > 0.4%%)"
+      % (100 * before, 100 * after))
+sys.exit(0 if before < 0.001 and after > 0.004 else 1)
+PY
   echo "catalyst grain pipelines offline: OK"
   exit 0
 fi
