@@ -2,7 +2,8 @@
 # caisson run --checkpoint-every / --restart: a run stopped at a checkpoint and restarted writes the same
 # monitors.csv and steering.csv, byte for byte, as the run that never stopped; only the last two checkpoints are
 # kept; a checkpoint of another scene, a truncated one and an end step not after the checkpoint give exit 2 with
-# one line naming the file, and leave no run directory behind.
+# one line naming the file, and leave no run directory behind. The same continuation for the small bucket with its
+# grains, the wall fixed and free.
 set -u
 caisson=$1; src=$2
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
@@ -41,6 +42,29 @@ expect_exit 2 "cut.h5: not a readable HDF5 checkpoint (truncated" \
 expect_exit 2 "must be larger" "$caisson" run "$demo" --steps 30 --restart "$tmp/first/checkpoints/step_40.h5" --out "$tmp/bad3"
 expect_exit 2 "precision" \
   "$caisson" run "$demo" --steps 57 --precision float --restart "$tmp/first/checkpoints/step_40.h5" --out "$tmp/bad4"
-for d in bad1 bad2 bad3 bad4; do [ ! -e "$tmp/$d" ] || fail "$d was created"; done
+# Grain scenes: the small bucket with its bed (345 grains), with the wall fixed and with the wall free (loaded with
+# 0.05 N). 60 steps straight, and 30 + checkpoint + restart + 30: monitors, steering, per-grain state and summary
+# byte for byte.
+small="$src/data/scenes/bucket_small.toml"
+set -e
+for variant in fixed free; do
+  sets=(--set output.every_s=0.001)
+  [ "$variant" = free ] && sets+=(--set wall.mode=free --set wall.force_N=0.05)
+  "$caisson" run "$small" --steps 60 "${sets[@]}" --out "$tmp/g_$variant" > /dev/null 2>&1
+  "$caisson" run "$small" --steps 30 "${sets[@]}" --checkpoint-every 30 --out "$tmp/g1_$variant" > /dev/null 2>&1
+  test -s "$tmp/g1_$variant/checkpoints/step_30.h5"
+  cat "$tmp/g1_$variant/checkpoints/checkpoints.log"
+  "$caisson" run "$small" --steps 60 "${sets[@]}" --restart "$tmp/g1_$variant/checkpoints/step_30.h5" \
+    --out "$tmp/g2_$variant" > /dev/null 2>&1
+  for f in monitors.csv steering.csv particles.csv summary.toml; do
+    cmp "$tmp/g_$variant/$f" "$tmp/g2_$variant/$f" || fail "$variant wall: $f differs after the restart"
+  done
+  [ "$(wc -l < "$tmp/g2_$variant/particles.csv")" -eq 346 ] || fail "$variant wall: particles.csv has not 345 grains"
+done
+set +e
+# a checkpoint of the fixed wall does not continue the free one (exit 2, nothing left behind)
+expect_exit 2 "box 0 is fixed along z, in this system free" \
+  "$caisson" run "$small" --steps 60 --set wall.mode=free --restart "$tmp/g1_fixed/checkpoints/step_30.h5" --out "$tmp/bad5"
+for d in bad1 bad2 bad3 bad4 bad5; do [ ! -e "$tmp/$d" ] || fail "$d was created"; done
 ls "$tmp" | grep -q partial && fail "a partial run directory was left behind"
 echo "cli checkpoint checks passed"

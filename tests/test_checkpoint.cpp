@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -17,8 +18,14 @@ using namespace caisson;
 namespace fs = std::filesystem;
 
 namespace {
+// "bucket_small_free": bucket_small with the wall free (loaded with 0.05 N), under the name of the variant.
 Scene scene(const char* name) {
-  Scene s = load_scene(fmt::format("{}/data/scenes/{}.toml", CAISSON_SOURCE_DIR, name));
+  const std::string n = name;
+  const bool free_wall = n == "bucket_small_free";
+  Scene s = load_scene(fmt::format("{}/data/scenes/{}.toml", CAISSON_SOURCE_DIR, free_wall ? "bucket_small" : name),
+                       free_wall ? std::vector<std::string>{"wall.mode=free", "wall.force_N=0.05"}
+                                 : std::vector<std::string>{});
+  if (free_wall) s.name = n;
   s.output_every = 10;
   return s;
 }
@@ -35,6 +42,10 @@ void steer(Simulation& sim, const std::string& scene_name) {
   if (scene_name == "bucket_fluid") {
     if (s == 15) sim.control().request("suction.velocity_m_s", 0.004);
     if (s == 45) sim.control().request("output.every_steps", 7);
+  } else if (scene_name == "bucket_small" || scene_name == "bucket_small_free") {
+    if (s == 15) sim.control().request("suction.velocity_m_s", 0.003);
+    if (s == 40 && scene_name == "bucket_small_free") sim.control().request("wall.force_N", 0.3);
+    if (s == 47) sim.control().request("output.every_steps", 4);
   } else {
     if (s == 12) sim.control().request("fluid.body_acceleration_m_s2.x", 5e-4);
     if (s == 50) sim.control().request("fluid.body_acceleration_m_s2.y", 1e-5);
@@ -44,14 +55,21 @@ void steer(Simulation& sim, const std::string& scene_name) {
 struct Outcome {
   std::vector<double> f;
   std::vector<std::string> rows;
+  SimState end;           // the whole state at the end (grains, coupling, piping)
+  std::string particles;  // particles.csv at the end
 };
+void finish(Outcome& o, const Simulation& sim) {
+  o.f = sim.fluid().populations();
+  o.end = sim.export_state();
+  o.particles = sim.particles_csv();
+}
 
 Outcome straight(const Scene& sc, Precision p, long long steps) {
   Simulation sim(sc, Backend::Cpu, p);
   Outcome o;
   sim.add_observer(0, [&](const StepView& v) { o.rows.push_back(monitor_csv(v.sim.monitors())); });
   while (sim.step_count() < steps) steer(sim, sc.name), sim.step();
-  o.f = sim.fluid().populations();
+  finish(o, sim);
   return o;
 }
 
@@ -79,15 +97,50 @@ Outcome restarted(const Scene& sc, Precision p, long long n, long long steps, co
   EXPECT_EQ(sim.step_count(), n);
   sim.add_observer(0, [&](const StepView& v) { o.rows.push_back(monitor_csv(v.sim.monitors())); });
   while (sim.step_count() < steps) steer(sim, sc.name), sim.step();
-  o.f = sim.fluid().populations();
+  finish(o, sim);
   return o;
 }
 
+template <class T>
+void expect_same(const std::vector<T>& a, const std::vector<T>& b, const char* what) {
+  ASSERT_EQ(a.size(), b.size()) << what;
+  EXPECT_TRUE(a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0) << what << " differ";
+}
 void expect_bitwise(const Outcome& a, const Outcome& b) {
-  ASSERT_EQ(a.f.size(), b.f.size());
-  EXPECT_EQ(std::memcmp(a.f.data(), b.f.data(), a.f.size() * sizeof(double)), 0) << "populations differ";
+  expect_same(a.f, b.f, "populations");
   EXPECT_EQ(a.rows, b.rows);
   EXPECT_GT(a.rows.size(), 5u);
+  EXPECT_EQ(a.particles, b.particles);
+  ASSERT_EQ(a.end.has_grains, b.end.has_grains);
+  const DemState &x = a.end.dem, &y = b.end.dem;
+  EXPECT_EQ(x.steps, y.steps);
+  EXPECT_EQ(x.wrapped, y.wrapped);
+  expect_same(x.position, y.position, "positions");
+  expect_same(x.velocity, y.velocity, "velocities");
+  expect_same(x.angular_velocity, y.angular_velocity, "angular velocities");
+  expect_same(x.force, y.force, "forces");
+  expect_same(x.torque, y.torque, "torques");
+  expect_same(x.displacement, y.displacement, "displacements");
+  expect_same(x.hydro_force, y.hydro_force, "hydrodynamic forces");
+  expect_same(x.hydro_torque, y.hydro_torque, "hydrodynamic torques");
+  expect_same(x.max_overlap, y.max_overlap, "largest overlaps");
+  expect_same(x.box_force, y.box_force, "box forces");
+  expect_same(x.history_partner, y.history_partner, "contact history partners");
+  expect_same(x.history_spring, y.history_spring, "contact history springs");
+  ASSERT_EQ(x.boxes.size(), y.boxes.size());
+  for (size_t k = 0; k < x.boxes.size(); ++k) {
+    EXPECT_EQ(std::memcmp(&x.boxes[k].lo, &y.boxes[k].lo, sizeof(Vec3)), 0) << "box " << k;
+    EXPECT_EQ(std::memcmp(&x.boxes[k].velocity_z, &y.boxes[k].velocity_z, sizeof(double)), 0) << "box " << k;
+    EXPECT_EQ(std::memcmp(&x.boxes[k].applied_force_z, &y.boxes[k].applied_force_z, sizeof(double)), 0);
+  }
+  expect_same(a.end.coupling.force, b.end.coupling.force, "coupling forces");
+  expect_same(a.end.coupling.box_applied_z, b.end.coupling.box_applied_z, "coupled box loads");
+  const PipingDetector::State &p = a.end.piping, &q = b.end.piping;
+  EXPECT_EQ(std::memcmp(&p.peak_Pa, &q.peak_Pa, sizeof(double)), 0) << "piping peak";
+  EXPECT_EQ(std::memcmp(&p.last_time_s, &q.last_time_s, sizeof(double)), 0) << "piping last sample";
+  EXPECT_EQ(p.detected, q.detected);
+  EXPECT_EQ(p.path, q.path);
+  EXPECT_EQ(p.diagnostics.mobilised, q.diagnostics.mobilised);
 }
 }  // namespace
 
@@ -109,6 +162,77 @@ INSTANTIATE_TEST_SUITE_P(Scenes, Restart,
                          [](const auto& i) {
                            return std::string(std::get<0>(i.param)) + "_" + to_string(std::get<1>(i.param));
                          });
+
+// The small bucket with its bed of 345 grains (fixed wall, and the wall free and steered): grains, contact history,
+// the wall, the coupling's held forces and the piping detector continue bit for bit.
+class GrainRestart : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(GrainRestart, ContinuesBitForBit) {
+  ASSERT_TRUE(checkpoint_available()) << "this test is built only with HDF5";
+  const char* name = GetParam();
+  Scene sc = scene(name);
+  fs::path dir = tmpdir(name);
+  const long long N = 30;  // steering at 15 before, at 40 and 47 after the checkpoint
+  Outcome a = straight(sc, Precision::Double, 2 * N), b = restarted(sc, Precision::Double, N, 2 * N, dir);
+  expect_bitwise(a, b);
+  ASSERT_TRUE(a.end.has_grains);
+  EXPECT_EQ(a.end.dem.position.size(), 345u);
+  EXPECT_EQ(a.end.dem.steps, 2 * N * sc.particles.dem.substeps);
+  // The grains moved and touch (so the comparison covers a live contact history), and the piping detector sampled.
+  size_t springs = 0;
+  for (size_t k = 0; k < a.end.dem.history_partner.size(); ++k)
+    springs += a.end.dem.history_partner[k] != kNoPartner && norm(a.end.dem.history_spring[k]) > 0;
+  EXPECT_GT(springs, 100u);
+  EXPECT_TRUE(std::isfinite(a.end.piping.peak_Pa));
+  if (sc.wall.free) EXPECT_NE(a.end.dem.boxes.back().velocity_z, 0.0);
+  fs::remove_all(dir);
+}
+INSTANTIATE_TEST_SUITE_P(Bucket, GrainRestart, ::testing::Values("bucket_small", "bucket_small_free"));
+
+TEST(Checkpoint, RefusesAnOlderFormatVersion) {
+  ASSERT_TRUE(checkpoint_available()) << "this test is built only with HDF5";
+  Scene sc = scene("poiseuille");
+  fs::path dir = tmpdir("version");
+  const std::string file = (dir / "old.h5").string();
+  Simulation sim(sc, Backend::Cpu, Precision::Double);
+  sim.run(2);
+  Checkpoint c = make_checkpoint(sim);
+  c.version = 1;
+  write_checkpoint(file, c);
+  try {
+    read_checkpoint(file, sc, Precision::Double);
+    ADD_FAILURE() << "a version 1 checkpoint was read";
+  } catch (const InputError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find(file), std::string::npos) << m;
+    EXPECT_NE(m.find("format version 1, written by an older caisson"), std::string::npos) << m;
+    EXPECT_NE(m.find(fmt::format("reads version {}", kCheckpointVersion)), std::string::npos) << m;
+  }
+  fs::remove_all(dir);
+}
+
+TEST(Checkpoint, GrainStateOfAnotherBedIsRefused) {
+  Scene sc = scene("bucket_small");
+  Simulation sim(sc, Backend::Cpu, Precision::Double);
+  sim.run(3);
+  auto message = [&](const SimState& s) {
+    Simulation fresh(sc, Backend::Cpu, Precision::Double);
+    try { fresh.import_state(s); } catch (const InputError& e) { return std::string(e.what()); }
+    return std::string("no error");
+  };
+  SimState s = sim.export_state();
+  s.dem.radius[7] *= 1.01;
+  std::string m = message(s);
+  EXPECT_NE(m.find("particle 7 has radius"), std::string::npos) << m;
+  s = sim.export_state();
+  s.dem.position.pop_back();
+  m = message(s);
+  EXPECT_NE(m.find("position"), std::string::npos) << m;
+  s = sim.export_state();
+  s.has_grains = false;
+  m = message(s);
+  EXPECT_NE(m.find("holds no grains"), std::string::npos) << m;
+}
 
 TEST(Checkpoint, FaultWhileWritingKeepsThePreviousOne) {
   ASSERT_TRUE(checkpoint_available()) << "this test is built only with HDF5";

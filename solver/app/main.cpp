@@ -143,10 +143,6 @@ int cmd_run(const RunArgs& a) {
   Precision precision = parse_precision(a.precision);
   require_backend(backend);
   if (a.checkpoint_every < 0) throw InputError("--checkpoint-every: must be 0 (never) or more");
-  if ((a.checkpoint_every > 0 || !a.restart.empty()) &&
-      (scene.particles.present || (scene.wall.present && scene.wall.free)))
-    throw CapabilityError(fmt::format("{}: checkpoints hold the fluid only so far, and this scene has grains or a "
-                                      "free wall (drop --checkpoint-every / --restart)", scene.file));
   if ((a.checkpoint_every > 0 || !a.restart.empty()) && !checkpoint_available())
     throw CapabilityError("--checkpoint-every/--restart: this caisson was built without HDF5 (install libhdf5-dev "
                           "and reconfigure)");

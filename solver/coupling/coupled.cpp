@@ -1,5 +1,7 @@
 #include "coupling/coupled.hpp"
 #include <stdexcept>
+#include <fmt/format.h>
+#include "core/error.hpp"
 
 namespace caisson {
 
@@ -27,6 +29,18 @@ SolidSet CoupledSystem::solids() const {
     set.boxes.push_back(sb);
   }
   return set;
+}
+
+void CoupledSystem::import_state(const State& s) {
+  if (s.force.size() != force_.size() || s.torque.size() != torque_.size() ||
+      s.box_applied_z.size() != box_applied_z_.size())
+    throw InputError(fmt::format("coupling state: {} forces, {} torques and {} box forces, this system has {} "
+                                 "solids and {} coupled boxes", s.force.size(), s.torque.size(),
+                                 s.box_applied_z.size(), force_.size(), box_applied_z_.size()));
+  force_ = s.force;
+  torque_ = s.torque;
+  box_applied_z_ = s.box_applied_z;
+  mapped_ = false;  // the fluid of a restart has no mapping yet
 }
 
 void CoupledSystem::step() {

@@ -38,6 +38,17 @@ class CoupledSystem {
   // Solids as the fluid sees them (lattice units) for the current DEM state.
   SolidSet solids() const;
 
+  // Checkpoint/restart: what a step carries to the next besides the fluid and the DEM (whose states are their
+  // own): the hydrodynamic force and torque of the last step (the monitors' wall force reads them) and the external
+  // force on each coupled box. The solids are mapped afresh at the start of every step from the DEM state, so no
+  // mapping is kept; a frozen system maps once more after an import (from the same, unmoved solids).
+  struct State {
+    std::vector<Vec3> force, torque;
+    std::vector<double> box_applied_z;
+  };
+  State export_state() const { return State{force_, torque_, box_applied_z_}; }
+  void import_state(const State& s);  // InputError when the sizes do not fit
+
   FluidSolver& fluid() { return fluid_; }
   DemSystem& dem() { return dem_; }
   const CouplingScales& scales() const { return sc_; }

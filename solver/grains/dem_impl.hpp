@@ -183,6 +183,101 @@ class DemSystemT final : public DemSystem {
     BoxForces b = reduce<BoxForces>(n_, SumBoxForces{box_force_.data()});
     return b.f[k];
   }
+  DemState export_state() const override {
+    DemState s;
+    s.steps = steps_;
+    s.wrapped = wrapped_;
+    radius_.download(s.radius);
+    x_.download(s.position);
+    v_.download(s.velocity);
+    w_.download(s.angular_velocity);
+    f_.download(s.force);
+    t_.download(s.torque);
+    disp_.download(s.displacement);
+    f_ext_.download(s.external_force);
+    f_hydro_.download(s.hydro_force);
+    t_hydro_.download(s.hydro_torque);
+    coordination_.download(s.coordination);
+    contact_force_.download(s.contact_force_sum);
+    max_overlap_.download(s.max_overlap);
+    box_force_.download(s.box_force);
+    hp_[hist_].download(s.history_partner);
+    hx_[hist_].download(s.history_spring);
+    s.boxes = boxes_;
+    for (int k = 0; k < kMaxBoxes; ++k) s.box_force_z[k] = box_fz_[k];
+    s.gravity = cfg_.gravity;
+    s.planes = cfg_.planes;
+    return s;
+  }
+
+  void import_state(const DemState& s) override {
+    const size_t n = size_t(n_), nh = n * kHistorySlots, nb = n * kMaxBoxes;
+    auto need = [&](size_t got, size_t want, const char* what) {
+      if (got != want)
+        throw InputError(fmt::format("dem state: {} values of {}, this system of {} particles needs {}", got, what,
+                                     n_, want));
+    };
+    need(s.radius.size(), n, "radius");
+    need(s.position.size(), n, "position");
+    need(s.velocity.size(), n, "velocity");
+    need(s.angular_velocity.size(), n, "angular velocity");
+    need(s.force.size(), n, "force");
+    need(s.torque.size(), n, "torque");
+    need(s.displacement.size(), n, "displacement");
+    need(s.external_force.size(), n, "external force");
+    need(s.hydro_force.size(), n, "hydrodynamic force");
+    need(s.hydro_torque.size(), n, "hydrodynamic torque");
+    need(s.coordination.size(), n, "coordination");
+    need(s.contact_force_sum.size(), n, "contact-force sum");
+    need(s.max_overlap.size(), n, "largest overlap");
+    need(s.box_force.size(), nb, "box force");
+    need(s.history_partner.size(), nh, "contact history partner");
+    need(s.history_spring.size(), nh, "contact history spring");
+    const std::vector<double> r = radius_.download();
+    for (size_t i = 0; i < n; ++i)
+      if (r[i] != s.radius[i])
+        throw InputError(fmt::format("dem state: particle {} has radius {:.17g}, this system's has {:.17g} (a state "
+                                     "of another bed)", i, s.radius[i], r[i]));
+    if (s.boxes.size() != boxes_.size())
+      throw InputError(fmt::format("dem state: {} boxes, this system has {}", s.boxes.size(), boxes_.size()));
+    for (size_t k = 0; k < boxes_.size(); ++k)
+      if (s.boxes[k].free_z != boxes_[k].free_z || (s.boxes[k].free_z && !(s.boxes[k].mass > 0)))
+        throw InputError(fmt::format("dem state: box {} is {} along z, in this system {}", k,
+                                     s.boxes[k].free_z ? "free" : "fixed", boxes_[k].free_z ? "free" : "fixed"));
+    for (int p : s.history_partner)
+      if (p < box_partner(kMaxBoxes - 1) || p >= n_)
+        throw InputError(fmt::format("dem state: contact history names partner {}, not a particle or wall", p));
+    set_planes(s.planes);
+    cfg_.gravity = s.gravity;
+    boxes_ = s.boxes;
+    for (int k = 0; k < kMaxBoxes; ++k) box_fz_[k] = s.box_force_z[k];
+    x_.upload(s.position);
+    v_.upload(s.velocity);
+    w_.upload(s.angular_velocity);
+    f_.upload(s.force);
+    t_.upload(s.torque);
+    disp_.upload(s.displacement);
+    f_ext_.upload(s.external_force);
+    f_hydro_.upload(s.hydro_force);
+    t_hydro_.upload(s.hydro_torque);
+    coordination_.upload(s.coordination);
+    contact_force_.upload(s.contact_force_sum);
+    max_overlap_.upload(s.max_overlap);
+    box_force_.upload(s.box_force);
+    hist_ = 0;
+    hp_[0].upload(s.history_partner);
+    hx_[0].upload(s.history_spring);
+    overflow_.upload(std::vector<int>{0});
+    steps_ = s.steps;
+    wrapped_ = s.wrapped;
+    // The cell order of the current positions, as the last force evaluation left it (contacts() reads it; every
+    // step sorts again before its forces).
+    if (n_ > 0) {
+      launch(n_, CellKeys{x_.data(), grid_, keys_.data(), ids_.data()});
+      sort_by_cell();
+    }
+  }
+
   const DemConfig& config() const override { return cfg_; }
   size_t size() const override { return size_t(n_); }
   Backend backend() const override { return Exec::backend; }
@@ -264,14 +359,17 @@ class DemSystemT final : public DemSystem {
   }
 
   // Sort by cell, find the cells' first particles, evaluate every contact; the new history becomes current.
-  void forces(double dt) {
-    if (n_ == 0) return;
+  void sort_by_cell() {
     if constexpr (Exec::backend == Backend::Cpu) {
       CellSort<Exec>::sort_cells(keys_.data(), sids_.data(), cell_start_.data(), n_, grid_.cells());
     } else {
       CellSort<Exec>::sort(keys_.data(), ids_.data(), skeys_.data(), sids_.data(), n_, key_bits());
       launch(grid_.cells() + 1, CellStart{skeys_.data(), n_, cell_start_.data()});
     }
+  }
+  void forces(double dt) {
+    if (n_ == 0) return;
+    sort_by_cell();
     launch(n_, kernel(arrays(), dt), 64);  // the bulk of a step, its cost varies with the neighbours: small chunks
     hist_ = 1 - hist_;
   }

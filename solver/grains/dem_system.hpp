@@ -43,6 +43,32 @@ struct DemConfig {
   double cell_size = 0;      // 0: the largest diameter
 };
 
+// Everything a DemSystem carries from one advance() to the next, for checkpoints: importing it into a DemSystem
+// built from the same configuration and spheres continues bit for bit (same backend and build). Per particle
+// (index = id): the velocity Verlet state (positions, velocities, angular velocities, and the force and torque of
+// the last evaluation, which the next step's first half kick uses), the accumulated displacement, the held inputs
+// (external, hydrodynamic force and torque), the last evaluation's outputs (coordination, contact-force sum,
+// largest overlap ratio, force on each box), and the tangential history: kHistorySlots (partner id, spring) pairs
+// per particle, kNoPartner after the last. Then the boxes as they are now (position, velocity, applied force),
+// the spheres' force on each free box, gravity and planes (settable), the DEM step count and whether the
+// positions have been wrapped into the periodic range. The cell grid is rebuilt from the positions on import.
+struct DemState {
+  long long steps = 0;
+  int wrapped = 0;
+  std::vector<double> radius;  // checked against the system's own (another bed is refused)
+  std::vector<Vec3> position, velocity, angular_velocity, force, torque, displacement;
+  std::vector<Vec3> external_force, hydro_force, hydro_torque;
+  std::vector<int> coordination;
+  std::vector<double> contact_force_sum, max_overlap;
+  std::vector<Vec3> box_force;           // [i * kMaxBoxes + k]
+  std::vector<int> history_partner;      // [i * kHistorySlots + slot]
+  std::vector<Vec3> history_spring;      // [i * kHistorySlots + slot]
+  std::vector<BoxWall> boxes;
+  std::array<double, kMaxBoxes> box_force_z{};  // the spheres' vertical force on each free box (last step)
+  Vec3 gravity;
+  std::vector<PlaneWall> planes;
+};
+
 // Adds the domain faces of the non-periodic axes as planes (optionally without the top face z+).
 void add_domain_planes(DemConfig& c, bool top = true);
 // Throws InputError with `where` in the message when the configuration cannot run (dt > T_C/10, ...).
@@ -78,6 +104,11 @@ class DemSystem {
   virtual DemSums sums() const = 0;
   virtual const BoxWall& box(int k) const = 0;
   virtual Vec3 box_force(int k) const = 0;  // force of the spheres on box k (last step)
+
+  // Checkpoint/restart: the whole state (DemState); import throws InputError naming the first thing that does not
+  // fit this system (particle count, radii, number of boxes or planes).
+  virtual DemState export_state() const = 0;
+  virtual void import_state(const DemState& s) = 0;
 
   virtual const DemConfig& config() const = 0;
   virtual size_t size() const = 0;

@@ -1,6 +1,7 @@
 #include "io/checkpoint.hpp"
 #include <cstdio>
 #include <cstdlib>
+#include <algorithm>
 #include <cstring>
 #include <filesystem>
 #include <fmt/format.h>
@@ -86,6 +87,76 @@ void write_str(hid_t f, const char* name, const std::string& s) { write_ds(f, na
 void write_i64(hid_t f, const char* name, long long v) { write_ds(f, name, H5T_NATIVE_LLONG, 1, &v); }
 void write_f64(hid_t f, const char* name, double v) { write_ds(f, name, H5T_NATIVE_DOUBLE, 1, &v); }
 
+std::vector<double> flat(const std::vector<Vec3>& v) {
+  std::vector<double> o;
+  o.reserve(3 * v.size());
+  for (const Vec3& a : v) o.insert(o.end(), {a.x, a.y, a.z});
+  return o;
+}
+void write_vec3(hid_t f, const char* name, const std::vector<Vec3>& v) {
+  const std::vector<double> d = flat(v);
+  write_ds(f, name, H5T_NATIVE_DOUBLE, d.size(), d.data());
+}
+void write_f64s(hid_t f, const char* name, const std::vector<double>& v) {
+  write_ds(f, name, H5T_NATIVE_DOUBLE, v.size(), v.data());
+}
+void write_ints(hid_t f, const char* name, const std::vector<int>& v) {
+  write_ds(f, name, H5T_NATIVE_INT, v.size(), v.data());
+}
+
+// The piping detector (always), the wall's load, and with a DEM: grains/ (DemState) and coupling/.
+void write_bucket_state(hid_t f, const SimState& s) {
+  {
+    Hid g(H5Gcreate2(f, "piping", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
+    const PipingDetector::State& p = s.piping;
+    write_f64s(f, "piping/times", {p.last_time_s, p.peak_Pa, p.run_start_s, p.onset_s, p.detected_at_s});
+    write_ints(f, "piping/flags", {int(p.pressure_ok), int(p.detected)});
+    write_ints(f, "piping/path", p.path);
+    const PathDiagnostics& d = p.diagnostics;
+    write_ints(f, "piping/diagnostic_counts", {d.mobilised, d.tip_zone, d.surface_zone});
+    write_f64s(f, "piping/diagnostic_values", {d.mean_diameter_m, d.surface_z_m});
+  }
+  write_f64(f, "wall_force_N", s.wall_force_N);
+  write_i64(f, "has_grains", s.has_grains ? 1 : 0);
+  if (!s.has_grains) return;
+  const DemState& d = s.dem;
+  {
+    Hid g(H5Gcreate2(f, "grains", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
+    write_i64(f, "grains/dem_steps", d.steps);
+    write_i64(f, "grains/wrapped", d.wrapped);
+    write_f64s(f, "grains/radius", d.radius);
+    write_vec3(f, "grains/position", d.position);
+    write_vec3(f, "grains/velocity", d.velocity);
+    write_vec3(f, "grains/angular_velocity", d.angular_velocity);
+    write_vec3(f, "grains/force", d.force);
+    write_vec3(f, "grains/torque", d.torque);
+    write_vec3(f, "grains/displacement", d.displacement);
+    write_vec3(f, "grains/external_force", d.external_force);
+    write_vec3(f, "grains/hydro_force", d.hydro_force);
+    write_vec3(f, "grains/hydro_torque", d.hydro_torque);
+    write_ints(f, "grains/coordination", d.coordination);
+    write_f64s(f, "grains/contact_force_sum", d.contact_force_sum);
+    write_f64s(f, "grains/max_overlap", d.max_overlap);
+    write_vec3(f, "grains/box_force", d.box_force);
+    write_ints(f, "grains/history_partner", d.history_partner);
+    write_vec3(f, "grains/history_spring", d.history_spring);
+    std::vector<double> boxes;
+    for (const BoxWall& b : d.boxes)
+      boxes.insert(boxes.end(), {b.lo.x, b.lo.y, b.lo.z, b.hi.x, b.hi.y, b.hi.z, b.free_z ? 1.0 : 0.0, b.mass,
+                                 b.applied_force_z, b.velocity_z});
+    write_f64s(f, "grains/boxes", boxes);
+    write_f64s(f, "grains/box_force_z", std::vector<double>(d.box_force_z.begin(), d.box_force_z.end()));
+    write_vec3(f, "grains/gravity", {d.gravity});
+    std::vector<Vec3> planes;
+    for (const PlaneWall& p : d.planes) planes.push_back(p.point), planes.push_back(p.normal);
+    write_vec3(f, "grains/planes", planes);
+  }
+  Hid g(H5Gcreate2(f, "coupling", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
+  write_vec3(f, "coupling/force", s.coupling.force);
+  write_vec3(f, "coupling/torque", s.coupling.torque);
+  write_f64s(f, "coupling/box_applied_z", s.coupling.box_applied_z);
+}
+
 // The populations in the precision they are stored in, written in two halves (the fault hook sits between).
 template <class T>
 void write_populations(hid_t f, const std::vector<double>& p, hid_t type) {
@@ -140,7 +211,80 @@ struct Reader {
   }
   long long i64(const char* name) { return one<long long>(name, H5T_NATIVE_LLONG); }
   double f64(const char* name) { return one<double>(name, H5T_NATIVE_DOUBLE); }
+  std::vector<double> f64s(const char* name, size_t expect = size_t(-1)) {
+    auto v = read<double>(name, H5T_NATIVE_DOUBLE);
+    if (expect != size_t(-1) && v.size() != expect)
+      throw H5Error(fmt::format("{}: expected {} values, found {}", name, expect, v.size()));
+    return v;
+  }
+  std::vector<int> ints(const char* name, size_t expect = size_t(-1)) {
+    auto v = read<int>(name, H5T_NATIVE_INT);
+    if (expect != size_t(-1) && v.size() != expect)
+      throw H5Error(fmt::format("{}: expected {} values, found {}", name, expect, v.size()));
+    return v;
+  }
+  std::vector<Vec3> vec3(const char* name) {
+    auto v = read<double>(name, H5T_NATIVE_DOUBLE);
+    if (v.size() % 3) throw H5Error(fmt::format("{}: {} values, not a multiple of 3", name, v.size()));
+    std::vector<Vec3> o(v.size() / 3);
+    for (size_t k = 0; k < o.size(); ++k) o[k] = Vec3{v[3 * k], v[3 * k + 1], v[3 * k + 2]};
+    return o;
+  }
 };
+
+void read_bucket_state(Reader& r, SimState& s) {
+  PipingDetector::State& p = s.piping;
+  auto t = r.f64s("piping/times", 5);
+  p.last_time_s = t[0], p.peak_Pa = t[1], p.run_start_s = t[2], p.onset_s = t[3], p.detected_at_s = t[4];
+  auto fl = r.ints("piping/flags", 2);
+  p.pressure_ok = fl[0] != 0, p.detected = fl[1] != 0;
+  p.path = r.ints("piping/path");
+  auto dc = r.ints("piping/diagnostic_counts", 3);
+  auto dv = r.f64s("piping/diagnostic_values", 2);
+  p.diagnostics = PathDiagnostics{dc[0], dc[1], dc[2], dv[0], dv[1]};
+  s.wall_force_N = r.f64("wall_force_N");
+  s.has_grains = r.i64("has_grains") != 0;
+  if (!s.has_grains) return;
+  DemState& d = s.dem;
+  d.steps = r.i64("grains/dem_steps");
+  d.wrapped = int(r.i64("grains/wrapped"));
+  d.radius = r.f64s("grains/radius");
+  d.position = r.vec3("grains/position");
+  d.velocity = r.vec3("grains/velocity");
+  d.angular_velocity = r.vec3("grains/angular_velocity");
+  d.force = r.vec3("grains/force");
+  d.torque = r.vec3("grains/torque");
+  d.displacement = r.vec3("grains/displacement");
+  d.external_force = r.vec3("grains/external_force");
+  d.hydro_force = r.vec3("grains/hydro_force");
+  d.hydro_torque = r.vec3("grains/hydro_torque");
+  d.coordination = r.ints("grains/coordination");
+  d.contact_force_sum = r.f64s("grains/contact_force_sum");
+  d.max_overlap = r.f64s("grains/max_overlap");
+  d.box_force = r.vec3("grains/box_force");
+  d.history_partner = r.ints("grains/history_partner");
+  d.history_spring = r.vec3("grains/history_spring");
+  auto boxes = r.f64s("grains/boxes");
+  if (boxes.size() % 10) throw H5Error("grains/boxes: not 10 values per box");
+  for (size_t k = 0; k < boxes.size(); k += 10) {
+    const double* b = &boxes[k];
+    BoxWall w;
+    w.lo = Vec3{b[0], b[1], b[2]}, w.hi = Vec3{b[3], b[4], b[5]};
+    w.free_z = b[6] != 0, w.mass = b[7], w.applied_force_z = b[8], w.velocity_z = b[9];
+    d.boxes.push_back(w);
+  }
+  auto bz = r.f64s("grains/box_force_z", kMaxBoxes);
+  std::copy(bz.begin(), bz.end(), d.box_force_z.begin());
+  auto g = r.vec3("grains/gravity");
+  if (g.size() != 1) throw H5Error("grains/gravity: expected 3 values");
+  d.gravity = g[0];
+  auto planes = r.vec3("grains/planes");
+  if (planes.size() % 2) throw H5Error("grains/planes: not a point and a normal per plane");
+  for (size_t k = 0; k < planes.size(); k += 2) d.planes.push_back(PlaneWall{planes[k], planes[k + 1]});
+  s.coupling.force = r.vec3("coupling/force");
+  s.coupling.torque = r.vec3("coupling/torque");
+  s.coupling.box_applied_z = r.f64s("coupling/box_applied_z");
+}
 
 void fsync_path(const std::string& p, int flags) {
   int fd = ::open(p.c_str(), flags);
@@ -188,6 +332,7 @@ void write_checkpoint(const std::string& path, const Checkpoint& c) {
       write_str(f, "steering_keys", keys);
       write_str(f, "monitors_csv", c.monitors_csv);
       write_str(f, "steering_csv", c.steering_csv);
+      write_bucket_state(f, s);
       Hid g(H5Gcreate2(f, "fluid", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
       if (c.precision == "float") write_populations<float>(f, s.populations, H5T_NATIVE_FLOAT);
       else write_populations<double>(f, s.populations, H5T_NATIVE_DOUBLE);
@@ -214,8 +359,13 @@ Checkpoint read_checkpoint(const std::string& path) {
   try {
     Reader r{f};
     c.version = int(r.i64("format_version"));
+    if (c.version < kCheckpointVersion)
+      throw H5Error(fmt::format("format version {}, written by an older caisson (version 1 held the fluid only, "
+                                "without the grains, the wall and the piping detector); this caisson reads version "
+                                "{}: start the run again", c.version, kCheckpointVersion));
     if (c.version != kCheckpointVersion)
-      throw H5Error(fmt::format("format version {}, this caisson reads version {}", c.version, kCheckpointVersion));
+      throw H5Error(fmt::format("format version {}, this caisson reads version {} (written by a newer caisson?)",
+                                c.version, kCheckpointVersion));
     c.scene_name = r.str("scene_name");
     c.lattice = r.str("lattice");
     c.precision = r.str("precision");
@@ -248,6 +398,7 @@ Checkpoint read_checkpoint(const std::string& path) {
     }
     c.monitors_csv = r.str("monitors_csv");
     c.steering_csv = r.str("steering_csv");
+    read_bucket_state(r, s);
     if (c.precision == "float") {
       auto p = r.read<float>("fluid/populations", H5T_NATIVE_FLOAT);
       s.populations.assign(p.begin(), p.end());

@@ -9,7 +9,8 @@
 
 namespace caisson {
 
-constexpr int kCheckpointVersion = 1;
+// 1: the fluid only. 2: also the grains (DemState), the coupling's held forces, the wall and the piping detector.
+constexpr int kCheckpointVersion = 2;
 
 struct Checkpoint {
   int version = kCheckpointVersion;

@@ -270,4 +270,20 @@ bool PipingDetector::update(double time_s, double dP_Pa, const WallGeometry& wal
   return detected_;
 }
 
+PipingDetector::State PipingDetector::export_state() const {
+  return State{last_time_, peak_, run_start_, pressure_ok_, detected_, onset_s_, detected_at_s_, path_, diag_};
+}
+
+void PipingDetector::import_state(const State& s) {
+  last_time_ = s.last_time_s;
+  peak_ = s.peak_Pa;
+  run_start_ = s.run_start_s;
+  pressure_ok_ = s.pressure_ok;
+  detected_ = s.detected;
+  onset_s_ = s.onset_s;
+  detected_at_s_ = s.detected_at_s;
+  path_ = s.path;
+  diag_ = s.diagnostics;
+}
+
 }  // namespace caisson

@@ -99,6 +99,17 @@ class PipingDetector {
   const PathDiagnostics& path_diagnostics() const { return diag_; }
   const PipingCriterion& criterion() const { return c_; }
 
+  // Checkpoint/restart: everything the detector carries between samples (the criterion is the scene's).
+  struct State {
+    double last_time_s, peak_Pa, run_start_s;
+    bool pressure_ok, detected;
+    double onset_s, detected_at_s;
+    std::vector<int> path;
+    PathDiagnostics diagnostics;
+  };
+  State export_state() const;
+  void import_state(const State& s);
+
  private:
   PipingCriterion c_;
   static constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();

@@ -283,9 +283,6 @@ void Simulation::run(long long steps) {
 void Simulation::add_observer(long long every, Observer f) { observers_.push_back({every, std::move(f)}); }
 
 SimState Simulation::export_state() const {
-  if (dem_)
-    throw CapabilityError(fmt::format("{}: checkpoints hold the fluid only so far; this scene has grains or a free "
-                                      "wall", scene_.file));
   SimState s;
   s.time_step = fluid_->time_step();
   s.populations = fluid_->populations();
@@ -295,6 +292,13 @@ SimState Simulation::export_state() const {
   s.output_every = output_every_;
   for (int k = 0; k < BoundaryTable::kSlots; ++k) s.slots.push_back(fluid_->boundary(k));
   s.applied = applied_;
+  if (dem_) {
+    s.has_grains = true;
+    s.dem = dem_->export_state();
+    s.coupling = coupled_->export_state();
+  }
+  s.piping = piping_.export_state();
+  s.wall_force_N = scene_.wall.force_N;
   return s;
 }
 
@@ -305,6 +309,15 @@ void Simulation::import_state(const SimState& s) {
   if (s.slots.size() != size_t(BoundaryTable::kSlots))
     throw InputError(fmt::format("checkpoint: {} boundary slots, expected {}", s.slots.size(), BoundaryTable::kSlots));
   if (s.output_every < 1 || s.time_step < 0) throw InputError("checkpoint: bad output cadence or time step");
+  if (s.has_grains != bool(dem_))
+    throw InputError(fmt::format("checkpoint: {} grains or free wall, but scene '{}' {}",
+                                 s.has_grains ? "holds" : "holds no", scene_.name, dem_ ? "has them" : "has none"));
+  if (dem_) {  // first: these check sizes and radii against the scene's bed before anything changes
+    dem_->import_state(s.dem);
+    coupled_->import_state(s.coupling);
+  }
+  piping_.import_state(s.piping);
+  scene_.wall.force_N = s.wall_force_N;
   fluid_->set_populations(s.populations, s.time_step);
   scene_.suction.velocity_m_s = s.suction_target_m_s;
   suction_now_ = s.suction_now_m_s;

@@ -46,6 +46,13 @@ struct SimState {
   long long output_every = 0;
   std::vector<BoundarySlot> slots;  // every boundary slot of the fluid solver
   std::vector<AppliedChange> applied;
+  // Grains, the wall and the coupling: present when the simulation has a DEM (scenes with [particles] or a free
+  // wall); the piping detector's state and the wall's load (wall.force_N, steerable) always.
+  bool has_grains = false;
+  DemState dem;
+  CoupledSystem::State coupling;
+  PipingDetector::State piping;
+  double wall_force_N = 0;
 };
 
 class Simulation {
