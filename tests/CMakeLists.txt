@@ -28,6 +28,9 @@ caisson_test(test_grains_long long test_grains_long.cpp)
 caisson_test(test_piping unit test_piping.cpp)
 caisson_test(test_darcy unit test_darcy.cpp)
 caisson_test(test_bucket validation test_bucket.cpp)
+# The watchdog's grain checks (overlap, leaving the domain, not finite).
+caisson_test(test_watchdog unit test_watchdog.cpp)
+target_compile_definitions(test_watchdog PRIVATE CAISSON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_definitions(test_bucket PRIVATE CAISSON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_definitions(test_scene PRIVATE CAISSON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 

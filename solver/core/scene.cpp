@@ -341,6 +341,10 @@ Scene build(const toml::table& root, const std::string& file) {
   w.density_max = r.get_double("watchdog.density_max", 1.1);
   if (!(w.density_min < 1.0 && w.density_max > 1.0))
     r.fail("watchdog", "density_min must be below 1 and density_max above 1 (lattice density, rho0 = 1)");
+  w.max_overlap_fraction = r.get_double("watchdog.max_overlap_fraction", 0.1);
+  if (!(w.max_overlap_fraction > 0 && w.max_overlap_fraction <= 1))
+    r.fail("watchdog.max_overlap_fraction", fmt::format("must be in (0, 1] (overlap / smaller diameter; got {})",
+                                                        w.max_overlap_fraction));
 
   s.steps = r.get_int("run.steps", 0);
   s.time_s = r.get_double("run.time_s", 0.0);
@@ -457,6 +461,10 @@ std::string scene_to_toml(const Scene& s) {
   o += particles_to_toml(s);
   o += fmt::format("[coupling]\nsolid_operator = \"{}\"\nweighting = \"{}\"\noverlap_samples = {}\n\n",
                    to_string(s.coupling.solid_operator), to_string(s.coupling.weighting), s.coupling.overlap_samples);
+  const WatchdogSpec& w = s.watchdog;
+  o += fmt::format("[watchdog]\nenabled = {}\nevery_steps = {}\nmax_mach = {:.17g}\ndensity_min = {:.17g}\n"
+                   "density_max = {:.17g}\nmax_overlap_fraction = {:.17g}\n\n", w.enabled, w.every_steps, w.max_mach,
+                   w.density_min, w.density_max, w.max_overlap_fraction);
   o += "[run]\n";
   if (s.steps > 0) o += fmt::format("steps = {}\n", s.steps);
   else o += fmt::format("time_s = {:.17g}\n", s.time_s);

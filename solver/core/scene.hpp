@@ -44,12 +44,13 @@ struct SuctionSpec {
   double flow_rate_from_velocity(double u) const;
 };
 
-// Instability watchdog (checked every every_steps by one reduction over the fluid).
+// Instability watchdog (checked every every_steps by one reduction over the fluid and one over the grains).
 struct WatchdogSpec {
   bool enabled = true;
   long long every_steps = 100;
   double max_mach = 0.1;
   double density_min = 0.9, density_max = 1.1;  // lattice density (rho0 = 1)
+  double max_overlap_fraction = 0.1;  // grains: overlap / smaller diameter of the pair (own diameter at a wall)
 };
 
 struct ObstacleBox {  // an axis-aligned no-slip box inside the fluid

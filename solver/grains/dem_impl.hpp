@@ -183,6 +183,12 @@ class DemSystemT final : public DemSystem {
     BoxForces b = reduce<BoxForces>(n_, SumBoxForces{box_force_.data()});
     return b.f[k];
   }
+  DemWatch watch() const override {
+    WatchParticles k{const_cast<DemSystemT*>(this)->arrays(), cfg_.lo, cfg_.hi, {0, 0, 0}};
+    for (int a = 0; a < 3; ++a) k.periodic[a] = cfg_.periodic[a] ? 1 : 0;
+    return reduce<DemWatch>(n_, k);
+  }
+
   DemState export_state() const override {
     DemState s;
     s.steps = steps_;

@@ -105,6 +105,9 @@ class DemSystem {
   virtual const BoxWall& box(int k) const = 0;
   virtual Vec3 box_force(int k) const = 0;  // force of the spheres on box k (last step)
 
+  // The watchdog's reduction (one pass over the particles, on the backend): see DemWatch.
+  virtual DemWatch watch() const = 0;
+
   // Checkpoint/restart: the whole state (DemState); import throws InputError naming the first thing that does not
   // fit this system (particle count, radii, number of boxes or planes).
   virtual DemState export_state() const = 0;

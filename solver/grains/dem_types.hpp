@@ -128,6 +128,29 @@ struct DemSums {
   double kinetic() const { return kinetic_translational + kinetic_rotational; }
 };
 
+// The watchdog's reduction over the particles (kernels.hpp WatchParticles): the largest overlap ratio (overlap /
+// smaller diameter of the pair; the particle's diameter against a wall) and its particle, particles whose state is
+// not finite, and particles whose centre lies outside the domain along a non-periodic axis. Ids: the lowest one
+// (ties of the largest overlap too), -1 for none, so the result does not depend on the order of the reduction.
+struct DemWatch {
+  double max_overlap = 0;
+  int max_overlap_id = -1;
+  int nonfinite = 0, first_nonfinite = -1;
+  int outside = 0, first_outside = -1;
+  CAISSON_HD DemWatch& operator+=(const DemWatch& o) {
+    if (o.max_overlap_id >= 0 &&
+        (max_overlap_id < 0 || o.max_overlap > max_overlap || (o.max_overlap == max_overlap && o.max_overlap_id < max_overlap_id))) {
+      max_overlap = o.max_overlap;
+      max_overlap_id = o.max_overlap_id;
+    }
+    nonfinite += o.nonfinite;
+    if (o.first_nonfinite >= 0 && (first_nonfinite < 0 || o.first_nonfinite < first_nonfinite)) first_nonfinite = o.first_nonfinite;
+    outside += o.outside;
+    if (o.first_outside >= 0 && (first_outside < 0 || o.first_outside < first_outside)) first_outside = o.first_outside;
+    return *this;
+  }
+};
+
 struct BoxForces {  // force of the spheres on each box
   Vec3 f[kMaxBoxes];
   CAISSON_HD BoxForces& operator+=(const BoxForces& o) {

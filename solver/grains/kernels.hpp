@@ -346,6 +346,35 @@ struct SumParticles {
   }
 };
 
+// The watchdog's check of one particle (DemWatch): position, velocity and angular velocity finite, centre inside
+// [lo, hi] along the non-periodic axes, and its largest overlap ratio of the last force evaluation.
+struct WatchParticles {
+  ParticleArrays p;
+  Vec3 lo, hi;
+  int periodic[3];
+  CAISSON_HD static bool ok(double c) { return c == c && c <= 1e300 && c >= -1e300; }  // NaN fails c == c
+  CAISSON_HD DemWatch operator()(index_t i) const {
+    DemWatch s;
+    const int id = static_cast<int>(i);
+    const Vec3 x = p.x[i], v = p.v[i], w = p.w[i];
+    bool finite = true;
+    for (int a = 0; a < 3; ++a) finite = finite && ok(x[a]) && ok(v[a]) && ok(w[a]);
+    if (!finite) {
+      s.nonfinite = 1;
+      s.first_nonfinite = id;
+      return s;
+    }
+    for (int a = 0; a < 3; ++a)
+      if (!periodic[a] && (x[a] < lo[a] || x[a] > hi[a])) {
+        s.outside = 1;
+        s.first_outside = id;
+      }
+    s.max_overlap = p.max_overlap[i];
+    s.max_overlap_id = id;
+    return s;
+  }
+};
+
 struct SumBoxForces {
   const Vec3* box_force;
   CAISSON_HD BoxForces operator()(index_t i) const {

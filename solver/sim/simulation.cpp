@@ -250,8 +250,73 @@ void Simulation::step() {
     if (s % (o.every > 0 ? o.every : output_every_) == 0) o.f(StepView{*this, s, time_s()});
 }
 
+// The grain part of the watchdog: one reduction over the particles (DemSystem::watch); the contacts are searched on
+// the host only when it fires, to name the partner of the largest overlap.
+void Simulation::check_grains() {
+  const DemWatch dw = dem_->watch();
+  const double limit = scene_.watchdog.max_overlap_fraction;
+  int id = -1;
+  if (dw.nonfinite > 0) id = dw.first_nonfinite;
+  else if (dw.outside > 0) id = dw.first_outside;
+  else if (dw.max_overlap > limit) id = dw.max_overlap_id;
+  if (id < 0) return;
+  const Spheres st = dem_->state();
+  const Vec3 c = st.position[size_t(id)], v = st.velocity[size_t(id)];
+  const LatticeScene& L = scene_.lattice;
+  Alarm a;
+  a.step = step_count();
+  a.grain = id;
+  auto cell = [&](double x, int n) {
+    const double k = std::floor(x / L.dx_m);
+    return !(k >= 0) ? 0 : (k >= n ? n - 1 : int(k));  // NaN -> 0
+  };
+  a.x = cell(c.x, L.nx), a.y = cell(c.y, L.ny), a.z = cell(c.z, L.nz);
+  auto plane_name = [&](int k) {  // the domain faces (add_domain_planes): the axis and the side
+    const std::vector<PlaneWall>& planes = dem_->config().planes;
+    if (k < 0 || k >= int(planes.size())) return fmt::format("plane {}", k);
+    const Vec3 n = planes[size_t(k)].normal;
+    for (int ax = 0; ax < 3; ++ax)
+      if (std::abs(n[ax]) == 1) return fmt::format("the domain face {}{}", "xyz"[ax], n[ax] > 0 ? '-' : '+');
+    return fmt::format("plane {}", k);
+  };
+  std::string what;
+  if (dw.nonfinite > 0) {
+    what = fmt::format("position, velocity or angular velocity is not finite ({} grains; velocity ({:.4g}, {:.4g}, "
+                       "{:.4g}) m/s)", dw.nonfinite, v.x, v.y, v.z);
+  } else if (dw.outside > 0) {
+    int axis = 0;
+    for (int k = 0; k < 3; ++k)
+      if (!scene_.periodic[k] && (c[k] < 0 || c[k] > scene_.size_m[k])) { axis = k; break; }
+    what = fmt::format("left the domain: {} = {:.4g} m outside [0, {:.4g}] m ({} grains outside; speed {:.4g} m/s)",
+                       "xyz"[axis], c[axis], scene_.size_m[axis], dw.outside, norm(v));
+  } else {
+    // The partner: the contact of this grain with the largest overlap ratio.
+    std::string partner = "?";
+    double best = -1;
+    for (const ContactRecord& r : dem_->contacts()) {
+      if (r.i != id && r.j != id) continue;
+      const int other = r.i == id ? r.j : r.i;
+      const double ri = st.radius[size_t(id)];
+      const double dmin = other >= 0 ? 2 * std::min(ri, st.radius[size_t(other)]) : 2 * ri;
+      if (r.overlap / dmin <= best) continue;
+      best = r.overlap / dmin;
+      if (other >= 0) partner = fmt::format("grain {}", other);
+      else if (other >= box_partner(kMaxBoxes - 1) && other <= box_partner(0))
+        partner = box_partner(0) - other == wall_box_ ? std::string("the wall")
+                                                      : fmt::format("box {}", box_partner(0) - other);
+      else partner = plane_name(plane_partner(0) - other);
+    }
+    what = fmt::format("overlap {:.4g} of the smaller diameter with {}, above {:.4g} (watchdog.max_overlap_fraction)",
+                       dw.max_overlap, partner, limit);
+  }
+  a.what = fmt::format("step {}: grain {} at ({:.4g}, {:.4g}, {:.4g}) m: {}", a.step, id, c.x, c.y, c.z, what);
+  alarm_ = a;
+  throw InstabilityError("numerical instability: " + a.what);
+}
+
 void Simulation::check_stability() {
   const WatchdogSpec& w = scene_.watchdog;
+  if (has_particles()) check_grains();
   const WatchStats st = fluid_->watch();
   const BlockGeometry& g = fluid_->geometry();
   const LatticeScene& L = scene_.lattice;

@@ -98,10 +98,14 @@ class Simulation {
   // Applies one setting now (used at step boundaries); throws InputError for unknown keys.
   void apply_setting(const std::string& key, double value);
   // Instability watchdog (scene [watchdog]): checked every k steps inside step(); when it fires, step()
-  // throws InstabilityError (exit 3) with the step, the cell and the value, and alarm() keeps the details.
+  // throws InstabilityError (exit 3) with the step, the cell or grain and the value, and alarm() keeps the details.
+  // The grains are checked first (their state drives the fluid's through the coupling): a position, velocity or
+  // angular velocity that is not finite, a centre outside the domain along a non-periodic axis, an overlap above
+  // watchdog.max_overlap_fraction of the smaller diameter of the pair (the grain's own against a wall).
   struct Alarm {
     long long step = -1;
-    int x = 0, y = 0, z = 0;     // block coordinates of the cell
+    int x = 0, y = 0, z = 0;     // block coordinates of the cell (of the grain's centre, clamped to the block)
+    int grain = -1;              // the grain, when a grain check fired
     std::string what;            // one line
   };
   const Alarm& alarm() const { return alarm_; }
@@ -132,6 +136,7 @@ class Simulation {
   double wall_force_ref_N_ = 0;  // fixed wall: the force of the fluid at rest (reference pressure on the tip)
   PipingDetector piping_;
   void update_piping(double dP_Pa);
+  void check_grains();
   double differential_pressure() const;  // dP of the probes next to the wall, Pa (two small reductions)
   CellBox probe_left_, probe_right_, inflow_layer_, outflow_layer_;
   bool has_monitor(const char* m) const;
