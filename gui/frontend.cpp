@@ -40,12 +40,14 @@ class Frontend {
  public:
   explicit Frontend(Session& s) : s_(s) {
     s_.acquire();  // the snapshot the session published when it started
-    glGenTextures(1, &tex_);
-    glBindTexture(GL_TEXTURE_2D, tex_);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+    for (GLuint* t : {&tex_, &grain_tex_}) {
+      glGenTextures(1, t);
+      glBindTexture(GL_TEXTURE_2D, *t);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+    }
     const Snapshot& f = s_.front();
     if (s.suction().present) set_u(std::isfinite(f.suction_target_m_s) ? f.suction_target_m_s : 0.0);
     body_[0] = f.body_acceleration.x, body_[1] = f.body_acceleration.y, body_[2] = f.body_acceleration.z;
@@ -59,7 +61,10 @@ class Frontend {
     grain_q_ = g == "contact_force" ? kGrainContactForce : g == "speed" ? kGrainSpeed : kGrainDisplacement;
     wall_force_N_ = f.wall.force_N;
   }
-  ~Frontend() { glDeleteTextures(1, &tex_); }
+  ~Frontend() {
+    glDeleteTextures(1, &tex_);
+    glDeleteTextures(1, &grain_tex_);
+  }
 
   void draw(int w, int h, double frame_ms) {
     const bool fresh = s_.acquire();
@@ -273,7 +278,7 @@ class Frontend {
       const LatticeScene& L = s_.scene().lattice;
       const SliceMap m{p, size, scale, L.dx_m};
       dl->PushClipRect(p, ImVec2(p.x + size.x, p.y + size.y), true);
-      if (grains) draw_grains(dl, m, f.grains);
+      if (grains) draw_grains(dl, m, f);
       // the obstacles, and the bucket wall where it is now (a free wall moves), outlined
       const double top = L.nz * L.dx_m;
       for (auto& ob : s_.scene().obstacles)
@@ -306,21 +311,46 @@ class Frontend {
     return {bx, by0, bx + bw, by1};
   }
 
-  // Each grain the plane cuts: a circle of its intersection radius at its x, z, in the grain colour map over the
-  // range of the grains shown (their colour bar), with a dark rim.
-  void draw_grains(ImDrawList* dl, const SliceMap& m, const GrainSlice& g) {
-    const std::vector<float>& v = g.value[grain_q_];
-    glo_ = FLT_MAX, ghi_ = -FLT_MAX;
-    for (float x : v)
-      if (std::isfinite(x)) glo_ = std::min(glo_, x), ghi_ = std::max(ghi_, x);
-    if (glo_ > ghi_) glo_ = 0, ghi_ = 1;
-    if (!(ghi_ > glo_)) ghi_ = glo_ + std::max(1e-12f, std::fabs(glo_) * 1e-6f);  // all the same (at the start)
-    for (size_t i = 0; i < g.size(); ++i) {
-      const ImVec2 c(m.x(g.x_m[i]), m.z(g.z_m[i]));
-      const float r = m.len(g.r_m[i]);
-      dl->AddCircleFilled(c, r, col(grain_colormap((v[i] - glo_) / (ghi_ - glo_))));
-      if (r > 3) dl->AddCircle(c, r, col(kGrainOutline), 0, 1.0f);
+  // Each grain the plane cuts: a disc of its intersection radius at its x, z, in the grain colour map over the
+  // range of the grains shown (their colour bar), with a dark rim once it is more than 3 px across. The discs are
+  // rasterised here into an overlay texture of the slice image's size in pixels (one texel a pixel, edges
+  // anti-aliased by coverage), rebuilt when the snapshot, the quantity or the size changes, and drawn as one
+  // quad of the draw list: a thousand discs as draw-list polygons cost llvmpipe about 100 ms a frame.
+  void draw_grains(ImDrawList* dl, const SliceMap& m, const Snapshot& f) {
+    const GrainSlice& g = f.grains;
+    const int W = int(std::ceil(m.size.x)), H = int(std::ceil(m.size.y));
+    if (W <= 0 || H <= 0) return;
+    if (f.serial != grain_serial_ || grain_q_ != grain_q_drawn_ || W != gtex_w_ || H != gtex_h_) {
+      const std::vector<float>& v = g.value[grain_q_];
+      glo_ = FLT_MAX, ghi_ = -FLT_MAX;
+      for (float x : v)
+        if (std::isfinite(x)) glo_ = std::min(glo_, x), ghi_ = std::max(ghi_, x);
+      if (glo_ > ghi_) glo_ = 0, ghi_ = 1;
+      if (!(ghi_ > glo_)) ghi_ = glo_ + std::max(1e-12f, std::fabs(glo_) * 1e-6f);  // all the same (at the start)
+      grgba_.assign(size_t(W) * H * 4, 0);
+      for (size_t i = 0; i < g.size(); ++i) {
+        const float cx = m.x(g.x_m[i]) - m.p.x, cy = m.z(g.z_m[i]) - m.p.y, r = m.len(g.r_m[i]);
+        const Rgb c = grain_colormap((v[i] - glo_) / (ghi_ - glo_));
+        const bool rim = r > 3;
+        const int x0 = std::max(0, int(std::floor(cx - r - 1))), x1 = std::min(W - 1, int(std::ceil(cx + r + 1)));
+        const int y0 = std::max(0, int(std::floor(cy - r - 1))), y1 = std::min(H - 1, int(std::ceil(cy + r + 1)));
+        for (int y = y0; y <= y1; ++y)
+          for (int x = x0; x <= x1; ++x) {
+            const float dx = x + 0.5f - cx, dy = y + 0.5f - cy, d = std::sqrt(dx * dx + dy * dy);
+            const float a = std::clamp(r - d + 0.5f, 0.f, 1.f);
+            unsigned char* q = &grgba_[(size_t(y) * W + x) * 4];
+            const auto alpha = (unsigned char)std::lround(255 * a);
+            if (alpha == 0 || alpha < q[3]) continue;  // (a neighbour's disc already covers it more)
+            const Rgb u = rim && d > r - 1.5f ? kGrainOutline : c;
+            q[0] = u.r, q[1] = u.g, q[2] = u.b, q[3] = alpha;
+          }
+      }
+      glBindTexture(GL_TEXTURE_2D, grain_tex_);
+      glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+      glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA, W, H, 0, GL_RGBA, GL_UNSIGNED_BYTE, grgba_.data());
+      grain_serial_ = f.serial, grain_q_drawn_ = grain_q_, gtex_w_ = W, gtex_h_ = H;
     }
+    dl->AddImage((ImTextureID)(intptr_t)grain_tex_, m.p, ImVec2(m.p.x + W, m.p.y + H));
     grains_drawn_ = g.size();
   }
 
@@ -390,7 +420,10 @@ class Frontend {
 
   Session& s_;
   Layout layout_{};
-  GLuint tex_ = 0;
+  GLuint tex_ = 0, grain_tex_ = 0;
+  long long grain_serial_ = -1;
+  int grain_q_drawn_ = -1, gtex_w_ = 0, gtex_h_ = 0;
+  std::vector<unsigned char> grgba_;
   int tex_w_ = 0, tex_h_ = 0, field_ = kSpeed, uploaded_field_ = -1, every_ = 1;
   float lo_ = 0, hi_ = 1, glo_ = 0, ghi_ = 1;
   std::vector<unsigned char> rgba_;
