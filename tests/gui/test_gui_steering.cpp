@@ -178,3 +178,56 @@ TEST(GuiSession, SnapshotHasTheGrainsTheSlicePlaneCuts) {
   EXPECT_FALSE(s.front().wall.present);  // (its wall is an [[obstacle]])
   fs::remove_all(s.finish());
 }
+
+// The free wall's force from the interface (the steering panel's "Apply wall force" calls Session::request): applied
+// at a step boundary k, logged in steering.csv with k, timed like every interface request, and from the step after
+// k the wall accelerates by F / m (the fluid at rest: v = -F / m dt after one step), while up to k it was at rest.
+TEST(GuiSession, InterfaceWallForceRequestIsAppliedLoggedAndMovesTheWall) {
+  gui::Options o;
+  o.scene = std::string(CAISSON_SOURCE_DIR) + "/tests/gui/free_wall.toml";
+  o.steps = 1000000;  // ended by this test once the change shows
+  o.out = (fs::temp_directory_path() / fmt::format("caisson-test-gui-wall-{}", ::getpid())).string();
+  o.force = true;
+  const Scene sc = load_scene(o.scene);
+  const double F = 0.4, m = sc.wall.mass_kg, dt = sc.lattice.dt_s;
+  gui::Session s(o);
+  s.start();
+  bool asked = false;
+  long long end = -1;
+  for (;;) {
+    if (s.acquire()) {
+      const gui::Snapshot& f = s.front();
+      if (f.finished) break;
+      ASSERT_TRUE(f.wall.free);
+      if (!asked && f.step >= 10) s.request("wall.force_N", F), asked = true;
+      if (asked && end < 0 && !f.changes.empty()) {
+        end = f.step + 20;  // (the solver may be past this snapshot's step: then it ends where it is)
+        s.set_target_steps(end);
+      }
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  const gui::Snapshot& f = s.front();
+  ASSERT_EQ(f.changes.size(), 1u);
+  const long long k = f.changes[0].step;
+  EXPECT_EQ(f.changes[0].key, "wall.force_N");
+  EXPECT_DOUBLE_EQ(f.wall.force_N, F);
+  ASSERT_GE(f.step, std::max(end, k + 2));
+  end = f.step;
+  ASSERT_EQ(s.latency().apply_ms.size(), 1u);
+  const auto& v = f.series.wall_velocity_m_s;  // one sample a step (the scene's output.every_steps = 1)
+  ASSERT_EQ(v.size(), size_t(end + 1));
+  for (long long i = 0; i <= k; ++i) EXPECT_EQ(v[i], 0.f) << "the wall moved before the change, at step " << i;
+  EXPECT_NEAR(v[k + 1], -F / m * dt, 1e-6 * F / m * dt);  // (float series)
+  for (long long i = k + 2; i <= end; ++i) EXPECT_LT(v[i], v[i - 1]) << i;
+  EXPECT_LT(f.wall.lo.z, sc.wall.min_m.z);
+  const std::string dir = s.finish();
+  std::ifstream in(fs::path(dir) / "steering.csv");
+  std::vector<std::string> lines;
+  for (std::string l; std::getline(in, l);) lines.push_back(l);
+  ASSERT_EQ(lines.size(), 2u);
+  EXPECT_EQ(lines[1], fmt::format("{},wall.force_N,{:.17g}", k, F));
+  std::printf("wall.force_N = %g N requested by the interface, applied at step %lld in %.3f ms; v = %.6g m/s one step "
+              "later (F / m dt = %.6g)\n", F, k, s.latency().apply_ms[0], v[k + 1], -F / m * dt);
+  fs::remove_all(dir);
+}
