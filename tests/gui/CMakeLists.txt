@@ -13,7 +13,7 @@ if(CAISSON_HAVE_GUI_HEADLESS AND TARGET caisson-gui)
            $<TARGET_FILE:caisson-gui-headless> $<TARGET_FILE:caisson> $<TARGET_FILE:check_frame> ${PROJECT_SOURCE_DIR})
   set_tests_properties(gui_headless PROPERTIES LABELS unit TIMEOUT 240)
   add_test(NAME gui_grains COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/gui_grains.sh $<TARGET_FILE:caisson-gui-headless>
-           $<TARGET_FILE:check_frame> ${PROJECT_SOURCE_DIR})
+           $<TARGET_FILE:check_frame> $<TARGET_FILE:caisson> ${PROJECT_SOURCE_DIR})
   set_tests_properties(gui_grains PROPERTIES LABELS unit TIMEOUT 120)
 endif()
 

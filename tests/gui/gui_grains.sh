@@ -8,9 +8,11 @@
 #     steering.csv at step K; the wall is at rest up to step K and accelerates by F / m from the step after it
 #     (the fluid at rest: v = -F / m dt after one step, to 1e-9); the outline drawn in the slice has followed the
 #     wall down to where the monitors' velocities put it (1.5 px).
-#   gui_grains.sh CAISSON_GUI_HEADLESS CHECK_FRAME SOURCE_DIR
+#  4. the free wall on bucket_small's grains (--override wall.mode=free), its force steered: `caisson replay`
+#     reproduces the monitors bit for bit.
+#   gui_grains.sh CAISSON_GUI_HEADLESS CHECK_FRAME CAISSON SOURCE_DIR
 set -eu
-headless=$1; check=$2; src=$3
+headless=$1; check=$2; caisson=$3; src=$4
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
 export -n DISPLAY
 
@@ -57,4 +59,11 @@ tip=$(awk -F, -v dt=$dt 'NR > 2 { z += $15 * dt } END { printf "%.9g", 0.012 + z
 echo "free wall: tip at $tip m after 200 steps (from 0.012 m)"
 awk -v t=$tip 'BEGIN { exit !(t < 0.012 - 0.002) }' || { echo "the wall moved less than 2 mm"; exit 1; }
 "$check" "$tmp/w.png" "$tmp/w.json" --grains-max 0 --no-suction --wall-tip-z-m "$tip" --dx-m 1.5e-3
+# 4. the free wall on the grains (bucket_small with --override), its force steered: replay reproduces the run
+"$headless" "$src/data/scenes/bucket_small.toml" --override wall.mode=free wall.force_N=0.0 --steps 40 --out "$tmp/r" \
+  --set wall.force_N=0.3@10 --set output.every_steps=10@0 > /dev/null
+grep -q '^mode = "free"$' "$tmp/r/scene.toml"
+grep -q "^10,wall.force_N,0.2999999999999999[0-9]$" "$tmp/r/steering.csv"
+"$caisson" replay "$tmp/r" | tee "$tmp/r.txt"
+grep -q "^identical" "$tmp/r.txt"
 echo "caisson-gui grain and free-wall checks passed"
