@@ -29,10 +29,12 @@ add_library(caisson_solver
   bench/dem_bench.cpp
   bench/coupled_bench.cpp
   bench/stability_bench.cpp
+  bench/accuracy_bench.cpp
 )
 target_compile_definitions(caisson_solver PRIVATE
   CAISSON_PLOT_SCRIPT_DEFAULT="${CMAKE_CURRENT_SOURCE_DIR}/plots/plot_series.py"
   CAISSON_STABILITY_PLOT_DEFAULT="${CMAKE_CURRENT_SOURCE_DIR}/plots/plot_stability.py"
+  CAISSON_ACCURACY_PLOT_DEFAULT="${CMAKE_CURRENT_SOURCE_DIR}/plots/plot_accuracy.py"
   CAISSON_REFERENCE_DIR_DEFAULT="${PROJECT_SOURCE_DIR}/data/reference")
 target_include_directories(caisson_solver PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(caisson_solver PUBLIC OpenMP::OpenMP_CXX caisson::fmt caisson::tomlpp)

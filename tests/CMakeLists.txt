@@ -38,6 +38,7 @@ if(CAISSON_HAVE_CUDA)
   caisson_test(test_fluid_gpu gpu test_fluid_gpu.cpp)
   caisson_test(test_grains_gpu gpu test_grains_gpu.cpp)
   caisson_test(test_coupling_gpu gpu test_coupling_gpu.cpp)
+  target_compile_definitions(test_coupling_gpu PRIVATE CAISSON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
 
 # The command line, end to end: exit codes and the files a run writes.

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <gtest/gtest.h>
 #include "coupling/coupled.hpp"
+#include "core/scene.hpp"
+#include "sim/simulation.hpp"
 #include "fluid/fluid_solver.hpp"
 #include "validate/cases.hpp"
 
@@ -81,4 +83,27 @@ TEST(CouplingGpu, SettlingSphereMatchesCpu) {
   const double vc = c.metrics.at("E1_max_velocity_m_s"), vg = g.metrics.at("E1_max_velocity_m_s");
   std::printf("  settling sphere, 0.3 s: max velocity cpu %.9g, cuda %.9g\n", vc, vg);
   EXPECT_NEAR(vg / vc, 1.0, 1e-9);
+}
+
+// The bucket application on the device: the small bucket scene (its settled bed of grains, the fixed wall, the
+// suction, the dP probes) stepped on the CPU and with CUDA in double; the monitors agree. The backends differ only in
+// the order of atomic sums (the coupling's force reduction, the DEM's contact sums), so the trajectories agree to
+// round-off that grows slowly over the 100 steps compared.
+TEST(CouplingGpu, BucketSceneMonitorsMatchCpu) {
+  const Scene sc = load_scene(std::string(CAISSON_SOURCE_DIR) + "/data/scenes/bucket_small.toml");
+  Simulation cpu(sc, Backend::Cpu, Precision::Double), gpu(sc, Backend::Cuda, Precision::Double);
+  ASSERT_GT(cpu.grains()->size(), 300u);
+  cpu.run(100);
+  gpu.run(100);
+  const MonitorRow a = cpu.monitors(), b = gpu.monitors();
+  auto rel = [](double x, double y) { return std::abs(x - y) / std::max(std::abs(x), 1e-300); };
+  std::printf("  bucket_small, 100 steps: dP cpu %.12g cuda %.12g Pa; mean particle speed %.9g / %.9g m/s; "
+              "outflow %.9g / %.9g m^3/s; wall fluid force %.9g / %.9g N\n", a.dP_Pa, b.dP_Pa,
+              a.mean_particle_speed_m_s, b.mean_particle_speed_m_s, a.outflow_m3_s, b.outflow_m3_s,
+              a.wall_fluid_force_N, b.wall_fluid_force_N);
+  EXPECT_LT(rel(a.dP_Pa, b.dP_Pa), 1e-8);
+  EXPECT_LT(rel(a.outflow_m3_s, b.outflow_m3_s), 1e-8);
+  EXPECT_LT(rel(a.wall_fluid_force_N, b.wall_fluid_force_N), 1e-8);
+  EXPECT_LT(rel(a.mean_particle_speed_m_s, b.mean_particle_speed_m_s), 1e-6);
+  EXPECT_LT(rel(a.mean_contact_force_N, b.mean_contact_force_N), 1e-6);
 }

@@ -425,10 +425,15 @@ int main(int argc, char** argv) {
   bench->add_option("--scene", bscene, "coupled: the bucket scene (default data/scenes/c3.toml)");
   bench->add_option("--set", bsets, "coupled: KEY=VALUE scene override (several allowed)");
   std::string bcsv, bplot, bcollision;
-  bench->add_option("--csv", bcsv, "stability: one row per run");
-  bench->add_option("--plot", bplot, "stability: PNG of the map (needs --csv)");
+  bench->add_option("--csv", bcsv, "stability, accuracy: one row per run");
+  bench->add_option("--plot", bplot, "stability, accuracy: PNG (needs --csv)");
   bench->add_option("--collision", bcollision, "stability: TRT or SRT");
-  std::vector<double> btaus, blids;
+  std::vector<double> btaus, blids, bres;
+  std::vector<std::string> bcases;
+  double btarget = 0.05;
+  bench->add_option("--case", bcases, "accuracy: stokes-array and/or settling-sphere");
+  bench->add_option("--resolution", bres, "accuracy: particle diameters in cells (several allowed)");
+  bench->add_option("--target-error", btarget, "accuracy: the recommendation's relative error");
   bench->add_option("--tau", btaus, "stability: relaxation times to map (several allowed)");
   bench->add_option("--lid", blids, "stability: lid velocities (lattice) to map (several allowed)");
 
@@ -467,6 +472,8 @@ int main(int argc, char** argv) {
       if (blist || bname.empty()) {
         fmt::print("lbm   fluid stream-collide: MLUPS and fraction of copy bandwidth\n");
         fmt::print("dem   grains: particle-steps per second on a dense packing of 1e4, 1e5, 1e6 spheres\n");
+        fmt::print("accuracy  time to solution against error over resolution, precision, lattice, collision "
+                   "(Stokes array, settling sphere; --csv, --plot)\n");
         fmt::print("stability  stable or not over tau, lid velocity (Mach) and LES on a lid-driven cube (--csv, "
                    "--plot)\n");
         fmt::print("coupled  the whole coupled step of a bucket scene (--scene, --set): GLUPS, share of the coupling, "
@@ -479,6 +486,25 @@ int main(int argc, char** argv) {
         o.size = bsize;  // spheres (0: 1e4, 1e5 and 1e6)
         o.steps = bsteps;
         std::string text = bench_dem(o);
+        if (!bjson.empty()) write_file(bjson, text);
+        return 0;
+      }
+      if (bname == "accuracy") {
+        AccuracyBenchOptions o;
+        o.backend = parse_backend(bbackend);
+        o.cases = bcases;
+        o.resolutions = bres;
+        o.target_error = btarget;
+        if (!bprecision.empty()) o.precisions = {parse_precision(bprecision)};
+        if (blattice == "D3Q19") o.lattices = {LatticeKind::D3Q19};
+        else if (blattice == "D3Q27") o.lattices = {LatticeKind::D3Q27};
+        else if (!blattice.empty()) throw InputError(fmt::format("--lattice {}: expected D3Q19 or D3Q27", blattice));
+        if (bcollision == "SRT") o.collisions = {CollisionKind::SRT};
+        else if (bcollision == "TRT") o.collisions = {CollisionKind::TRT};
+        else if (!bcollision.empty()) throw InputError(fmt::format("--collision {}: expected TRT or SRT", bcollision));
+        o.csv = bcsv;
+        o.plot = bplot;
+        std::string text = bench_accuracy(o);
         if (!bjson.empty()) write_file(bjson, text);
         return 0;
       }

@@ -48,6 +48,21 @@ struct StabilityOutcome {
   std::string reason;
   double max_speed = 0, rho_min = 1, rho_max = 1;
 };
+
+struct AccuracyBenchOptions {
+  Backend backend = Backend::Cpu;
+  std::vector<std::string> cases;         // stokes-array, settling-sphere (empty: both)
+  std::vector<double> resolutions;        // particle diameters in cells (empty: 8 12 16 [24 on the GPU])
+  std::vector<Precision> precisions;      // empty: double, float
+  std::vector<LatticeKind> lattices;      // empty: D3Q27, D3Q19
+  std::vector<CollisionKind> collisions;  // empty: TRT, SRT
+  double target_error = 0.05;             // the recommendation: the fastest run within this relative error
+  double settling_time_s = 1.5;           // simulated time of the settling sphere
+  std::string csv, plot;
+};
+// Time to solution against error (bench/accuracy_bench.cpp); JSON text, a table on stdout.
+std::string bench_accuracy(const AccuracyBenchOptions& o);
+
 StabilityOutcome stability_run(const StabilityBenchOptions& o, int n, double tau, double lid, bool les, long long steps);
 
 }  // namespace caisson
