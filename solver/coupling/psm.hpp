@@ -27,6 +27,15 @@
 
 namespace caisson {
 
+// The CPU's OpenMP threads (the slices of the force sums); 1 in nvcc's device pass, which does not see OpenMP.
+inline int host_threads() {
+#if !defined(__CUDA_ARCH__)
+  return omp_get_max_threads();
+#else
+  return 1;
+#endif
+}
+
 constexpr int kCellSolidSlots = 4;
 constexpr int kMaxSolidBoxes = 4;
 

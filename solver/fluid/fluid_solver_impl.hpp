@@ -211,7 +211,7 @@ class FluidSolverT final : public FluidSolver {
   // OpenMP thread (each thread adds into its own: the same sums in every run), on the GPU one (atomics).
   void size_force_slices() {
     index_t slices = 1;
-    if constexpr (Exec::backend == Backend::Cpu) slices = std::max(1, omp_get_max_threads());
+    if constexpr (Exec::backend == Backend::Cpu) slices = std::max(1, host_threads());
     solids_.force_slice = Exec::backend == Backend::Cpu ? 6 * nsolids_ : 0;
     solid_force_.resize(6 * nsolids_ * slices);
     solids_.force = solid_force_.data();
