@@ -41,6 +41,7 @@ TEST(GrainWatchdog, NamesTheGrainGivenAHugeVelocity) {
   sim.import_state(s);
   const std::string m = run_until_alarm(sim, 20);
   ASSERT_FALSE(m.empty()) << "the watchdog did not fire";
+  fmt::print("{}\n", m);
   EXPECT_EQ(sim.alarm().step, 6) << m;
   EXPECT_EQ(sim.alarm().grain, g) << m;
   EXPECT_NE(m.find(fmt::format("numerical instability: step 6: grain {} at (", g)), std::string::npos) << m;
@@ -56,6 +57,7 @@ TEST(GrainWatchdog, NamesTheOverlapOfATooSoftSpringPushedHard) {
   Simulation sim(sc, Backend::Cpu, Precision::Double);
   const std::string m = run_until_alarm(sim, 400);
   ASSERT_FALSE(m.empty()) << "the watchdog did not fire";
+  fmt::print("{}\n", m);
   const Simulation::Alarm& a = sim.alarm();
   EXPECT_EQ(a.step % 10, 0) << m;
   EXPECT_GT(a.step, 0);

@@ -241,8 +241,15 @@ void Simulation::apply_setting(const std::string& key, double value) {
 void Simulation::step() {
   for (auto& [k, v] : control_.take_pending()) apply_setting(k, v);
   if (scene_.suction.enabled && scene_.suction.ramp_s > 0 && time_s() <= scene_.suction.ramp_s) update_suction();
-  if (coupled_) coupled_->step();
-  else fluid_->step();
+  try {
+    if (coupled_) coupled_->step();
+    else fluid_->step();
+  } catch (const InstabilityError& e) {  // the DEM's own check (more contacts than history slots): no cell, no grain
+    alarm_ = Alarm{};
+    alarm_.step = step_count();
+    alarm_.what = e.what();
+    throw;
+  }
   const long long s = step_count();
   if (scene_.watchdog.enabled && s % scene_.watchdog.every_steps == 0) check_stability();
   if (s % output_every_ == 0 && has_particles() && has_monitor("piping")) update_piping(differential_pressure());
@@ -281,14 +288,14 @@ void Simulation::check_grains() {
   };
   std::string what;
   if (dw.nonfinite > 0) {
-    what = fmt::format("position, velocity or angular velocity is not finite ({} grains; velocity ({:.4g}, {:.4g}, "
-                       "{:.4g}) m/s)", dw.nonfinite, v.x, v.y, v.z);
+    what = fmt::format("position, velocity or angular velocity is not finite ({} grain{} so; velocity ({:.4g}, "
+                       "{:.4g}, {:.4g}) m/s)", dw.nonfinite, dw.nonfinite == 1 ? "" : "s", v.x, v.y, v.z);
   } else if (dw.outside > 0) {
     int axis = 0;
     for (int k = 0; k < 3; ++k)
       if (!scene_.periodic[k] && (c[k] < 0 || c[k] > scene_.size_m[k])) { axis = k; break; }
-    what = fmt::format("left the domain: {} = {:.4g} m outside [0, {:.4g}] m ({} grains outside; speed {:.4g} m/s)",
-                       "xyz"[axis], c[axis], scene_.size_m[axis], dw.outside, norm(v));
+    what = fmt::format("left the domain: {} = {:.4g} m outside [0, {:.4g}] m ({} grain{} outside; speed {:.4g} m/s)",
+                       "xyz"[axis], c[axis], scene_.size_m[axis], dw.outside, dw.outside == 1 ? "" : "s", norm(v));
   } else {
     // The partner: the contact of this grain with the largest overlap ratio.
     std::string partner = "?";
