@@ -316,7 +316,9 @@ ValidationResult validate_fixed_bed(const ValidateOptions& o) {
   r.metrics["bed_settled"] = sr.settled;
   r.metrics["dem_porosity_of_the_slab"] = slab_porosity(bed, c.lo, Vec3{side, side, 0}, zlo, zhi);
 
-  std::vector<int> resolutions = {8, 12, 16, 20};
+  // D = 8 to 24: the permeability converges towards Kozeny-Carman from above (docs/VALIDATION.md); the full run is
+  // judged at its finest resolution (the coarse ones show the dependence), the quick one at its only one.
+  std::vector<int> resolutions = {8, 12, 16, 20, 24};
   if (o.quick) resolutions = {int(o.knob("diameter_cells", 8))};
   // tau = 0.6: close to the bucket scenes' 0.528 and still steady within CI time at D = 8.
   const double tau = o.knob("tau", 0.6), nu = (tau - 0.5) / 3, g = 1e-6;
@@ -403,16 +405,22 @@ ValidationResult validate_fixed_bed(const ValidateOptions& o) {
     r.reference[fmt::format("kozeny_carman_m2_D{}", Dc)] = k_kc;
     if (m.overflow_cells > 0) r.notes["overflow"] = fmt::format("{} cells with more solids than slots", m.overflow_cells);
     conv.rows.push_back({double(Dc), ratio, 1 + tol, 1 - tol});
-    worst = std::max(worst, std::abs(ratio - 1));
+    worst = std::abs(ratio - 1);  // the last (finest) resolution decides
   }
+  // and the error must shrink with resolution where the run has several
+  bool converging = true;
+  for (size_t k = 1; k < conv.rows.size(); ++k)
+    converging = converging && std::abs(conv.rows[k][1] - 1) < std::abs(conv.rows[k - 1][1] - 1);
+  r.metrics["error_shrinks_with_resolution"] = converging;
   r.series.push_back(conv);
   r.params["tau"] = tau;
   r.params["solid_operator"] = o.knob("operator", int(SolidOperator::BounceBack));
   r.rel_error = worst;
   r.tolerance = o.knob("tolerance", tol);
-  r.notes["tolerance"] = "Kozeny-Carman (constant 180) is itself an empirical fit: within 20 % at every resolution";
+  r.notes["tolerance"] = "Kozeny-Carman (constant 180) is itself an empirical fit: within 20 % at the finest resolution, "
+                         "the error shrinking from each resolution to the next";
   finish_result(r, steps, cells, clock.seconds(), wall);
-  r.passed = r.passed && sr.settled;
+  r.passed = r.passed && sr.settled && converging;
   return r;
 }
 
