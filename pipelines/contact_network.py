@@ -34,8 +34,8 @@ tubes = Tube(registrationName="force_tubes", Input=on_points)
 tubes.Scalars = ["POINTS", "normal_force"]
 tubes.VaryRadius = "By Scalar"
 tubes.RadiusFactor = 8.0
-tubes.NumberofSides = 8
-tubes.Capping = 1
+tubes.NumberofSides = 6  # flat-shaded: 6 sides look as round as 8; no caps (the ends meet in the grains); half the cost
+tubes.Capping = 0
 tube_display = cv.flat(Show(tubes, view))
 f_lut = cv.colour_by(tube_display, view, "normal_force", "Inferno (matplotlib)", "normal force [N]")
 
