@@ -40,6 +40,17 @@ struct RunArgs {
   std::string restart;                // continue from this checkpoint
 };
 
+LatticeKind parse_lattice_option(const std::string& s) {
+  if (s == "D3Q19") return LatticeKind::D3Q19;
+  if (s == "D3Q27") return LatticeKind::D3Q27;
+  throw InputError(fmt::format("--lattice {}: expected D3Q19 or D3Q27", s));
+}
+CollisionKind parse_collision_option(const std::string& s) {
+  if (s == "TRT") return CollisionKind::TRT;
+  if (s == "SRT") return CollisionKind::SRT;
+  throw InputError(fmt::format("--collision {}: expected TRT or SRT", s));
+}
+
 std::string read_text(const fs::path& p) {
   std::ifstream i(p, std::ios::binary);
   return std::string(std::istreambuf_iterator<char>(i), std::istreambuf_iterator<char>());
@@ -314,10 +325,8 @@ int cmd_validate(const std::string& name, bool list, bool quick, const std::stri
   o.backend = parse_backend(backend);
   require_backend(o.backend);
   o.precision = parse_precision(precision);
-  if (lattice == "D3Q19") o.lattice = LatticeKind::D3Q19;
-  else if (lattice != "D3Q27") throw InputError(fmt::format("--lattice {}: expected D3Q19 or D3Q27", lattice));
-  if (collision == "SRT") o.collision = CollisionKind::SRT;
-  else if (collision != "TRT") throw InputError(fmt::format("--collision {}: expected TRT or SRT", collision));
+  o.lattice = parse_lattice_option(lattice);
+  o.collision = parse_collision_option(collision);
   o.quick = quick;
   for (const std::string& k : knobs) {
     const auto eq = k.find('=');
@@ -496,12 +505,8 @@ int main(int argc, char** argv) {
         o.resolutions = bres;
         o.target_error = btarget;
         if (!bprecision.empty()) o.precisions = {parse_precision(bprecision)};
-        if (blattice == "D3Q19") o.lattices = {LatticeKind::D3Q19};
-        else if (blattice == "D3Q27") o.lattices = {LatticeKind::D3Q27};
-        else if (!blattice.empty()) throw InputError(fmt::format("--lattice {}: expected D3Q19 or D3Q27", blattice));
-        if (bcollision == "SRT") o.collisions = {CollisionKind::SRT};
-        else if (bcollision == "TRT") o.collisions = {CollisionKind::TRT};
-        else if (!bcollision.empty()) throw InputError(fmt::format("--collision {}: expected TRT or SRT", bcollision));
+        if (!blattice.empty()) o.lattices = {parse_lattice_option(blattice)};
+        if (!bcollision.empty()) o.collisions = {parse_collision_option(bcollision)};
         o.csv = bcsv;
         o.plot = bplot;
         std::string text = bench_accuracy(o);
@@ -512,12 +517,8 @@ int main(int argc, char** argv) {
         StabilityBenchOptions o;
         o.backend = parse_backend(bbackend);
         if (!bprecision.empty()) o.precision = parse_precision(bprecision);
-        if (blattice == "D3Q19") o.lattice = LatticeKind::D3Q19;
-        else if (!blattice.empty() && blattice != "D3Q27")
-          throw InputError(fmt::format("--lattice {}: expected D3Q19 or D3Q27", blattice));
-        if (bcollision == "SRT") o.collision = CollisionKind::SRT;
-        else if (!bcollision.empty() && bcollision != "TRT")
-          throw InputError(fmt::format("--collision {}: expected TRT or SRT", bcollision));
+        if (!blattice.empty()) o.lattice = parse_lattice_option(blattice);
+        if (!bcollision.empty()) o.collision = parse_collision_option(bcollision);
         o.size = bsize;
         o.csv = bcsv;
         o.plot = bplot;
@@ -544,8 +545,7 @@ int main(int argc, char** argv) {
       o.backend = parse_backend(bbackend);
       if (!blattice.empty()) {
         o.lattice_given = true;
-        if (blattice == "D3Q19") o.lattice = LatticeKind::D3Q19;
-        else if (blattice != "D3Q27") throw InputError(fmt::format("--lattice {}: expected D3Q19 or D3Q27", blattice));
+        o.lattice = parse_lattice_option(blattice);
       }
       if (!bprecision.empty()) o.precision_given = true, o.precision = parse_precision(bprecision);
       o.size = bsize;

@@ -98,12 +98,8 @@ std::string bench_accuracy(const AccuracyBenchOptions& o) {
   }
   if (!o.plot.empty()) {
     if (o.csv.empty()) throw InputError("bench accuracy: --plot needs --csv (the plot reads the CSV)");
-    const char* script = std::getenv("CAISSON_ACCURACY_PLOT_SCRIPT");
-    const std::string path = script ? script : CAISSON_ACCURACY_PLOT_DEFAULT;
-    const std::string cmd = fmt::format("/usr/bin/python3 '{}' '{}' --out '{}' --title 'time to solution against error, {}'",
-                                        path, o.csv, o.plot, device_name(o.backend));
-    if (std::system(cmd.c_str()) != 0)
-      fmt::print(stderr, "warning: no plot written: '{}' failed (needs /usr/bin/python3 with matplotlib)\n", path);
+    run_plot_script("CAISSON_ACCURACY_PLOT_SCRIPT", CAISSON_ACCURACY_PLOT_DEFAULT, o.csv, o.plot,
+                    fmt::format("time to solution against error, {}", device_name(o.backend)));
   }
   toml::table head;
   head.insert("case", "accuracy");

@@ -63,6 +63,11 @@ struct AccuracyBenchOptions {
 // Time to solution against error (bench/accuracy_bench.cpp); JSON text, a table on stdout.
 std::string bench_accuracy(const AccuracyBenchOptions& o);
 
+// Renders a benchmark's CSV into a PNG with a project plot script (env_var overrides default_path) through Debian's
+// /usr/bin/python3; a warning, no error, when it cannot (the CSV stays).
+void run_plot_script(const char* env_var, const std::string& default_path, const std::string& csv,
+                     const std::string& png, const std::string& title);
+
 StabilityOutcome stability_run(const StabilityBenchOptions& o, int n, double tau, double lid, bool les, long long steps);
 
 }  // namespace caisson

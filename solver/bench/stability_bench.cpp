@@ -63,6 +63,15 @@ StabilityOutcome stability_run(const StabilityBenchOptions& o, int n, double tau
   return r;
 }
 
+void run_plot_script(const char* env_var, const std::string& default_path, const std::string& csv,
+                     const std::string& png, const std::string& title) {
+  const char* script = std::getenv(env_var);
+  const std::string path = script ? script : default_path;
+  const std::string cmd = fmt::format("/usr/bin/python3 '{}' '{}' --out '{}' --title '{}'", path, csv, png, title);
+  if (std::system(cmd.c_str()) != 0)
+    fmt::print(stderr, "warning: no plot written: '{}' failed (needs /usr/bin/python3 with matplotlib)\n", path);
+}
+
 std::string bench_stability(const StabilityBenchOptions& o) {
   require_backend(o.backend);
   const int n = o.size > 0 ? o.size : (o.backend == Backend::Cuda ? 48 : 16);
@@ -115,12 +124,8 @@ std::string bench_stability(const StabilityBenchOptions& o) {
   csv.close();
   if (!o.plot.empty()) {
     if (o.csv.empty()) throw InputError("bench stability: --plot needs --csv (the plot reads the CSV)");
-    const char* script = std::getenv("CAISSON_STABILITY_PLOT_SCRIPT");
-    const std::string path = script ? script : CAISSON_STABILITY_PLOT_DEFAULT;
-    const std::string cmd = fmt::format("/usr/bin/python3 '{}' '{}' --out '{}' --title 'lid-driven cube {}^3, {}, {}'",
-                                        path, o.csv, o.plot, n, to_string(o.lattice), to_string(o.precision));
-    if (std::system(cmd.c_str()) != 0)
-      fmt::print(stderr, "warning: no plot written: '{}' failed (needs /usr/bin/python3 with matplotlib)\n", path);
+    run_plot_script("CAISSON_STABILITY_PLOT_SCRIPT", CAISSON_STABILITY_PLOT_DEFAULT, o.csv, o.plot,
+                    fmt::format("lid-driven cube {}^3, {}, {}", n, to_string(o.lattice), to_string(o.precision)));
   }
   toml::table head;
   head.insert("case", "stability");
