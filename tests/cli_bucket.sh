@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The bucket end to end: a coarse C1 (2.2 cells per grain, the full seed bed) and the demo's first 0.2 s write the
 # run directory with finite bucket monitors, particles.csv and summary.toml, and the pictures draw; a bed file of
-# another scene, or none, is refused with exit 2 naming the problem; checkpoints of a grain scene exit 4.
+# another scene, or none, is refused with exit 2 naming the problem; a grain scene writes checkpoints.
 set -eu
 caisson=$1; src=$2
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
@@ -35,5 +35,11 @@ expect_exit 2 "outside the scene's" "$caisson" run "$src/data/scenes/c1.toml" --
 expect_exit 2 "cannot open\|No such\|bed file" "$caisson" run "$src/data/scenes/c1.toml" --set particles.bed_file=missing.csv \
   --set resolution.particle_diameter_cells=2.2 --out "$tmp/bad2"
 [ ! -e "$tmp/bad1" ] && [ ! -e "$tmp/bad2" ]
-expect_exit 4 "checkpoints hold the fluid only" "$caisson" run "$src/data/scenes/demo.toml" --checkpoint-every 10 --out "$tmp/bad3"
+# checkpoints of a grain scene are written (they hold the grains since format version 2; tests/cli_checkpoint.sh
+# checks the restart); without HDF5 the run is refused with exit 4
+set +e; "$caisson" run "$src/data/scenes/demo.toml" --steps 10 --checkpoint-every 10 --out "$tmp/ckpt" > /dev/null \
+  2> "$tmp/err.txt"; rc=$?; set -e
+if [ "$rc" -eq 4 ]; then grep -q "without HDF5" "$tmp/err.txt"
+else [ "$rc" -eq 0 ] && test -s "$tmp/ckpt/checkpoints/step_10.h5" || { echo "demo checkpoint: exit $rc"; cat "$tmp/err.txt"; exit 1; }
+fi
 echo "cli bucket checks passed"
