@@ -1,6 +1,7 @@
 // Fluid core against closed-form solutions (CPU backend). Tolerances from issue 2; each test also prints
 // the measured figure so that the log shows how far inside the tolerance it lands.
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <gtest/gtest.h>
 #include "bench/bench.hpp"
@@ -175,4 +176,94 @@ TEST(Fluid, StabilityMapCavityUnstableWithoutLesAndStableWithIt) {
   EXPECT_LT(viscous.max_speed, 0.105);
   EXPECT_GT(viscous.rho_min, 0.95);
   EXPECT_LT(viscous.rho_max, 1.05);
+}
+
+// The CPU's row-vectorised step (fluid/cpu_rows.hpp, with its halo copies done row by row) against the scalar
+// functor (CAISSON_CPU_SCALAR=1): a box with every boundary kind, ghosts along two axes, an obstacle cutting rows
+// into runs of every length (chunks of V and V/2 and scalar tails), a non-uniform start; TRT with a body force, SRT
+// and LES; both AA parities. Same formulas in the same order: the populations (halo included) must agree to
+// round-off; the test prints how many differ at all.
+namespace {
+FluidSetup row_path_box(LatticeKind l) {
+  const int nx = 37, ny = 9, nz = 8;
+  FluidSetup s = make_box_setup(nx, ny, nz, {true, true, false}, l);
+  const BlockGeometry& g = s.geometry;
+  for (int y = -1; y <= ny; ++y)
+    for (int x = -1; x <= nx; ++x) {
+      // bottom: a density boundary on one half, a free-slip floor on the other; top: a moving lid and a wall
+      s.flags[g.index(x, y, -1)] = x < nx / 2 ? cell::make(cell::Pressure, 1) : cell::make(cell::FreeSlip, 2);
+      s.flags[g.index(x, y, nz)] = x < 2 * nx / 3 ? cell::make(cell::Velocity, 3) : cell::make(cell::Wall, 0);
+    }
+  for (int z = 2; z < 5; ++z)  // an obstacle: wall cells inside the block
+    for (int y = 3; y < 6; ++y)
+      for (int x = 19; x < 22; ++x) s.flags[g.index(x, y, z)] = cell::make(cell::Wall, kObstacleSlot);
+  s.flags[g.index(7, 1, 4)] = cell::make(cell::Pressure, 4);  // and single boundary cells in interior rows
+  s.flags[g.index(30, 7, 3)] = cell::make(cell::Velocity, 3);
+  s.boundaries.slot[1].rho = 1.002f;
+  s.boundaries.slot[2].normal_axis = 2;
+  s.boundaries.slot[3].ux = 0.03f;
+  s.boundaries.slot[3].uy = -0.01f;
+  s.boundaries.slot[4].rho = 0.999f;
+  finalize_setup(s);
+  s.tau = 0.62;
+  return s;
+}
+MacroFields row_path_start(const BlockGeometry& g) {
+  MacroFields m;
+  m.g = g;
+  const index_t n = g.cells();
+  m.rho.resize(n); m.ux.resize(n); m.uy.resize(n); m.uz.resize(n);
+  for (index_t i = 0; i < n; ++i) {
+    m.rho[i] = 1.0 + 0.01 * std::sin(0.71 * double(i));
+    m.ux[i] = 0.03 * std::sin(0.37 * double(i));
+    m.uy[i] = 0.02 * std::cos(0.11 * double(i));
+    m.uz[i] = 0.015 * std::sin(0.23 * double(i) + 1.0);
+  }
+  return m;
+}
+std::unique_ptr<FluidSolver> make_solver(const FluidSetup& s, Precision p, bool scalar) {
+  if (scalar) setenv("CAISSON_CPU_SCALAR", "1", 1);
+  else unsetenv("CAISSON_CPU_SCALAR");
+  auto solver = FluidSolver::create(s, Backend::Cpu, p);
+  unsetenv("CAISSON_CPU_SCALAR");
+  solver->set_equilibrium(row_path_start(s.geometry));
+  return solver;
+}
+}  // namespace
+
+TEST(Fluid, RowPathEqualsScalarPath) {
+  enum Kind { TrtForce, Srt, Les };
+  for (auto l : {LatticeKind::D3Q19, LatticeKind::D3Q27})
+    for (auto p : {Precision::Double, Precision::Float})
+      for (Kind kind : {TrtForce, Srt, Les}) {
+        FluidSetup s = row_path_box(l);
+        if (kind != Srt) s.body_force = {2e-5, -1e-5, 5e-6};
+        if (kind == Srt) s.collision = CollisionKind::SRT;
+        if (kind == Les) { s.les = true; s.smagorinsky_constant = 0.17; s.tau = 0.505; }
+        auto vec = make_solver(s, p, false), ref = make_solver(s, p, true);
+        const double tol = p == Precision::Double ? 1e-13 : 1e-6;
+        const index_t n = s.geometry.cells();
+        long long done = 0;
+        for (long long upto : {1LL, 2LL, 7LL, 8LL}) {  // after even and odd steps
+          vec->run(upto - done);
+          ref->run(upto - done);
+          done = upto;
+          const auto a = vec->populations(), b = ref->populations();
+          ASSERT_EQ(a.size(), b.size());
+          double worst = 0;
+          size_t differ = 0;
+          for (size_t k = 0; k < a.size(); ++k) {
+            // relative to the population itself (stored shifted by its weight w_q)
+            const double w = l == LatticeKind::D3Q27 ? D3Q27::w(int(k / n)) : D3Q19::w(int(k / n));
+            worst = std::max(worst, std::fabs(a[k] - b[k]) / (w + std::fabs(b[k])));
+            differ += a[k] != b[k];
+          }
+          const char* name = kind == TrtForce ? "TRT+force" : (kind == Srt ? "SRT" : "LES");
+          std::printf("  %s %s %s t=%lld: %zu of %zu populations differ, largest relative difference %.3e\n",
+                      to_string(l).c_str(), to_string(p).c_str(), name, upto, differ, a.size(), worst);
+          EXPECT_LE(worst, tol);
+        }
+        // the flow is not at rest: the comparison sees real work
+        EXPECT_GT(ref->sums().kinetic, 1e-6);
+      }
 }

@@ -8,6 +8,9 @@
 #include "backend/buffer.hpp"
 #include "core/error.hpp"
 #include "fluid/fluid_solver.hpp"
+#if !defined(__CUDACC__)
+#include "fluid/cpu_rows.hpp"  // the CPU's row-vectorised fluid step (not seen by nvcc)
+#endif
 
 namespace caisson {
 
@@ -32,6 +35,15 @@ class FluidSolverT final : public FluidSolver {
     params_.smag_c2 = R(s.smagorinsky_constant * s.smagorinsky_constant);
     set_body_force(s.body_force);
     bt_ = s.boundaries;
+#if !defined(__CUDACC__)
+    if constexpr (Exec::backend == Backend::Cpu) {
+      cpu_rows_ = cpu_rows_enabled();
+      if (cpu_rows_) {
+        row_fill_ = row_copies<L>(s.fill_ghosts, g_, false);
+        row_give_back_ = row_copies<L>(s.return_ghosts, g_, true);
+      }
+    }
+#endif
     Exec::for_each(n_, InitEquilibrium<L, T>{f_.data(), n_, s.initial_density, s.initial_velocity.x,
                                              s.initial_velocity.y, s.initial_velocity.z});
     Exec::synchronize();
@@ -50,6 +62,13 @@ class FluidSolverT final : public FluidSolver {
         for (index_t t = 1; t < slices; ++t)
           for (index_t k = 0; k < m; ++k) f[k] += f[t * m + k];
       }
+#if !defined(__CUDACC__)
+    } else if (cpu_rows_) {  // the CPU's row path: the step and its halo copies
+      if (setup_.les) launch_rows<true>(odd);
+      else launch_rows<false>(odd);
+      ++t_;
+      return;
+#endif
     } else if (setup_.les) launch<true>(odd);
     else launch<false>(odd);
     // Ghosts feed the next odd step; what an odd step wrote into ghosts goes back to their images.
@@ -233,6 +252,16 @@ class FluidSolverT final : public FluidSolver {
     else
       Exec::for_each(n_, StreamCollide<L, T, LES, false>{f_.data(), flags_.data(), g_, n_, odd, params_, bt_});
   }
+#if !defined(__CUDACC__)
+  template <bool LES>
+  void launch_rows(int odd) {
+    const RowCopies* halo = odd ? &row_give_back_ : &row_fill_;
+    T* f = f_.data();
+    const std::uint8_t* fl = flags_.data();
+    if (has_force_) stream_collide_rows(StreamCollide<L, T, LES, true>{f, fl, g_, n_, odd, params_, bt_}, halo);
+    else stream_collide_rows(StreamCollide<L, T, LES, false>{f, fl, g_, n_, odd, params_, bt_}, halo);
+  }
+#endif
 
   FluidSetup setup_;
   BlockGeometry g_;
@@ -243,6 +272,10 @@ class FluidSolverT final : public FluidSolver {
   CollisionParams<R> params_;
   BoundaryTable bt_;
   bool has_force_ = false;
+#if !defined(__CUDACC__)
+  bool cpu_rows_ = false;  // CPU: the row-vectorised step (cpu_rows.hpp); off with CAISSON_CPU_SCALAR=1
+  RowCopies row_fill_, row_give_back_;  // its halo copies, by row
+#endif
   // Coupling: per-cell solid slots and the solids (coupling/psm.hpp).
   index_t nsolids_ = 0;
   Buffer<int, Exec> cell_count_, cell_id_;
