@@ -1,20 +1,26 @@
-# Sourced by the Catalyst tests. run_logged LOG CMD...: runs CMD with its output in LOG and sets rc. When the virtual X
-# server that xvfb-run started could not be reached ("bad X server connection": an Xvfb start-up race on a loaded
-# machine, seen in about one full-suite run in three, before the run did anything), the command runs once more and
-# the test says so. Likewise when xvfb-run itself exits 5 because it could not remove its temporary directory after
-# the run (its own cleanup, after caisson finished; seen in 2 of about 15 runs of catalyst_errors under load): the
-# run's own exit code is lost then, so it runs once more. Any other failure counts at once.
+# Sourced by the Catalyst tests. run_logged LOG CMD...: runs CMD with its output in LOG and sets rc.
+# The virtual X server is the one flaky part of these tests on a loaded 2-core machine, so two failures of it are
+# retried (up to three attempts, 3 s and then 10 s apart), and the test says so; any other failure counts at once:
+#  - "bad X server connection" (exit 134): VTK could not reach the Xvfb that xvfb-run had started (seen in about
+#    one full-suite run in three, and once in three consecutive tests while the machine was at a load of 6-10);
+#  - xvfb-run exiting 5 because it could not remove its temporary directory after the run (its own cleanup, after
+#    caisson finished; the run's exit code is lost then; 2 of about 15 runs of catalyst_errors under load).
 run_logged() {
   local log=$1; shift
-  "$@" > "$log" 2>&1
-  rc=$?
-  if [ $rc -eq 134 ] && grep -q 'bad X server connection' "$log"; then
-    echo "note: the virtual X server could not be reached (Xvfb start-up race); running once more"
+  local attempt pause
+  for attempt in 1 2 3; do
     "$@" > "$log" 2>&1
     rc=$?
-  elif [ $rc -eq 5 ] && grep -q 'problem while cleaning up temporary directory' "$log"; then
-    echo "note: xvfb-run could not clean up its temporary directory (the run's exit code is lost); running once more"
-    "$@" > "$log" 2>&1
-    rc=$?
-  fi
+    if [ $rc -eq 134 ] && grep -q 'bad X server connection' "$log"; then
+      echo "note: attempt $attempt: the virtual X server could not be reached"
+    elif [ $rc -eq 5 ] && grep -q 'problem while cleaning up temporary directory' "$log"; then
+      echo "note: attempt $attempt: xvfb-run could not clean up its temporary directory (the run's exit code is lost)"
+    else
+      return 0
+    fi
+    [ $attempt -lt 3 ] || break
+    pause=$([ $attempt -eq 1 ] && echo 3 || echo 10)
+    echo "      running once more in $pause s"
+    sleep $pause
+  done
 }
