@@ -4,13 +4,13 @@
 //
 // The scalar functor (StreamCollide) does one cell at a time and is compute-bound on the CPU. Here each row
 // (fixed y, z) is split into runs of plain fluid cells (type Fluid, no boundary neighbour); a run is done in
-// chunks of V cells (V = 64 bytes of the arithmetic type: 16 floats, 8 doubles, then chunks of V/2), the other
+// chunks of V cells (V: one vector register, with AVX-512 16 floats or 8 doubles; then chunks of V/2), the other
 // cells (near a boundary, boundary and ghost cells, the tails of the runs) by the scalar functor.
-// In a chunk the populations are held as fq[q][lane]: on both AA parities the V values of one population lie
+// In a chunk the populations are held as fq[q] = V lanes: on both AA parities the V values of one population lie
 // contiguously in x (slot q or opposite(q), at an offset fixed per q), so the loads and stores are plain vector
-// loads and stores. The collision is collide_trt itself, called once per lane inside a `#pragma omp simd` loop:
-// the same formulas in the same order, so the results equal the scalar path's (tests/test_fluid.cpp,
-// RowPathEqualsScalarPath).
+// loads and stores. The collision is collide_trt itself, instantiated on Lanes<R, V> (GCC vector types): the same
+// formulas in the same order. The results agree with the scalar path's to round-off, not bit for bit: GCC contracts
+// different multiply-adds into FMAs in the two (tests/test_fluid.cpp, RowPathEqualsScalarPath).
 // In-place safety: the AA pattern reads exactly the slots a cell writes, so the chunk may load all its cells
 // before storing any, and rows may run in any order (OpenMP, static schedule over the rows).
 // CAISSON_CPU_SCALAR=1 in the environment (read when a solver is made) forces the scalar functor everywhere.
