@@ -17,6 +17,8 @@ option(CAISSON_ENABLE_CATALYST "Build the ParaView Catalyst adaptor when ParaVie
 option(CAISSON_ENABLE_GUI "Build caisson-gui when ImGui/GLFW/OSMesa are found" ON)
 option(CAISSON_BUILD_TESTS "Build the tests" ON)
 option(CAISSON_NATIVE "Tune host code for this CPU (-march=native)" ON)
+option(CAISSON_FUZZ "Build the libFuzzer targets (tests/fuzz; clang, the fuzz preset)" OFF)
+set(CAISSON_FUZZ_RUNS 100000 CACHE STRING "inputs per fuzz target in its ctest test")
 
 include(cmake/CaissonCuda.cmake)
 
@@ -34,4 +36,8 @@ endif()
 if(CAISSON_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(CAISSON_FUZZ)
+  enable_testing()
+  add_subdirectory(tests/fuzz)
 endif()

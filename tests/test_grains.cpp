@@ -308,6 +308,23 @@ TEST(GrainsBed, FileRoundTripAndErrors) {
     }
   }
   EXPECT_THROW(read_bed_file(tmp_path("does_not_exist.csv"), 0.02), InputError);
+  // Found by fuzzing (tests/fuzz): tiny spheres spread over 1e14 diameters once overflowed the overlap search's
+  // cell index (undefined behaviour) and could ask for a grid of 2^30 cells. They load, none overlapping; and two
+  // that do overlap among far-flung ones are still found.
+  {
+    const std::string p = write("spread.csv", head + "0,0,0,1e-9,2650\n0.2,0.3,0.1,1e-9,2650\n" +
+                                                  "-1e5,2e5,1e5,1e-9,2650\n1e300,-1e300,0,1e-9,2650\n");
+    const Spheres far = read_bed_file(p, 0.02);
+    EXPECT_EQ(far.size(), 4u);
+    EXPECT_EQ(max_pair_overlap(far, {0, 0, 0}), 0.0);
+    const std::string q = write("spread2.csv", head + "0,0,0,1e-9,2650\n1.5e-9,0,0,1e-9,2650\n" +
+                                                   "-1e5,2e5,1e5,1e-9,2650\n");
+    int i = -1, j = -1;
+    const double ov = max_pair_overlap(read_bed_file(q, 0.5), {0, 0, 0}, &i, &j);
+    EXPECT_NEAR(ov, 0.25, 1e-9);  // 0.5e-9 of the 2e-9 diameter
+    EXPECT_EQ(std::min(i, j), 0);
+    EXPECT_EQ(std::max(i, j), 1);
+  }
 }
 
 TEST(GrainsBed, SmallBedSettlesAroundTheWall) {

@@ -99,10 +99,24 @@ double max_pair_overlap(const Spheres& s, const std::array<double, 3>& period, i
     rmax = std::max(rmax, s.radius[i]);
     for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], s.position[i][a]), hi[a] = std::max(hi[a], s.position[i][a]);
   }
-  const double cell = 2 * rmax;
+  // Cells of at least a diameter, at most 1024 along an axis and about 8 per sphere in all (coarser cells where the
+  // spheres are spread thin, so that neither the grid's memory nor its index arithmetic can blow up; found by
+  // fuzzing the bed reader: three tiny spheres 1e14 diameters apart). An axis whose extent is not finite (spheres
+  // near +-DBL_MAX) is one cell.
+  double ext[3];
+  for (int a = 0; a < 3; ++a) ext[a] = hi[a] - lo[a];
+  auto cells_along = [&](int a, double c) {
+    return std::isfinite(ext[a]) ? std::min(1024.0, std::floor(ext[a] / c) + 1) : 1.0;
+  };
+  const double cap = std::max(64.0, 8.0 * double(n));
+  double cell = 2 * rmax;
+  for (int k = 0; k < 4096 && cells_along(0, cell) * cells_along(1, cell) * cells_along(2, cell) > cap; ++k) cell *= 2;
   int nc[3];
-  for (int a = 0; a < 3; ++a) nc[a] = std::max(1, std::min(1 << 10, int((hi[a] - lo[a]) / cell) + 1));
-  auto coord = [&](const Vec3& x, int a) { return std::min(nc[a] - 1, int((x[a] - lo[a]) / cell)); };
+  for (int a = 0; a < 3; ++a) nc[a] = int(cells_along(a, cell));
+  auto coord = [&](const Vec3& x, int a) {
+    const double q = (x[a] - lo[a]) / cell;
+    return q >= double(nc[a] - 1) || !(q == q) ? nc[a] - 1 : int(q);
+  };
   std::vector<std::pair<long long, int>> order(n);
   for (size_t i = 0; i < n; ++i)
     order[i] = {(long long)(coord(s.position[i], 2) * nc[1] + coord(s.position[i], 1)) * nc[0] +
