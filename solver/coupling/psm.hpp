@@ -99,7 +99,7 @@ struct MapSpheres {
   CellSolids c;
   const std::uint8_t* flags;
   BlockGeometry g;
-  int side;     // edge of the bounding cube in cells (the same for all spheres: the largest)
+  int side;     // edge of the cube in cells, floor(2 R_max + 2) + 1 (the same for all spheres: the largest)
   int samples;  // 0: linear approximation; s > 0: s^3 sub-samples per cell (the reference)
   CAISSON_HD void operator()(index_t k) const {
     // 32-bit division (64-bit division costs several times more on both backends); the launch checks the range.
@@ -108,10 +108,11 @@ struct MapSpheres {
     const int l = int(unsigned(k) % cube);
     const Vec3 xp = s.x[p];
     const double R = s.r[p];
-    // Cube starts at the cell containing x_p - R - 1 (cell centres at integer + 1/2).
-    int cx = int(::floor(xp.x - R)) - 1 + l % side;
-    int cy = int(::floor(xp.y - R)) - 1 + (l / side) % side;
-    int cz = int(::floor(xp.z - R)) - 1 + l / (side * side);
+    // Cube starts at the first cell whose centre (integer + 1/2) is at least x_p - R - 1 along each axis: the cells
+    // within R + 1 of the centre (all that can hold a fraction) lie in floor(2 R + 2) + 1 cells from there.
+    int cx = int(::ceil(xp.x - R - 1.5)) + l % side;
+    int cy = int(::ceil(xp.y - R - 1.5)) + (l / side) % side;
+    int cz = int(::ceil(xp.z - R - 1.5)) + l / (side * side);
     const double dx = cx + 0.5 - xp.x, dy = cy + 0.5 - xp.y, dz = cz + 0.5 - xp.z;
     const double dist = ::sqrt(dx * dx + dy * dy + dz * dz);
     if (dist > R + 1.0) return;

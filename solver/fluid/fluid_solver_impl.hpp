@@ -123,7 +123,7 @@ class FluidSolverT final : public FluidSolver {
     const CellSolids cs = cells();
     Exec::for_each(n_, ClearCellSolids{cs.count});
     if (ns > 0) {
-      const int side = int(std::ceil(2 * rmax)) + 3;
+      const int side = int(std::floor(2 * rmax + 2)) + 1;  // MapSpheres: every cell within R + 1 of a centre
       if (double(ns) * side * side * side >= 4294967296.0)
         throw CapabilityError("coupling: " + std::to_string(ns) + " spheres of radius " + std::to_string(rmax) +
                               " cells are more than one mapping launch addresses");
