@@ -489,16 +489,14 @@ int main(int argc, char** argv) {
                    "projected full C3\n");
         return blist ? 0 : 2;
       }
+      std::string text;  // the benchmark's JSON
       if (bname == "dem") {
         BenchOptions o;
         o.backend = parse_backend(bbackend);
         o.size = bsize;  // spheres (0: 1e4, 1e5 and 1e6)
         o.steps = bsteps;
-        std::string text = bench_dem(o);
-        if (!bjson.empty()) write_file(bjson, text);
-        return 0;
-      }
-      if (bname == "accuracy") {
+        text = bench_dem(o);
+      } else if (bname == "accuracy") {
         AccuracyBenchOptions o;
         o.backend = parse_backend(bbackend);
         o.cases = bcases;
@@ -509,11 +507,8 @@ int main(int argc, char** argv) {
         if (!bcollision.empty()) o.collisions = {parse_collision_option(bcollision)};
         o.csv = bcsv;
         o.plot = bplot;
-        std::string text = bench_accuracy(o);
-        if (!bjson.empty()) write_file(bjson, text);
-        return 0;
-      }
-      if (bname == "stability") {
+        text = bench_accuracy(o);
+      } else if (bname == "stability") {
         StabilityBenchOptions o;
         o.backend = parse_backend(bbackend);
         if (!bprecision.empty()) o.precision = parse_precision(bprecision);
@@ -524,11 +519,8 @@ int main(int argc, char** argv) {
         o.plot = bplot;
         o.taus = btaus;
         o.lids = blids;
-        std::string text = bench_stability(o);
-        if (!bjson.empty()) write_file(bjson, text);
-        return 0;
-      }
-      if (bname == "coupled") {
+        text = bench_stability(o);
+      } else if (bname == "coupled") {
         CoupledBenchOptions o;
         o.backend = parse_backend(bbackend);
         if (!bprecision.empty()) o.precision = parse_precision(bprecision);
@@ -536,21 +528,20 @@ int main(int argc, char** argv) {
         o.scene = bscene;
         o.sets = bsets;
         o.steps = bsteps;
-        std::string text = bench_coupled(o);
-        if (!bjson.empty()) write_file(bjson, text);
-        return 0;
+        text = bench_coupled(o);
+      } else {
+        if (bname != "lbm") throw InputError(fmt::format("bench {}: unknown benchmark (caisson bench --list)", bname));
+        BenchOptions o;
+        o.backend = parse_backend(bbackend);
+        if (!blattice.empty()) {
+          o.lattice_given = true;
+          o.lattice = parse_lattice_option(blattice);
+        }
+        if (!bprecision.empty()) o.precision_given = true, o.precision = parse_precision(bprecision);
+        o.size = bsize;
+        o.steps = bsteps;
+        text = bench_lbm(o);
       }
-      if (bname != "lbm") throw InputError(fmt::format("bench {}: unknown benchmark (caisson bench --list)", bname));
-      BenchOptions o;
-      o.backend = parse_backend(bbackend);
-      if (!blattice.empty()) {
-        o.lattice_given = true;
-        o.lattice = parse_lattice_option(blattice);
-      }
-      if (!bprecision.empty()) o.precision_given = true, o.precision = parse_precision(bprecision);
-      o.size = bsize;
-      o.steps = bsteps;
-      std::string text = bench_lbm(o);
       if (!bjson.empty()) write_file(bjson, text);
       return 0;
     }

@@ -61,7 +61,7 @@ std::string bench_coupled(const CoupledBenchOptions& o) {
     auto plain = FluidSolver::create(fs, o.backend, o.precision);
     plain->run(2);
     plain->synchronize();
-    const long long ps = std::max<long long>(10, calibrate([&](long long n) { plain->run(n); plain->synchronize(); }, 1.0, 10));
+    const long long ps = calibrate([&](long long n) { plain->run(n); plain->synchronize(); }, 1.0, 10);
     auto t1 = Clock::now();
     plain->run(ps);
     plain->synchronize();
