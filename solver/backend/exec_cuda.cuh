@@ -51,13 +51,11 @@ struct CudaExec {
     constexpr int threads = 256;
     index_t want = (n + threads - 1) / threads;
     const int blocks = static_cast<int>(want < 1024 ? want : 1024);
-    R* partial = nullptr;
-    CAISSON_CUDA_CHECK(cudaMalloc(&partial, sizeof(R) * blocks));
+    R* partial = static_cast<R*>(scratch(sizeof(R) * blocks));
     caisson_reduce_kernel<R, F, threads><<<blocks, threads>>>(f, n, partial);
     cudaError_t launch = cudaGetLastError();
     std::vector<R> host(blocks);
     cudaError_t copy = cudaMemcpy(host.data(), partial, sizeof(R) * blocks, cudaMemcpyDeviceToHost);
-    cudaFree(partial);
     CAISSON_CUDA_CHECK(launch);
     CAISSON_CUDA_CHECK(copy);
     R total{};
@@ -65,6 +63,25 @@ struct CudaExec {
     return total;
   }
 
+  // Device scratch for the reductions' partials, grown on demand and kept: a cudaMalloc/cudaFree pair per
+  // reduction cost more than the reduction itself on small inputs (the DEM's per-step box force), and cudaFree
+  // synchronises the device. One per host thread; the memory lives as long as the thread.
+  static void* scratch(size_t bytes) {
+    struct Scratch {
+      void* p = nullptr;
+      size_t n = 0;
+      ~Scratch() { if (p) cudaFree(p); }
+    };
+    thread_local Scratch s;
+    if (bytes > s.n) {
+      if (s.p) CAISSON_CUDA_CHECK(cudaFree(s.p));
+      s.p = nullptr;
+      s.n = 0;
+      CAISSON_CUDA_CHECK(cudaMalloc(&s.p, bytes));
+      s.n = bytes;
+    }
+    return s.p;
+  }
   template <class T>
   static T* alloc(index_t n) {
     T* p = nullptr;

@@ -12,6 +12,7 @@
 #include "fluid/fluid_solver.hpp"
 #include "grains/dem_system.hpp"
 #include "io/json.hpp"
+#include "coupling/coupled.hpp"
 #include "sim/simulation.hpp"
 
 namespace caisson {
@@ -50,6 +51,36 @@ std::string bench_coupled(const CoupledBenchOptions& o) {
   const double wall = seconds_since(t0);
   const double mlups = cells * steps / wall / 1e6;
 
+  // where the step goes: a profiled pass (every part ends with a synchronisation) of half as many steps
+  CoupledSystem::Profile prof;
+  double prof_step_ms = 0;
+  CoupledSystem* cs = sim.coupling();
+  if (cs) {
+    const long long n = std::max<long long>(4, steps / 2);
+    cs->reset_profile();
+    cs->set_profiling(true);
+    auto tp = Clock::now();
+    sim.run(n);
+    sim.fluid().synchronize();
+    prof_step_ms = seconds_since(tp) / n * 1e3;
+    cs->set_profiling(false);
+    prof = cs->profile();
+  }
+  auto ms = [&](double s) { return prof.steps > 0 ? s / prof.steps * 1e3 : 0.0; };
+  // GPU: the force sums with one atomic per cell and value instead of summing over the warp's lanes first
+  double plain_atomics_ms = 0;
+  if (cs && o.backend == Backend::Cuda) {
+    sim.fluid().set_warp_force_sums(false);
+    sim.run(2);
+    sim.fluid().synchronize();
+    const long long n = std::max<long long>(4, steps / 2);
+    auto ta = Clock::now();
+    sim.run(n);
+    sim.fluid().synchronize();
+    plain_atomics_ms = seconds_since(ta) / n * 1e3;
+    sim.fluid().set_warp_force_sums(true);
+  }
+
   // a plain fluid step of the same box, lattice, collision and precision (no solids, periodic): the floor
   FluidSetup fs = make_box_setup(L.nx, L.ny, L.nz, {true, true, true}, scene.fluid.lattice);
   fs.tau = L.tau;
@@ -80,6 +111,16 @@ std::string bench_coupled(const CoupledBenchOptions& o) {
              wall, mlups, mlups / 1e3, wall / steps * 1e3);
   fmt::print("  plain fluid step of the same box: {:.1f} MLUPS; the coupling, grains and monitors take {:.1f}% of the "
              "coupled step\n", plain_mlups, 100.0 * (1.0 - mlups / plain_mlups));
+  if (cs)
+    fmt::print("  parts of a step ({} profiled steps, {:.3f} ms each with the synchronisations): mapping {:.3f} ms, "
+               "fluid with the coupled collision and force sums {:.3f} ms, forces to the grains {:.3f} ms, DEM {:.3f} "
+               "ms, the rest (monitors, watchdog) {:.3f} ms; grains and forces stay on the backend: {}\n",
+               prof.steps, prof_step_ms, ms(prof.map), ms(prof.fluid), ms(prof.forces), ms(prof.dem),
+               prof_step_ms - ms(prof.map) - ms(prof.fluid) - ms(prof.forces) - ms(prof.dem),
+               cs->on_backend() ? "yes" : "no");
+  if (plain_atomics_ms > 0)
+    fmt::print("  with one atomic add per covered cell and value (no warp sums): {:.3f} ms per step\n",
+               plain_atomics_ms);
   fmt::print("  fluid bytes {:.0f} per cell: {:.1f} GB/s, {:.3f} of the copy bandwidth ({:.1f} GB/s)\n", bpc, gbps, frac,
              copy / 1e9);
   fmt::print("  fluid memory {:.2f} GB; projected full C3 (740 x 140 x 870, 1.5e6 steps) at this rate: {:.1f} h\n",
@@ -110,6 +151,19 @@ std::string bench_coupled(const CoupledBenchOptions& o) {
   r.insert("bandwidth_fraction", frac);
   r.insert("device_bytes", dev_bytes);
   r.insert("projected_full_c3_hours", projected_h);
+  if (cs) {
+    toml::table pt;
+    pt.insert("profiled_steps", prof.steps);
+    pt.insert("step_ms", prof_step_ms);
+    pt.insert("map_ms", ms(prof.map));
+    pt.insert("fluid_ms", ms(prof.fluid));
+    pt.insert("forces_ms", ms(prof.forces));
+    pt.insert("dem_ms", ms(prof.dem));
+    pt.insert("rest_ms", prof_step_ms - ms(prof.map) - ms(prof.fluid) - ms(prof.forces) - ms(prof.dem));
+    pt.insert("on_backend", cs->on_backend());
+    r.insert("parts", pt);
+  }
+  if (plain_atomics_ms > 0) r.insert("plain_atomics_step_ms", plain_atomics_ms);
   return json_string(r);
 }
 

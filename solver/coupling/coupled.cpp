@@ -1,4 +1,5 @@
 #include "coupling/coupled.hpp"
+#include <chrono>
 #include <stdexcept>
 #include <fmt/format.h>
 #include "core/error.hpp"
@@ -12,7 +13,22 @@ CoupledSystem::CoupledSystem(FluidSolver& fluid, DemSystem& dem, const CouplingS
   force_.assign(dem_.size() + boxes_.size(), Vec3{});
   torque_.assign(force_.size(), Vec3{});
   for (int k : boxes_) box_applied_z_.push_back(dem_.box(k).applied_force_z);
+  direct_ = dem_.backend() == fluid_.backend();
 }
+
+namespace {
+std::vector<SolidBox> lattice_boxes(const DemSystem& dem, const std::vector<int>& boxes, double L, double V) {
+  std::vector<SolidBox> out;
+  for (int k : boxes) {
+    const BoxWall& b = dem.box(k);
+    SolidBox sb;
+    for (int a = 0; a < 3; ++a) sb.lo[a] = L * b.lo[a], sb.hi[a] = L * b.hi[a];
+    sb.v[2] = V * b.velocity_z;
+    out.push_back(sb);
+  }
+  return out;
+}
+}  // namespace
 
 SolidSet CoupledSystem::solids() const {
   const Spheres s = dem_.state();
@@ -21,14 +37,24 @@ SolidSet CoupledSystem::solids() const {
   set.x.reserve(s.size()), set.v.reserve(s.size()), set.w.reserve(s.size()), set.r.reserve(s.size());
   for (size_t i = 0; i < s.size(); ++i)
     set.add_sphere(L * s.position[i], L * s.radius[i], V * s.velocity[i], W * s.angular_velocity[i]);
-  for (int k : boxes_) {
-    const BoxWall& b = dem_.box(k);
-    SolidBox sb;
-    for (int a = 0; a < 3; ++a) sb.lo[a] = L * b.lo[a], sb.hi[a] = L * b.hi[a];
-    sb.v[2] = V * b.velocity_z;
-    set.boxes.push_back(sb);
-  }
+  set.boxes = lattice_boxes(dem_, boxes_, L, V);
   return set;
+}
+
+SolidSource CoupledSystem::solid_source() const {
+  const DemArrays a = dem_.arrays_on_backend();
+  SolidSource src;
+  src.n = a.n;
+  src.x = a.x, src.v = a.v, src.w = a.w, src.r = a.radius;
+  src.length = 1.0 / sc_.length, src.velocity = 1.0 / sc_.velocity(), src.rate = sc_.time;
+  src.boxes = lattice_boxes(dem_, boxes_, src.length, src.velocity);
+  return src;
+}
+
+bool CoupledSystem::any_free_box() const {
+  for (int k : boxes_)
+    if (dem_.box(k).free_z) return true;
+  return false;
 }
 
 void CoupledSystem::import_state(const State& s) {
@@ -39,30 +65,62 @@ void CoupledSystem::import_state(const State& s) {
                                  s.box_applied_z.size(), force_.size(), box_applied_z_.size()));
   force_ = s.force;
   torque_ = s.torque;
+  stale_ = false;
   box_applied_z_ = s.box_applied_z;
   mapped_ = false;  // the fluid of a restart has no mapping yet
 }
 
 void CoupledSystem::step() {
-  if (!frozen_ || !mapped_) fluid_.set_solids(solids());
+  using Clock = std::chrono::steady_clock;
+  Clock::time_point t = profiling_ ? (fluid_.synchronize(), Clock::now()) : Clock::time_point{};
+  auto lap = [&](double& into) {
+    if (!profiling_) return;
+    fluid_.synchronize();
+    const Clock::time_point now = Clock::now();
+    into += std::chrono::duration<double>(now - t).count();
+    t = now;
+  };
+  if (!frozen_ || !mapped_) {
+    if (direct_) fluid_.set_solids(solid_source());
+    else fluid_.set_solids(solids());
+  }
   mapped_ = true;
+  lap(profile_.map);
   fluid_.step();
-  const SolidForces f = fluid_.solid_forces();
+  lap(profile_.fluid);
   const double F = sc_.force(), T = sc_.torque();
   const size_t np = dem_.size();
-  for (size_t k = 0; k < force_.size() && k < f.force.size(); ++k) {
-    force_[k] = F * f.force[k];
-    torque_[k] = T * f.torque[k];
+  if (direct_) {
+    // The spheres' sums go to the DEM on the backend; only the free boxes' come to the host now.
+    if (np > 0) dem_.set_hydrodynamic_from(fluid_.solid_force_sums(), F, T);
+    stale_ = true;
+    if (!frozen_ && any_free_box()) {
+      const SolidForces fb = fluid_.solid_forces(np, boxes_.size());
+      for (size_t k = 0; k < boxes_.size(); ++k) {
+        force_[np + k] = F * fb.force[k];
+        torque_[np + k] = T * fb.torque[k];
+      }
+    }
+  } else {
+    const SolidForces f = fluid_.solid_forces();
+    for (size_t k = 0; k < force_.size() && k < f.force.size(); ++k) {
+      force_[k] = F * f.force[k];
+      torque_[k] = T * f.torque[k];
+    }
+    if (np > 0) {
+      dem_.set_hydrodynamic(std::vector<Vec3>(force_.begin(), force_.begin() + long(np)),
+                            std::vector<Vec3>(torque_.begin(), torque_.begin() + long(np)));
+    }
   }
-  if (np > 0) {
-    dem_.set_hydrodynamic(std::vector<Vec3>(force_.begin(), force_.begin() + long(np)),
-                          std::vector<Vec3>(torque_.begin(), torque_.begin() + long(np)));
+  lap(profile_.forces);
+  if (!frozen_) {
+    for (size_t k = 0; k < boxes_.size(); ++k) {
+      if (dem_.box(boxes_[k]).free_z) dem_.set_box_applied_force(boxes_[k], box_applied_z_[k] + force_[np + k].z);
+    }
+    dem_.advance(substeps_);
   }
-  if (frozen_) return;
-  for (size_t k = 0; k < boxes_.size(); ++k) {
-    if (dem_.box(boxes_[k]).free_z) dem_.set_box_applied_force(boxes_[k], box_applied_z_[k] + force_[np + k].z);
-  }
-  dem_.advance(substeps_);
+  lap(profile_.dem);
+  if (profiling_) ++profile_.steps;
 }
 
 }  // namespace caisson

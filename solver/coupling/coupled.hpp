@@ -31,12 +31,29 @@ class CoupledSystem {
   // The external (non-fluid) vertical force on coupled box k (DEM units), e.g. steered by the interface.
   void set_box_external_force_z(int k, double f) { box_applied_z_.at(size_t(k)) = f; }
 
-  // Hydrodynamic force and torque of the last step, DEM units: one per particle, then one per coupled box.
-  const std::vector<Vec3>& hydro_force() const { return force_; }
-  const std::vector<Vec3>& hydro_torque() const { return torque_; }
-  Vec3 box_hydro_force(int k) const { return force_[dem_.size() + size_t(k)]; }
-  // Solids as the fluid sees them (lattice units) for the current DEM state.
+  // Hydrodynamic force and torque of the last step, DEM units: one per particle, then one per coupled box. When the
+  // fluid and the DEM share a backend the sums go from one to the other on it, and these host copies are made
+  // when asked for (at the monitors' cadence), not every step.
+  const std::vector<Vec3>& hydro_force() const { refresh(); return force_; }
+  const std::vector<Vec3>& hydro_torque() const { refresh(); return torque_; }
+  Vec3 box_hydro_force(int k) const { refresh(); return force_[dem_.size() + size_t(k)]; }
+  // Solids as the fluid sees them (lattice units) for the current DEM state: a host copy.
   SolidSet solids() const;
+  // The same as arrays on the backend (no copy), for a fluid on the DEM's backend.
+  SolidSource solid_source() const;
+  // Whether the step passes the grains and their forces on the backend (fluid and DEM on the same one).
+  bool on_backend() const { return direct_; }
+
+  // Optional timing of the parts of a step (each part ends with a synchronisation, so a profiled step is slower):
+  // mapping the solids, the fluid step with the coupled collision and force sums, the forces handed to the DEM, the
+  // DEM sub-steps. Seconds summed over the profiled steps.
+  struct Profile {
+    double map = 0, fluid = 0, forces = 0, dem = 0;
+    long long steps = 0;
+  };
+  void set_profiling(bool on) { profiling_ = on; }
+  const Profile& profile() const { return profile_; }
+  void reset_profile() { profile_ = Profile{}; }
 
   // Checkpoint/restart: what a step carries to the next besides the fluid and the DEM (whose states are their
   // own): the hydrodynamic force and torque of the last step (the monitors' wall force reads them) and the external
@@ -46,7 +63,7 @@ class CoupledSystem {
     std::vector<Vec3> force, torque;
     std::vector<double> box_applied_z;
   };
-  State export_state() const { return State{force_, torque_, box_applied_z_}; }
+  State export_state() const { refresh(); return State{force_, torque_, box_applied_z_}; }
   void import_state(const State& s);  // InputError when the sizes do not fit
 
   FluidSolver& fluid() { return fluid_; }
@@ -61,7 +78,23 @@ class CoupledSystem {
   bool frozen_ = false, mapped_ = false;
   std::vector<int> boxes_;
   std::vector<double> box_applied_z_;  // the external force on each coupled box that is free along z
-  std::vector<Vec3> force_, torque_;
+  mutable std::vector<Vec3> force_, torque_;
+  mutable bool stale_ = false;  // force_ and torque_ lag the backend's sums (direct_)
+  bool direct_ = false;
+  bool profiling_ = false;
+  Profile profile_;
+  // Inline (virtual calls only): the Catalyst adaptor, a library without the solver's symbols, reads hydro_force().
+  void refresh() const {
+    if (!stale_) return;
+    const SolidForces f = fluid_.solid_forces();
+    const double F = sc_.force(), T = sc_.torque();
+    for (size_t k = 0; k < force_.size() && k < f.force.size(); ++k) {
+      force_[k] = F * f.force[k];
+      torque_[k] = T * f.torque[k];
+    }
+    stale_ = false;
+  }
+  bool any_free_box() const;
 };
 
 }  // namespace caisson

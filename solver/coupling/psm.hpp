@@ -11,7 +11,8 @@
 //                    and the momentum each solid takes from the cell is added to its force and torque.
 // Slots are sorted by solid id in the collision, so that the sums do not depend on the order in which the
 // mapping threads wrote them: the CPU and GPU backends give the same numbers.
-// The force and torque sums: on the GPU atomics (their order varies from run to run); on the CPU each OpenMP
+// The force and torque sums: on the GPU atomics (their order varies from run to run), first summed over the lanes
+// of a warp that add to the same solid; on the CPU each OpenMP
 // thread adds into its own slice of the sums, in the order of its cells (a static schedule), and the slices are
 // added in thread order after the step: the same numbers in every run with the same number of threads, which a
 // restarted run needs to continue bit for bit.
@@ -20,6 +21,10 @@
 #include <omp.h>
 #endif
 #include "backend/hd.hpp"
+#if defined(__CUDACC__)
+#include <cooperative_groups.h>
+#include <cooperative_groups/reduce.h>
+#endif
 #include "core/vec3.hpp"
 #include "coupling/options.hpp"
 #include "coupling/overlap.hpp"
@@ -55,8 +60,21 @@ struct SolidArrays {
   SolidBox box[kMaxSolidBoxes];
   double* force = nullptr;         // 6 per solid: force x, y, z, torque x, y, z (lattice units)
   index_t force_slice = 0;         // CPU: doubles per thread slice of force (6 per solid); 0: atomics (GPU)
+  int warp_sums = 1;               // GPU: lanes adding to the same solid sum first (add_solid_force); 0: one atomic each
   int nx = 0, ny = 0, nz = 0;      // block size (wrap of periodic axes)
   int periodic[3] = {0, 0, 0};
+};
+
+// Sphere state from DEM units to lattice units on the backend (a SolidSource): x L, v V, omega W.
+struct ScaleSolids {
+  const Vec3 *x, *v, *w;
+  Vec3 *lx, *lv, *lw;
+  double L, V, W;
+  CAISSON_HD void operator()(index_t i) const {
+    lx[i] = L * x[i];
+    lv[i] = V * v[i];
+    lw[i] = W * w[i];
+  }
 };
 
 struct CellSolids {  // slot k of cell i at [k * n + i]
@@ -173,6 +191,39 @@ CAISSON_HD CAISSON_FORCEINLINE void sort_slot_pair(int* id, R* e, int a, int b) 
   if (id[b] < id[a]) {
     const int t = id[a]; id[a] = id[b]; id[b] = t;
     const R u = e[a]; e[a] = e[b]; e[b] = u;
+  }
+}
+
+// The force and torque a cell gives to solid `sid`, added to its six sums with atomics. On the GPU (warp_sums) the
+// lanes of a warp that add to the same solid (neighbouring cells of one sphere, or of the wall box: thousands of cells
+// per solid) first sum among themselves and one lane adds the group's total, instead of every lane adding to the
+// same six addresses one after the other.
+CAISSON_HD CAISSON_FORCEINLINE void add_solid_force(double* out, int sid, bool torque, bool warp_sums, double fx,
+                                                    double fy, double fz, double tx, double ty, double tz) {
+#if defined(__CUDA_ARCH__)
+  if (warp_sums) {
+    namespace cg = cooperative_groups;
+    const cg::coalesced_group active = cg::coalesced_threads();
+    const cg::coalesced_group same = cg::labeled_partition(active, sid);
+    const double v[6] = {fx, fy, fz, tx, ty, tz};
+    double sum[6];
+CAISSON_UNROLL
+    for (int k = 0; k < 6; ++k) sum[k] = cg::reduce(same, v[k], cg::plus<double>());
+    if (same.thread_rank() == 0) {
+      for (int k = 0; k < (torque ? 6 : 3); ++k) atomicAdd(out + k, sum[k]);
+    }
+    return;
+  }
+#else
+  (void)sid, (void)warp_sums;
+#endif
+  atomic_add(out + 0, fx);
+  atomic_add(out + 1, fy);
+  atomic_add(out + 2, fz);
+  if (torque) {
+    atomic_add(out + 3, tx);
+    atomic_add(out + 4, ty);
+    atomic_add(out + 5, tz);
   }
 }
 
@@ -307,14 +358,9 @@ CAISSON_UNROLL
         continue;
       }
 #endif
-      atomic_add(out + 0, double(Fx));
-      atomic_add(out + 1, double(Fy));
-      atomic_add(out + 2, double(Fz));
-      if (sid < s.nspheres) {
-        atomic_add(out + 3, ry * double(Fz) - rz * double(Fy));
-        atomic_add(out + 4, rz * double(Fx) - rx * double(Fz));
-        atomic_add(out + 5, rx * double(Fy) - ry * double(Fx));
-      }
+      add_solid_force(out, sid, sid < s.nspheres, s.warp_sums != 0, double(Fx), double(Fy), double(Fz),
+                      ry * double(Fz) - rz * double(Fy), rz * double(Fx) - rx * double(Fz),
+                      rx * double(Fy) - ry * double(Fx));
     }
     store_populations<L, T, R>(f, g, n, i, odd, fq);
   }

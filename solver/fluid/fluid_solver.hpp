@@ -25,6 +25,18 @@ struct SolidSet {
     x.push_back(c), r.push_back(radius), v.push_back(vel), w.push_back(omega);
   }
 };
+// Solids straight from arrays on the fluid's backend (device pointers on CUDA, e.g. a DEM on the same backend:
+// DemSystem::arrays_on_backend), in the DEM's units with the factors to lattice units; the boxes on the host, in
+// lattice units. The spheres' state never passes through the host. Radii are read (and checked) once per array.
+struct SolidSource {
+  size_t n = 0;  // spheres
+  const Vec3* x = nullptr;
+  const Vec3* v = nullptr;
+  const Vec3* w = nullptr;
+  const double* r = nullptr;
+  double length = 1, velocity = 1, rate = 1;  // lattice value = factor * DEM value (position and radius, velocity, spin)
+  std::vector<SolidBox> boxes;
+};
 struct SolidForces {  // of the fluid on each solid during the last step (lattice units), spheres then boxes
   std::vector<Vec3> force, torque;
 };
@@ -47,7 +59,13 @@ class FluidSolver {
   // next step() runs the coupled collision and sums the force and torque on each solid. An empty set
   // returns to the plain fluid kernel.
   virtual void set_solids(const SolidSet& s) = 0;
+  virtual void set_solids(const SolidSource& s) = 0;
   virtual SolidForces solid_forces() const = 0;
+  virtual SolidForces solid_forces(size_t first, size_t count) const = 0;  // host copy of those solids only
+  // The sums of the last step on the backend: 6 per solid (force x, y, z, torque x, y, z), spheres then boxes.
+  virtual const double* solid_force_sums() const = 0;
+  // GPU: the lanes of a warp that add to the same solid sum first (default); false: one atomic per cell and value.
+  virtual void set_warp_force_sums(bool on) = 0;
   virtual MappingStats mapping_stats() const = 0;  // of the current mapping
   virtual bool coupled() const = 0;
 

@@ -89,73 +89,59 @@ class FluidSolverT final : public FluidSolver {
   const BoundarySlot& boundary(int slot) const override { return bt_.slot[slot]; }
 
   void set_solids(const SolidSet& set) override {
-    const index_t ns = index_t(set.spheres()), nb = index_t(set.boxes.size());
+    const index_t ns = index_t(set.spheres());
     if (set.x.size() != size_t(ns) || set.v.size() != size_t(ns) || set.w.size() != size_t(ns))
       throw std::invalid_argument("set_solids: position, velocity, angular velocity and radius differ in length");
-    if (nb > kMaxSolidBoxes) throw std::invalid_argument("set_solids: more boxes than kMaxSolidBoxes");
-    nsolids_ = ns + nb;
-    if (nsolids_ == 0) return;
-    if (cell_count_.size() != n_) {
-      cell_count_.resize(n_);
-      cell_id_.resize(n_ * kCellSolidSlots);
-      cell_eps_.resize(n_ * kCellSolidSlots);
-    }
-    solids_ = SolidArrays{};
-    solids_.nspheres = int(ns);
-    solids_.nboxes = int(nb);
-    solids_.nx = g_.nx; solids_.ny = g_.ny; solids_.nz = g_.nz;
-    for (int a = 0; a < 3; ++a) solids_.periodic[a] = setup_.periodic[a];
-    double rmax = 0;
-    std::vector<double> offset(ns);
-    for (index_t k = 0; k < ns; ++k) {
-      if (!(set.r[k] > 0.75)) throw std::invalid_argument("set_solids: sphere radius below 0.75 cells");
-      offset[k] = linear_fraction_offset(set.r[k]);
-      rmax = std::max(rmax, set.r[k]);
+    if (ns + index_t(set.boxes.size()) == 0) {
+      nsolids_ = 0;
+      return;
     }
     if (ns > 0) {
-      sx_.upload(set.x); sv_.upload(set.v); sw_.upload(set.w); sr_.upload(set.r); soff_.upload(offset);
+      prepare_spheres(set.r);
+      sx_.upload(set.x); sv_.upload(set.v); sw_.upload(set.w);
     }
-    solids_.x = sx_.data(); solids_.v = sv_.data(); solids_.w = sw_.data(); solids_.r = sr_.data();
-    solids_.offset = soff_.data();
-    for (index_t b = 0; b < nb; ++b) solids_.box[b] = set.boxes[b];
-    size_force_slices();
-    Exec::for_each(solid_force_.size(), ZeroDoubles{solid_force_.data()});
-    const CellSolids cs = cells();
-    Exec::for_each(n_, ClearCellSolids{cs.count});
-    if (ns > 0) {
-      const int side = int(std::floor(2 * rmax + 2)) + 1;  // MapSpheres: every cell within R + 1 of a centre
-      if (double(ns) * side * side * side >= 4294967296.0)
-        throw CapabilityError("coupling: " + std::to_string(ns) + " spheres of radius " + std::to_string(rmax) +
-                              " cells are more than one mapping launch addresses");
-      Exec::for_each(ns * side * side * side,
-                     MapSpheres{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples});
-    }
-    for (index_t b = 0; b < nb; ++b) {
-      const SolidBox& B = set.boxes[b];
-      int lo[3], hi[3], len[3] = {g_.nx, g_.ny, g_.nz};
-      for (int a = 0; a < 3; ++a) {
-        lo[a] = std::max(0, int(std::floor(B.lo[a])));
-        hi[a] = std::min(len[a], int(std::ceil(B.hi[a])));
-      }
-      if (hi[0] <= lo[0] || hi[1] <= lo[1] || hi[2] <= lo[2]) continue;
-      const index_t cover = index_t(hi[0] - lo[0]) * (hi[1] - lo[1]) * (hi[2] - lo[2]);
-      Exec::for_each(cover, MapBoxes{solids_, cs, flags_.data(), g_, int(b), lo[0], lo[1], lo[2], hi[0] - lo[0],
-                                     hi[1] - lo[1]});
-    }
+    source_r_ = nullptr;  // the radii now come from the host set
+    map_solids(ns, set.boxes);
   }
-  SolidForces solid_forces() const override {
+  void set_solids(const SolidSource& src) override {
+    const index_t ns = index_t(src.n);
+    if (ns + index_t(src.boxes.size()) == 0) {
+      nsolids_ = 0;
+      return;
+    }
+    if (ns > 0) {
+      if (src.r != source_r_ || ns != source_n_ || src.length != source_length_) {  // radii: once per array
+        std::vector<double> r(static_cast<size_t>(ns) + 0);
+        Exec::to_host(r.data(), src.r, ns);
+        for (double& v : r) v = src.length * v;
+        prepare_spheres(r);
+        sx_.resize(ns); sv_.resize(ns); sw_.resize(ns);
+        source_r_ = src.r, source_n_ = ns, source_length_ = src.length;
+      }
+      Exec::for_each(ns, ScaleSolids{src.x, src.v, src.w, sx_.data(), sv_.data(), sw_.data(), src.length,
+                                     src.velocity, src.rate});
+    }
+    map_solids(ns, src.boxes);
+  }
+  SolidForces solid_forces() const override { return solid_forces(0, size_t(nsolids_)); }
+  SolidForces solid_forces(size_t first, size_t count) const override {
     SolidForces out;
-    std::vector<double> h;
-    solid_force_.download(h);
-    const size_t m = size_t(nsolids_);  // the first slice (the CPU's sum of its threads' slices)
-    out.force.resize(m);
-    out.torque.resize(m);
-    for (size_t k = 0; k < m; ++k) {
+    if (first + count > size_t(nsolids_))
+      throw std::invalid_argument("solid_forces: solids " + std::to_string(first) + ".." +
+                                  std::to_string(first + count) + " of " + std::to_string(nsolids_));
+    // The first slice only (on the CPU the sum of its threads' slices).
+    std::vector<double> h(6 * count);
+    if (count > 0) Exec::to_host(h.data(), solid_force_.data() + 6 * first, index_t(6 * count));
+    out.force.resize(count);
+    out.torque.resize(count);
+    for (size_t k = 0; k < count; ++k) {
       out.force[k] = {h[6 * k], h[6 * k + 1], h[6 * k + 2]};
       out.torque[k] = {h[6 * k + 3], h[6 * k + 4], h[6 * k + 5]};
     }
     return out;
   }
+  const double* solid_force_sums() const override { return solid_force_.data(); }
+  void set_warp_force_sums(bool on) override { warp_sums_ = on; solids_.warp_sums = on; }
   MappingStats mapping_stats() const override {
     if (!coupled()) return MappingStats{};
     return Exec::template reduce<MappingStats>(n_, MappingStatsOf{cells()});
@@ -226,6 +212,64 @@ class FluidSolverT final : public FluidSolver {
     return CellSolids{const_cast<int*>(cell_count_.data()), const_cast<int*>(cell_id_.data()),
                       const_cast<float*>(cell_eps_.data()), n_};
   }
+  // Radii (lattice units) of the spheres of the next mappings: checked, their linear-approximation offsets and the
+  // largest (the mapping cube) kept.
+  void prepare_spheres(const std::vector<double>& r) {
+    std::vector<double> offset(r.size());
+    double rmax = 0;
+    for (size_t k = 0; k < r.size(); ++k) {
+      if (!(r[k] > 0.75)) throw std::invalid_argument("set_solids: sphere radius below 0.75 cells");
+      offset[k] = linear_fraction_offset(r[k]);
+      rmax = std::max(rmax, r[k]);
+    }
+    sr_.upload(r);
+    soff_.upload(offset);
+    rmax_ = rmax;
+  }
+  // Maps ns spheres (sx_, sv_, sw_, sr_, soff_ hold them) and the boxes onto the cells for the next steps.
+  void map_solids(index_t ns, const std::vector<SolidBox>& boxes) {
+    const index_t nb = index_t(boxes.size());
+    if (nb > kMaxSolidBoxes) throw std::invalid_argument("set_solids: more boxes than kMaxSolidBoxes");
+    nsolids_ = ns + nb;
+    if (cell_count_.size() != n_) {
+      cell_count_.resize(n_);
+      cell_id_.resize(n_ * kCellSolidSlots);
+      cell_eps_.resize(n_ * kCellSolidSlots);
+    }
+    solids_ = SolidArrays{};
+    solids_.nspheres = int(ns);
+    solids_.nboxes = int(nb);
+    solids_.nx = g_.nx; solids_.ny = g_.ny; solids_.nz = g_.nz;
+    for (int a = 0; a < 3; ++a) solids_.periodic[a] = setup_.periodic[a];
+    solids_.x = sx_.data(); solids_.v = sv_.data(); solids_.w = sw_.data(); solids_.r = sr_.data();
+    solids_.offset = soff_.data();
+    solids_.warp_sums = warp_sums_;
+    for (index_t b = 0; b < nb; ++b) solids_.box[b] = boxes[b];
+    size_force_slices();
+    Exec::for_each(solid_force_.size(), ZeroDoubles{solid_force_.data()});
+    const CellSolids cs = cells();
+    Exec::for_each(n_, ClearCellSolids{cs.count});
+    if (ns > 0) {
+      const int side = int(std::floor(2 * rmax_ + 2)) + 1;  // MapSpheres: every cell within R + 1 of a centre
+      if (double(ns) * side * side * side >= 4294967296.0)
+        throw CapabilityError("coupling: " + std::to_string(ns) + " spheres of radius " + std::to_string(rmax_) +
+                              " cells are more than one mapping launch addresses");
+      Exec::for_each(ns * side * side * side,
+                     MapSpheres{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples});
+    }
+    for (index_t b = 0; b < nb; ++b) {
+      const SolidBox& B = boxes[b];
+      int lo[3], hi[3], len[3] = {g_.nx, g_.ny, g_.nz};
+      for (int a = 0; a < 3; ++a) {
+        lo[a] = std::max(0, int(std::floor(B.lo[a])));
+        hi[a] = std::min(len[a], int(std::ceil(B.hi[a])));
+      }
+      if (hi[0] <= lo[0] || hi[1] <= lo[1] || hi[2] <= lo[2]) continue;
+      const index_t cover = index_t(hi[0] - lo[0]) * (hi[1] - lo[1]) * (hi[2] - lo[2]);
+      Exec::for_each(cover, MapBoxes{solids_, cs, flags_.data(), g_, int(b), lo[0], lo[1], lo[2], hi[0] - lo[0],
+                                     hi[1] - lo[1]});
+    }
+  }
   // The force and torque sums of the solids (coupling/psm.hpp): on the CPU one slice of 6 per solid for every
   // OpenMP thread (each thread adds into its own: the same sums in every run), on the GPU one (atomics).
   void size_force_slices() {
@@ -283,6 +327,11 @@ class FluidSolverT final : public FluidSolver {
   Buffer<Vec3, Exec> sx_, sv_, sw_;
   Buffer<double, Exec> sr_, soff_, solid_force_;
   SolidArrays solids_;
+  double rmax_ = 0;       // largest sphere radius of the mapping (lattice units)
+  bool warp_sums_ = true;
+  const double* source_r_ = nullptr;  // SolidSource: the radius array prepare_spheres last read
+  index_t source_n_ = 0;
+  double source_length_ = 0;
   long long t_ = 0;
 };
 

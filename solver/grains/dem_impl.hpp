@@ -109,6 +109,13 @@ class DemSystemT final : public DemSystem {
     adjust_force(f_hydro_, f, f_);
     adjust_force(t_hydro_, t, t_);
   }
+  void set_hydrodynamic_from(const double* sums, double force_scale, double torque_scale) override {
+    if (n_ > 0)
+      launch(n_, ReplaceHydro{f_hydro_.data(), t_hydro_.data(), f_.data(), t_.data(), sums, force_scale, torque_scale});
+  }
+  DemArrays arrays_on_backend() const override {
+    return DemArrays{size_t(n_), x_.data(), v_.data(), w_.data(), radius_.data()};
+  }
   void set_external(const std::vector<Vec3>& f) override {
     require_size(f.size(), "external force");
     adjust_force(f_ext_, f, f_);

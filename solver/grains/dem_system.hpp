@@ -74,6 +74,16 @@ void add_domain_planes(DemConfig& c, bool top = true);
 // Throws InputError with `where` in the message when the configuration cannot run (dt > T_C/10, ...).
 void check_dem_config(const DemConfig& c, const Spheres& s, const std::string& where);
 
+// The particle state on the DEM's backend (device pointers on CUDA), read-only, for a coupling on the same backend
+// that maps the grains without a host copy. Valid until the DemSystem is destroyed; the values change with advance().
+struct DemArrays {
+  size_t n = 0;
+  const Vec3* x = nullptr;
+  const Vec3* v = nullptr;
+  const Vec3* w = nullptr;
+  const double* radius = nullptr;
+};
+
 class DemSystem {
  public:
   virtual ~DemSystem() = default;
@@ -87,6 +97,11 @@ class DemSystem {
 
   // Inputs held constant until changed (one value per particle).
   virtual void set_hydrodynamic(const std::vector<Vec3>& force, const std::vector<Vec3>& torque) = 0;
+  // The same from an array on this DEM's backend (a device pointer on CUDA): particle i takes the force
+  // force_scale * sums[6i .. 6i+2] and the torque torque_scale * sums[6i+3 .. 6i+5] (a coupling's sums in its own
+  // units), with no host round trip. The numbers are those set_hydrodynamic gives for the same values.
+  virtual void set_hydrodynamic_from(const double* sums, double force_scale, double torque_scale) = 0;
+  virtual DemArrays arrays_on_backend() const = 0;
   virtual void set_external(const std::vector<Vec3>& force) = 0;
   virtual void set_gravity(const Vec3& g) = 0;
   virtual void set_box(int k, const BoxWall& b) = 0;  // move / change a box (e.g. add the wall's load)

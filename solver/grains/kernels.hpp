@@ -52,6 +52,26 @@ struct Kick {
   }
 };
 
+// A new held hydrodynamic force and torque from a coupling's sums (6 per particle, scaled), keeping the total force
+// of the last evaluation consistent for the next kick (as DemSystemT::adjust_force does on the host).
+struct ReplaceHydro {
+  Vec3* f_hydro;
+  Vec3* t_hydro;
+  Vec3* f;
+  Vec3* t;
+  const double* sums;
+  double force_scale, torque_scale;
+  CAISSON_HD void operator()(index_t i) const {
+    const double* s = sums + 6 * i;
+    const Vec3 nf{force_scale * s[0], force_scale * s[1], force_scale * s[2]};
+    const Vec3 nt{torque_scale * s[3], torque_scale * s[4], torque_scale * s[5]};
+    f[i] = f[i] + (nf - f_hydro[i]);
+    t[i] = t[i] + (nt - t_hydro[i]);
+    f_hydro[i] = nf;
+    t_hydro[i] = nt;
+  }
+};
+
 struct CellKeys {  // keys without moving (initial force evaluation)
   const Vec3* x;
   GridGeom g;

@@ -76,6 +76,7 @@ class Simulation {
   // fluid; null without [particles] (and without a free wall, which lives in the DEM as a box).
   const DemSystem* grains() const { return dem_.get(); }
   const CoupledSystem* coupling() const { return coupled_.get(); }
+  CoupledSystem* coupling() { return coupled_.get(); }  // benchmarks: profiling of the step's parts
   bool has_particles() const { return dem_ && dem_->size() > 0; }
   struct WallNow {
     Vec3 lo, hi;                 // m
