@@ -45,6 +45,14 @@ struct CudaExec {
     CAISSON_CUDA_CHECK(cudaGetLastError());
   }
 
+  // The same with another block size (small launches: more blocks spread over more multiprocessors).
+  template <class F>
+  static void for_each(index_t n, const F& f, int block) {
+    if (n <= 0) return;
+    index_t blocks = (n + block - 1) / block;
+    caisson_for_each_kernel<<<static_cast<unsigned>(blocks), block>>>(f, n);
+    CAISSON_CUDA_CHECK(cudaGetLastError());
+  }
   template <class R, class F>
   static R reduce(index_t n, const F& f) {
     if (n <= 0) return R{};

@@ -145,6 +145,51 @@ struct MapSpheres {
   }
 };
 
+// The same cells as MapSpheres, one thread per (sphere, row along x of its cube): the row's cells within R + 1 of the
+// centre follow from one square root, so the cells of the cube outside that sphere (about two thirds of it) are
+// never visited. The cells mapped and their fractions are MapSpheres' own.
+struct MapSphereRows {
+  SolidArrays s;
+  CellSolids c;
+  const std::uint8_t* flags;
+  BlockGeometry g;
+  int side;     // as MapSpheres
+  int samples;  // as MapSpheres
+  CAISSON_HD void operator()(index_t k) const {
+    const unsigned rows = unsigned(side) * unsigned(side);
+    const int p = int(unsigned(k) / rows);
+    const int l = int(unsigned(k) % rows);
+    const Vec3 xp = s.x[p];
+    const double R = s.r[p];
+    int cy = int(::ceil(xp.y - R - 1.5)) + l % side;
+    int cz = int(::ceil(xp.z - R - 1.5)) + l / side;
+    const double dy = cy + 0.5 - xp.y, dz = cz + 0.5 - xp.z;
+    const double h2 = (R + 1.0) * (R + 1.0) - dy * dy - dz * dz;
+    if (h2 < 0) return;
+    if (!wrap_cell(cy, g.ny, s.periodic[1]) || !wrap_cell(cz, g.nz, s.periodic[2])) return;
+    // Cells of the cube's row whose centre may lie within R + 1: |x + 1/2 - x_p| <= sqrt(h2), one cell of margin for
+    // the rounding of the root; the distance test below decides, as in MapSpheres.
+    const int x_first = int(::ceil(xp.x - R - 1.5));
+    const double hx = ::sqrt(h2);
+    const int lo = max_int(x_first, int(::floor(xp.x - hx - 0.5)));
+    const int hi = min_int(x_first + side - 1, int(::ceil(xp.x + hx - 0.5)));
+    for (int x = lo; x <= hi; ++x) {
+      const double dx = x + 0.5 - xp.x;
+      const double dist = ::sqrt(dx * dx + dy * dy + dz * dz);  // MapSpheres' expression: the same rounding
+      if (dist > R + 1.0) continue;
+      int cx = x;
+      if (!wrap_cell(cx, g.nx, s.periodic[0])) continue;
+      const index_t i = g.index(cx, cy, cz);
+      if (cell::type(flags[i]) != cell::Fluid) continue;
+      const double eps = samples > 0 ? sphere_fraction_sampled(dx, dy, dz, 0, 0, 0, R, samples)
+                                     : sphere_fraction_linear(dist, R, s.offset[p]);
+      if (eps > 0) add_cell_solid(c, i, p, eps);
+    }
+  }
+  CAISSON_HD static int max_int(int a, int b) { return a > b ? a : b; }
+  CAISSON_HD static int min_int(int a, int b) { return a < b ? a : b; }
+};
+
 struct MapBoxes {  // one box: every cell of [lo, hi) (whole cells, clipped to the block)
   SolidArrays s;
   CellSolids c;

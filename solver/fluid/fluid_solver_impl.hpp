@@ -3,6 +3,7 @@
 // translation units only (fluid_cpu.cpp with CpuExec, fluid_cuda.cu with CudaExec).
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <stdexcept>
 #include <string>
 #include "backend/buffer.hpp"
@@ -251,11 +252,14 @@ class FluidSolverT final : public FluidSolver {
     Exec::for_each(n_, ClearCellSolids{cs.count});
     if (ns > 0) {
       const int side = int(std::floor(2 * rmax_ + 2)) + 1;  // MapSpheres: every cell within R + 1 of a centre
-      if (double(ns) * side * side * side >= 4294967296.0)
+      if (double(ns) * side * side * (map_per_cell_ ? side : 1) >= 4294967296.0)
         throw CapabilityError("coupling: " + std::to_string(ns) + " spheres of radius " + std::to_string(rmax_) +
                               " cells are more than one mapping launch addresses");
-      Exec::for_each(ns * side * side * side,
-                     MapSpheres{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples});
+      if (map_per_cell_)  // CAISSON_MAP_PER_CELL=1: one thread per cell of the cube (for comparisons)
+        Exec::for_each(ns * side * side * side,
+                       MapSpheres{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples});
+      else
+        Exec::for_each(ns * side * side, MapSphereRows{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples});
     }
     for (index_t b = 0; b < nb; ++b) {
       const SolidBox& B = boxes[b];
@@ -329,6 +333,7 @@ class FluidSolverT final : public FluidSolver {
   SolidArrays solids_;
   double rmax_ = 0;       // largest sphere radius of the mapping (lattice units)
   bool warp_sums_ = true;
+  bool map_per_cell_ = [] { const char* e = std::getenv("CAISSON_MAP_PER_CELL"); return e && e[0] == '1'; }();
   const double* source_r_ = nullptr;  // SolidSource: the radius array prepare_spheres last read
   index_t source_n_ = 0;
   double source_length_ = 0;

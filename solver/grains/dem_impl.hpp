@@ -298,6 +298,7 @@ class DemSystemT final : public DemSystem {
  private:
   // Small systems on the CPU run serially: an OpenMP fork costs more than their whole step.
   static constexpr index_t kCpuParallelMin = 4096;
+  static constexpr int kCudaBlock = 64;
   // One kernel over n indices; on the CPU in chunks of `grain` indices handed out dynamically (BalancedLoop).
   template <class F>
   static void launch(index_t n, const F& f, index_t grain = 512) {
@@ -309,7 +310,9 @@ class DemSystemT final : public DemSystem {
       BalancedLoop<Exec>::for_each(n, grain, f);
     } else {
       (void)grain;
-      Exec::for_each(n, f);
+      // 64 threads a block: a 1e4-grain bed fills 157 blocks, enough for every multiprocessor of an H100 (at 256,
+      // 40 blocks left most of them idle); the threads of the contact kernel are long and uneven anyway.
+      Exec::for_each(n, f, kCudaBlock);
     }
   }
   template <class R, class F>
