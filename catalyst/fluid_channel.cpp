@@ -2,10 +2,11 @@
 // centre of cell (0,0,0), in metres), point fields in SI units:
 //   velocity [m/s] (3 components), density [kg/m^3], pressure [Pa, gauge: (rho - 1)/3 * pressure scale],
 //   solid_fraction [-] (1 in obstacle cells, 0 in fluid; the grains add to it when the DEM lands).
-// The arrays wrap buffers owned here (SetArray, no VTK copy); each active call converts the solver's host
-// copy (lattice units, with halo) into them once. Velocity is interleaved (array of structs): ParaView
-// 5.11's filters call GetVoidPointer, which on a structure-of-arrays array builds a full copy every time. The solver's host copy is only made when a field that
-// needs it (velocity, density, pressure) is asked for.
+// The arrays wrap the solver's own export (FluidSolver::export_fields: only the fields asked for, computed on its
+// backend in image order and SI units, copied once into pinned host memory on CUDA), with no VTK copy. Velocity is
+// interleaved (array of structs): ParaView 5.11's filters call GetVoidPointer, which on a structure-of-arrays array
+// builds a full copy every time. Nothing is computed or copied when no pipeline asks for velocity, density or
+// pressure at this step.
 #include <vtkDataObject.h>
 #include <vtkDoubleArray.h>
 #include <vtkImageData.h>
@@ -52,24 +53,12 @@ class FluidChannel : public Channel {
     const FluidSolver& fluid = sim.fluid();
     const BlockGeometry& g = fluid.geometry();
     const LatticeScene& L = sim.scene().lattice;
-    if (vel || den || pre) {
-      const MacroFields m = fluid.macroscopic();
-      const double us = L.velocity_scale(), rs = L.rho_kg_m3, ps = L.pressure_scale() / 3.0;
-      if (vel) u_.resize(3 * n_);
-      if (den) rho_.resize(n_);
-      if (pre) p_.resize(n_);
-      size_t k = 0;
-      for (int z = 0; z < g.nz; ++z)
-        for (int y = 0; y < g.ny; ++y) {
-          const index_t row = g.index(0, y, z);
-          for (int x = 0; x < g.nx; ++x, ++k) {
-            const index_t i = row + x;
-            if (vel) u_[3 * k] = m.ux[i] * us, u_[3 * k + 1] = m.uy[i] * us, u_[3 * k + 2] = m.uz[i] * us;
-            if (den) rho_[k] = m.rho[i] * rs;
-            if (pre) p_[k] = (m.rho[i] - 1.0) * ps;
-          }
-        }
-    }
+    // Only the fields asked for, computed on the solver's backend in this order and scaled to SI there, in host
+    // memory the solver keeps (pinned on CUDA): wrapped below without a copy.
+    FieldExport req;
+    req.velocity = vel, req.density = den, req.pressure = pre;
+    req.velocity_scale = L.velocity_scale(), req.density_scale = L.rho_kg_m3, req.pressure_scale = L.pressure_scale() / 3.0;
+    const ExportedFields ex = fluid.export_fields(req);
     if (sol && solid_.size() != n_) {  // static until the grains move: built once
       solid_.resize(n_);
       const auto& flags = fluid.setup().flags;
@@ -79,24 +68,25 @@ class FluidChannel : public Channel {
           for (int x = 0; x < g.nx; ++x, ++k)
             solid_[k] = cell::type(flags[g.index(x, y, z)]) == cell::Fluid ? 0.0 : 1.0;
     }
-    attach(pd, vel, velocity_, "velocity", u_, 3);
-    attach(pd, den, density_, "density", rho_, 1);
-    attach(pd, pre, pressure_, "pressure", p_, 1);
-    attach(pd, sol, solid_fraction_, "solid_fraction", solid_, 1);
+    attach(pd, vel, velocity_, "velocity", ex.velocity, 3 * n_, 3);
+    attach(pd, den, density_, "density", ex.density, n_, 1);
+    attach(pd, pre, pressure_, "pressure", ex.pressure, n_, 1);
+    attach(pd, sol, solid_fraction_, "solid_fraction", solid_.data(), solid_.size(), 1);
     image_->Modified();
     return image_;
   }
 
  private:
-  void attach(vtkPointData* pd, bool on, vtkSmartPointer<vtkDoubleArray>& a, const char* name,
-              std::vector<double>& buf, int components) {
+  // Wraps host memory (the solver's export, or ours) without copying; VTK never frees or writes it.
+  void attach(vtkPointData* pd, bool on, vtkSmartPointer<vtkDoubleArray>& a, const char* name, const double* data,
+              size_t size, int components) {
     if (!on) return;
     if (!a) {
       a = vtkSmartPointer<vtkDoubleArray>::New();
       a->SetName(name);
       a->SetNumberOfComponents(components);
     }
-    a->SetArray(buf.data(), vtkIdType(buf.size()), 1);  // save = 1: the buffer stays ours
+    a->SetArray(const_cast<double*>(data), vtkIdType(size), 1);  // save = 1: the memory stays its owner's
     a->Modified();
     pd->AddArray(a);
   }
@@ -104,7 +94,7 @@ class FluidChannel : public Channel {
   size_t n_ = 0;
   int extent_[6];
   vtkNew<vtkImageData> image_;
-  std::vector<double> u_, rho_, p_, solid_;  // u_ interleaved (x, y, z per point)
+  std::vector<double> solid_;
   vtkSmartPointer<vtkDoubleArray> velocity_, density_, pressure_, solid_fraction_;
 };
 

@@ -267,3 +267,43 @@ TEST(Fluid, RowPathEqualsScalarPath) {
         EXPECT_GT(ref->sums().kinetic, 1e-6);
       }
 }
+
+TEST(Fluid, ExportFieldsAreTheMacroscopicFieldsInImageOrderOnlyAsAsked) {
+  // The in-situ export: interior cells x fastest, scaled, only the requested fields (the others null).
+  FluidSetup s = make_box_setup(7, 5, 4, {true, false, true}, LatticeKind::D3Q27);
+  const BlockGeometry& g = s.geometry;
+  for (int z = 0; z < 4; ++z) s.flags[g.index(3, 2, z)] = cell::make(cell::Wall, kObstacleSlot);  // a solid column
+  s.tau = 0.6;
+  s.body_force = {1e-5, 0, 2e-6};
+  finalize_setup(s);
+  auto solver = FluidSolver::create(s, Backend::Cpu, Precision::Double);
+  solver->run(50);
+  const MacroFields m = solver->macroscopic();
+  FieldExport e;
+  e.velocity = e.pressure = true;
+  e.velocity_scale = 2.5, e.pressure_scale = 7.0;
+  const ExportedFields x = solver->export_fields(e);
+  ASSERT_EQ(x.cells, size_t(7 * 5 * 4));
+  ASSERT_NE(x.velocity, nullptr);
+  ASSERT_NE(x.pressure, nullptr);
+  EXPECT_EQ(x.density, nullptr);
+  double umax = 0;
+  size_t k = 0;
+  for (int z = 0; z < 4; ++z)
+    for (int y = 0; y < 5; ++y)
+      for (int xx = 0; xx < 7; ++xx, ++k) {
+        const index_t i = g.index(xx, y, z);
+        EXPECT_DOUBLE_EQ(x.velocity[3 * k], 2.5 * m.ux[i]);
+        EXPECT_DOUBLE_EQ(x.velocity[3 * k + 1], 2.5 * m.uy[i]);
+        EXPECT_DOUBLE_EQ(x.velocity[3 * k + 2], 2.5 * m.uz[i]);
+        EXPECT_DOUBLE_EQ(x.pressure[k], 7.0 * (m.rho[i] - 1.0));
+        umax = std::max(umax, std::abs(x.velocity[3 * k]));
+      }
+  EXPECT_GT(umax, 1e-5);  // the flow is there, so the comparison above means something
+  EXPECT_EQ(x.velocity[3 * (2 * 7 + 3)], 0.0);  // the solid column's cell
+  FieldExport none;
+  const ExportedFields n = solver->export_fields(none);
+  EXPECT_EQ(n.velocity, nullptr);
+  EXPECT_EQ(n.density, nullptr);
+  EXPECT_EQ(n.pressure, nullptr);
+}

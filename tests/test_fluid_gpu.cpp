@@ -76,6 +76,29 @@ TEST(Gpu, MatchesCpuPeriodicD3Q27) {
   compare(s, Precision::Float, 1e-5);
 }
 
+TEST(Gpu, ExportFieldsMatchTheCpu) {
+  // The in-situ export (computed on the device, copied into pinned host memory) against the CPU's.
+  const FluidSetup s = mixed_box(LatticeKind::D3Q27, false);
+  auto cpu = FluidSolver::create(s, Backend::Cpu, Precision::Float);
+  auto gpu = FluidSolver::create(s, Backend::Cuda, Precision::Float);
+  cpu->run(1000);
+  gpu->run(1000);
+  FieldExport e;
+  e.velocity = e.density = e.pressure = true;
+  e.velocity_scale = 3.0, e.density_scale = 1000.0, e.pressure_scale = 2.0e5;
+  const ExportedFields a = gpu->export_fields(e), b = cpu->export_fields(e);
+  ASSERT_EQ(a.cells, b.cells);
+  const size_t n = a.cells;
+  std::vector<double> av(a.velocity, a.velocity + 3 * n), bv(b.velocity, b.velocity + 3 * n);
+  std::vector<double> ar(a.density, a.density + n), br(b.density, b.density + n);
+  std::vector<double> ap(a.pressure, a.pressure + n), bp(b.pressure, b.pressure + n);
+  std::printf("  export: max rel diff velocity %.3e, density %.3e, pressure %.3e\n", rel_diff(av, bv),
+              rel_diff(ar, br), rel_diff(ap, bp));
+  EXPECT_LT(rel_diff(av, bv), 1e-5);
+  EXPECT_LT(rel_diff(ar, br), 1e-5);
+  EXPECT_LT(rel_diff(ap, bp), 1e-3);  // a difference of densities near 1: float round-off relative to dP
+}
+
 TEST(Gpu, ValidationCasesPassOnCuda) {
   ValidateOptions o;
   o.backend = Backend::Cuda;

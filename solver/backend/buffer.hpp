@@ -31,4 +31,28 @@ class Buffer {
   T* p_ = nullptr;
 };
 
+// Owning array in host memory that the backend copies into fast (pinned on CUDA, plain host memory on the CPU).
+template <class T, class Exec>
+class PinnedBuffer {
+ public:
+  PinnedBuffer() = default;
+  PinnedBuffer(const PinnedBuffer&) = delete;
+  PinnedBuffer& operator=(const PinnedBuffer&) = delete;
+  ~PinnedBuffer() { Exec::free_pinned(p_); }
+  T* data() { return p_; }
+  const T* data() const { return p_; }
+  index_t size() const { return n_; }
+  void resize(index_t n) {
+    if (n == n_) return;
+    Exec::free_pinned(p_);
+    p_ = nullptr, n_ = 0;
+    p_ = Exec::template alloc_pinned<T>(n);
+    n_ = n;
+  }
+
+ private:
+  index_t n_ = 0;
+  T* p_ = nullptr;
+};
+
 }  // namespace caisson

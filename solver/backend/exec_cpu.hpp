@@ -43,6 +43,11 @@ struct CpuExec {
   }
   template <class T>
   static void free(T* p) { std::free(p); }
+  // Host memory a device copies into fast (pinned on CUDA); here plain host memory.
+  template <class T>
+  static T* alloc_pinned(index_t n) { return alloc<T>(n); }
+  template <class T>
+  static void free_pinned(T* p) { std::free(p); }
   template <class T>
   static void to_host(T* host, const T* dev, index_t n) { std::memcpy(host, dev, sizeof(T) * n); }
   template <class T>

@@ -98,6 +98,15 @@ struct CudaExec {
   }
   template <class T>
   static void free(T* p) { if (p) cudaFree(p); }
+  // Page-locked host memory: device-to-host copies into it run at the link's speed, with no staging copy.
+  template <class T>
+  static T* alloc_pinned(index_t n) {
+    T* p = nullptr;
+    if (n > 0) CAISSON_CUDA_CHECK(cudaMallocHost(&p, sizeof(T) * n));
+    return p;
+  }
+  template <class T>
+  static void free_pinned(T* p) { if (p) cudaFreeHost(p); }
   template <class T>
   static void to_host(T* host, const T* dev, index_t n) {
     CAISSON_CUDA_CHECK(cudaMemcpy(host, dev, sizeof(T) * n, cudaMemcpyDeviceToHost));

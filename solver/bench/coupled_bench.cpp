@@ -81,6 +81,20 @@ std::string bench_coupled(const CoupledBenchOptions& o) {
     sim.fluid().set_warp_force_sums(true);
   }
 
+  // in-situ output: the fields a Catalyst pipeline asks for most (velocity and pressure), exported to host memory
+  double export_ms = 0;
+  {
+    FieldExport fe;
+    fe.velocity = fe.pressure = true;
+    sim.fluid().export_fields(fe);  // first call allocates
+    sim.fluid().synchronize();
+    constexpr int calls = 3;
+    auto te = Clock::now();
+    for (int k = 0; k < calls; ++k) sim.fluid().export_fields(fe);
+    sim.fluid().synchronize();
+    export_ms = seconds_since(te) / calls * 1e3;
+  }
+
   // a plain fluid step of the same box, lattice, collision and precision (no solids, periodic): the floor
   FluidSetup fs = make_box_setup(L.nx, L.ny, L.nz, {true, true, true}, scene.fluid.lattice);
   fs.tau = L.tau;
@@ -121,6 +135,10 @@ std::string bench_coupled(const CoupledBenchOptions& o) {
   if (plain_atomics_ms > 0)
     fmt::print("  with one atomic add per covered cell and value (no warp sums): {:.3f} ms per step\n",
                plain_atomics_ms);
+  fmt::print("  in-situ export of velocity and pressure ({:.2f} GB{}): {:.2f} ms per call, {:.3f}% of the run at one "
+             "call per 1000 steps (before the pipeline's own time)\n", 32.0 * cells / 1e9,
+             o.backend == Backend::Cuda ? " into pinned host memory" : "", export_ms,
+             100.0 * export_ms / (1000.0 * wall / steps * 1e3));
   fmt::print("  fluid bytes {:.0f} per cell: {:.1f} GB/s, {:.3f} of the copy bandwidth ({:.1f} GB/s)\n", bpc, gbps, frac,
              copy / 1e9);
   fmt::print("  fluid memory {:.2f} GB; projected full C3 (740 x 140 x 870, 1.5e6 steps) at this rate: {:.1f} h\n",
@@ -164,6 +182,8 @@ std::string bench_coupled(const CoupledBenchOptions& o) {
     r.insert("parts", pt);
   }
   if (plain_atomics_ms > 0) r.insert("plain_atomics_step_ms", plain_atomics_ms);
+  r.insert("export_velocity_pressure_ms", export_ms);
+  r.insert("export_share_per_1000_steps", export_ms / (1000.0 * wall / steps * 1e3));
   return json_string(r);
 }
 

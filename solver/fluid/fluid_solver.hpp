@@ -41,6 +41,18 @@ struct SolidForces {  // of the fluid on each solid during the last step (lattic
   std::vector<Vec3> force, torque;
 };
 
+// In-situ output: which fields of the interior cells to export, and the factors from lattice units to SI.
+struct FieldExport {
+  bool velocity = false, density = false, pressure = false;
+  double velocity_scale = 1, density_scale = 1, pressure_scale = 1;  // pressure = (rho - 1) * pressure_scale
+};
+struct ExportedFields {  // host arrays (pinned on CUDA), owned by the solver, valid until the next export
+  size_t cells = 0;                  // interior cells, x fastest (VTK image order)
+  const double* velocity = nullptr;  // 3 per cell, interleaved; null when not asked for
+  const double* density = nullptr;
+  const double* pressure = nullptr;
+};
+
 class FluidSolver {
  public:
   virtual ~FluidSolver() = default;
@@ -70,6 +82,9 @@ class FluidSolver {
   virtual bool coupled() const = 0;
 
   virtual MacroFields macroscopic() const = 0;
+  // Only the fields asked for, computed on the backend and copied once into host memory the solver keeps (pinned on
+  // CUDA): what a Catalyst pipeline reads without a further copy. Nothing is computed or moved for a field not asked.
+  virtual ExportedFields export_fields(const FieldExport& e) const = 0;
   virtual FluidSums sums() const = 0;                  // over all fluid cells
   virtual FluidSums sums(const CellBox& box) const = 0;
   virtual Force3 boundary_force(int slot) const = 0;   // force of the fluid on a boundary slot (lattice)

@@ -157,6 +157,33 @@ class FluidSolverT final : public FluidSolver {
     rho.download(m.rho); ux.download(m.ux); uy.download(m.uy); uz.download(m.uz);
     return m;
   }
+  ExportedFields export_fields(const FieldExport& e) const override {
+    const index_t m = g_.interior_cells();
+    ExportedFields out;
+    out.cells = size_t(m);
+    if (!e.velocity && !e.density && !e.pressure) return out;
+    if (e.velocity) ex_vel_.resize(3 * m);
+    if (e.density) ex_rho_.resize(m);
+    if (e.pressure) ex_p_.resize(m);
+    double* vel = e.velocity ? ex_vel_.data() : nullptr;
+    double* rho = e.density ? ex_rho_.data() : nullptr;
+    double* p = e.pressure ? ex_p_.data() : nullptr;
+    Exec::for_each(m, ExportFields<L, T>{view(), vel, rho, p, e.velocity_scale, e.density_scale, e.pressure_scale});
+    if constexpr (Exec::backend == Backend::Cpu) {  // the backend's memory is the host's: no copy
+      out.velocity = vel, out.density = rho, out.pressure = p;
+    } else {
+      auto copy = [&](const Buffer<double, Exec>& d, PinnedBuffer<double, Exec>& h, bool on) -> const double* {
+        if (!on) return nullptr;
+        h.resize(d.size());
+        Exec::to_host(h.data(), d.data(), d.size());
+        return h.data();
+      };
+      out.velocity = copy(ex_vel_, pin_vel_, e.velocity);
+      out.density = copy(ex_rho_, pin_rho_, e.density);
+      out.pressure = copy(ex_p_, pin_p_, e.pressure);
+    }
+    return out;
+  }
   FluidSums sums() const override { return sums(CellBox{0, 0, 0, g_.nx, g_.ny, g_.nz}); }
   FluidSums sums(const CellBox& box) const override {
     return Exec::template reduce<FluidSums>(box.count(), SumRegion<L, T>{view(), box});
@@ -202,7 +229,8 @@ class FluidSolverT final : public FluidSolver {
   double bytes_per_cell_step() const override { return 2.0 * L::Q * sizeof(T) + 1.0; }
   size_t device_bytes() const override {
     return sizeof(T) * f_.size() + flags_.size() + sizeof(HaloCopy) * (fill_.size() + give_back_.size()) +
-           sizeof(int) * (cell_count_.size() + cell_id_.size()) + sizeof(float) * cell_eps_.size();
+           sizeof(int) * (cell_count_.size() + cell_id_.size()) + sizeof(float) * cell_eps_.size() +
+           sizeof(double) * (ex_vel_.size() + ex_rho_.size() + ex_p_.size());
   }
 
  private:
@@ -332,6 +360,9 @@ class FluidSolverT final : public FluidSolver {
   Buffer<double, Exec> sr_, soff_, solid_force_;
   SolidArrays solids_;
   double rmax_ = 0;       // largest sphere radius of the mapping (lattice units)
+  // export_fields: the fields on the backend and their host copies (allocated on the first export that asks)
+  mutable Buffer<double, Exec> ex_vel_, ex_rho_, ex_p_;
+  mutable PinnedBuffer<double, Exec> pin_vel_, pin_rho_, pin_p_;
   bool warp_sums_ = true;
   bool map_per_cell_ = [] { const char* e = std::getenv("CAISSON_MAP_PER_CELL"); return e && e[0] == '1'; }();
   const double* source_r_ = nullptr;  // SolidSource: the radius array prepare_spheres last read

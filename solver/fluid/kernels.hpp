@@ -283,6 +283,35 @@ struct Macroscopic {
   }
 };
 
+// The fields an in-situ pipeline asked for, over the interior cells in VTK's image order (x fastest), scaled to SI:
+// velocity interleaved (3 per cell), density, pressure (rho - 1) ps; cells that are not fluid as Macroscopic gives
+// them (rho = 1, u = 0). A null pointer skips its field.
+template <class L, class T>
+struct ExportFields {
+  using R = typename Arith<T>::type;
+  FluidView<L, T> v;
+  double* vel;
+  double* rho;
+  double* p;
+  double us, rs, ps;
+  CAISSON_HD void operator()(index_t k) const {
+    const BlockGeometry& g = v.g;
+    const int x = int(k % g.nx), y = int((k / g.nx) % g.ny), z = int(k / (index_t(g.nx) * g.ny));
+    const index_t i = g.index(x, y, z);
+    double r = 1, a = 0, b = 0, c = 0;
+    if (v.is_fluid(i)) {
+      R fq[L::Q];
+      v.load(i, fq);
+      R rr, aa, bb, cc;
+      moments<L, R>(fq, v.fx, v.fy, v.fz, rr, aa, bb, cc);
+      r = rr, a = aa, b = bb, c = cc;
+    }
+    if (vel) vel[3 * k] = a * us, vel[3 * k + 1] = b * us, vel[3 * k + 2] = c * us;
+    if (rho) rho[k] = r * rs;
+    if (p) p[k] = (r - 1.0) * ps;
+  }
+};
+
 // Sums over fluid cells for monitors: mass, momentum, kinetic energy, and the largest speed.
 struct FluidSums {
   double mass = 0, mx = 0, my = 0, mz = 0, kinetic = 0, max_speed = 0, cells = 0;
