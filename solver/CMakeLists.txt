@@ -23,6 +23,7 @@ add_library(caisson_solver
   validate/coupling_cases.cpp
   validate/reference.cpp
   validate/darcy.cpp
+  validate/bed_field.cpp
   validate/bucket_cases.cpp
   coupling/coupled.cpp
   bench/lbm_bench.cpp

@@ -45,6 +45,8 @@ void validate(const DarcyGeometry& g, double k, double mu, double u, const Darcy
   if (g.wall_tip_m < 0 || g.wall_tip_m > g.height_m)
     bad(fmt::format("wall_tip_m = {} is outside the domain [0, {}]", g.wall_tip_m, g.height_m));
   if (!(k > 0) || !std::isfinite(k)) bad(fmt::format("permeability = {} m^2 must be positive and finite", k));
+  if (std::isinf(o.top_right_pressure_Pa))
+    bad(fmt::format("top_right_pressure_Pa = {} must be finite (or NaN: the suction flux)", o.top_right_pressure_Pa));
   if (!(mu > 0) || !std::isfinite(mu)) bad(fmt::format("viscosity = {} Pa s must be positive and finite", mu));
   if (!(o.clear_permeability_factor > 0) || !std::isfinite(o.clear_permeability_factor))
     bad(fmt::format("clear_permeability_factor = {} must be positive and finite", o.clear_permeability_factor));
@@ -59,8 +61,8 @@ void validate(const DarcyGeometry& g, double k, double mu, double u, const Darcy
 
 }  // namespace
 
-DarcyResult solve_darcy(const DarcyGeometry& g, double k, double mu, double u_s, const DarcyOptions& o) {
-  validate(g, k, mu, u_s, o);
+DarcyGrid darcy_grid(const DarcyGeometry& g, const DarcyOptions& o) {
+  validate(g, 1.0, 1.0, 0.0, o);
   int nx = o.nx, nz = o.nz;
   if (nx == 0) {
     const double fx = std::round(g.width_m / o.cell_m), fz = std::round(g.height_m / o.cell_m);
@@ -72,27 +74,41 @@ DarcyResult solve_darcy(const DarcyGeometry& g, double k, double mu, double u_s,
     nz = static_cast<int>(fz);
   }
   if (static_cast<double>(nx) * nz > 5e7) bad(fmt::format("grid of {} x {} cells is too large (over 5e7)", nx, nz));
+  DarcyGrid grid;
+  grid.nx = nx;
+  grid.nz = nz;
+  grid.dx_m = g.width_m / nx;
+  grid.dz_m = g.height_m / nz;
+  return grid;
+}
 
-  const double dx = g.width_m / nx, dz = g.height_m / nz;
-  const double k_clear = k * o.clear_permeability_factor;
+bool DarcyGrid::wall(const DarcyGeometry& g, int i, int j) const {
+  const double x = xc(i), z = zc(j);
+  return x >= g.wall_x0_m && x <= g.wall_x1_m && z >= g.wall_tip_m;
+}
+
+namespace {
+
+// The solver behind both entry points: `perm` holds the permeability of every cell of the grid (wall cells unused).
+DarcyResult solve_on_grid(const DarcyGeometry& g, const DarcyGrid& grid, const std::vector<double>& perm, double mu,
+                          double u_s, const DarcyOptions& o) {
+  const int nx = grid.nx, nz = grid.nz;
+  const double dx = grid.dx_m, dz = grid.dz_m;
   const std::int64_t ncell = static_cast<std::int64_t>(nx) * nz;
-  auto xc = [&](int i) { return (i + 0.5) * dx; };
-  auto zc = [&](int j) { return (j + 0.5) * dz; };
+  auto xc = [&](int i) { return grid.xc(i); };
   auto id = [&](int i, int j) { return static_cast<std::int64_t>(j) * nx + i; };
 
   // Classification by cell centre; unknown number per fluid cell (-1 for wall cells).
-  std::vector<double> perm(ncell);
   std::vector<int> unknown(ncell, -1);
   int n = 0;
   for (int j = 0; j < nz; ++j)
-    for (int i = 0; i < nx; ++i) {
-      const bool wall = xc(i) >= g.wall_x0_m && xc(i) <= g.wall_x1_m && zc(j) >= g.wall_tip_m;
-      perm[id(i, j)] = zc(j) < g.bed_top_m ? k : k_clear;
-      if (!wall) unknown[id(i, j)] = n++;
-    }
+    for (int i = 0; i < nx; ++i)
+      if (!grid.wall(g, i, j)) unknown[id(i, j)] = n++;
   if (n == 0) bad("the wall covers every cell");
+  const bool pressure_right = std::isfinite(o.top_right_pressure_Pa);
+  const double p_right_face = pressure_right ? o.top_right_pressure_Pa : 0.0;
 
-  // Boundary faces. top_kind: 0 no flux, 1 p = 0, 2 suction.
+  // Boundary faces. top_kind: 0 no flux, 1 p = 0, 2 suction (or p = top_right_pressure_Pa).
   auto top_kind = [&](int i) { return xc(i) < g.wall_x0_m ? 1 : (xc(i) > g.wall_x1_m ? 2 : 0); };
   auto t_top = [&](int i) { return dx * perm[id(i, nz - 1)] / (mu * 0.5 * dz); };
   auto t_bottom = [&](int i) { return dx * perm[id(i, 0)] / (mu * 0.5 * dz); };
@@ -109,7 +125,7 @@ DarcyResult solve_darcy(const DarcyGeometry& g, double k, double mu, double u_s,
       }
     };
     for (int i = 0; i < nx; ++i) {
-      if (top_kind(i) == 1) push(i, nz - 1);
+      if (top_kind(i) == 1 || (pressure_right && top_kind(i) == 2)) push(i, nz - 1);
       if (o.bottom_pressure) push(i, 0);
     }
     if (stack.empty()) bad("no pressure (p = 0) boundary face: the wall covers the whole top left of it");
@@ -138,7 +154,8 @@ DarcyResult solve_darcy(const DarcyGeometry& g, double k, double mu, double u_s,
   };
   struct Face {
     int u;
-    double t;
+    double t, p;   // transmissibility to the face, the face's pressure
+    bool right;    // a top face right of the wall (top_right_pressure_Pa)
   };
   std::vector<Link> links;
   std::vector<Face> dirichlet;
@@ -158,13 +175,16 @@ DarcyResult solve_darcy(const DarcyGeometry& g, double k, double mu, double u_s,
       if (j + 1 < nz) link(i, j + 1, dx, dz);
       if (j == nz - 1) {
         const int kind = top_kind(i);
-        if (kind == 1) dirichlet.push_back({u, t_top(i)});
-        if (kind == 2) {
+        if (kind == 1) dirichlet.push_back({u, t_top(i), 0.0, false});
+        if (kind == 2 && pressure_right) {
+          dirichlet.push_back({u, t_top(i), p_right_face, true});
+          b[u] += t_top(i) * p_right_face;
+        } else if (kind == 2) {
           b[u] -= u_s * dx;
           outflow += u_s * dx;
         }
       }
-      if (j == 0 && o.bottom_pressure) dirichlet.push_back({u, t_bottom(i)});
+      if (j == 0 && o.bottom_pressure) dirichlet.push_back({u, t_bottom(i), 0.0, false});
     }
   Eigen::SparseMatrix<double> A(n, n);
   {
@@ -199,7 +219,7 @@ DarcyResult solve_darcy(const DarcyGeometry& g, double k, double mu, double u_s,
       acc[l.u] -= f;
       acc[l.v] += f;
     }
-    for (const Face& f : dirichlet) acc[f.u] -= static_cast<long double>(f.t) * pl[f.u];
+    for (const Face& f : dirichlet) acc[f.u] -= static_cast<long double>(f.t) * pl[f.u];   // (b holds t p_face)
     long double norm2 = 0;
     for (int q = 0; q < n; ++q) {
       res[q] = static_cast<double>(acc[q]);
@@ -235,9 +255,14 @@ DarcyResult solve_darcy(const DarcyGeometry& g, double k, double mu, double u_s,
   r.pressure.assign(ncell, nan);
   for (std::int64_t c = 0; c < ncell; ++c)
     if (unknown[c] >= 0) r.pressure[c] = static_cast<double>(pl[unknown[c]]);
-  long double inflow = 0;
-  for (const Face& f : dirichlet) inflow += static_cast<long double>(f.t) * (0.0L - pl[f.u]);
+  long double inflow = 0, out_right = 0;
+  for (const Face& f : dirichlet) {
+    const long double q = static_cast<long double>(f.t) * (static_cast<long double>(f.p) - pl[f.u]);
+    if (f.right) out_right -= q;
+    else inflow += q;
+  }
   r.inflow_m2_s = static_cast<double>(inflow);
+  if (pressure_right) r.outflow_m2_s = static_cast<double>(out_right);
 
   // The monitor row and the fluid cells next to the wall in it.
   int row = static_cast<int>(std::floor(o.monitor_height_fraction * g.height_m / dz));
@@ -252,6 +277,34 @@ DarcyResult solve_darcy(const DarcyGeometry& g, double k, double mu, double u_s,
   r.p_right_Pa = r.right_column >= 0 ? r.pressure[id(r.right_column, row)] : nan;
   r.dP_Pa = r.p_left_Pa - r.p_right_Pa;
   return r;
+}
+
+}  // namespace
+
+DarcyResult solve_darcy(const DarcyGeometry& g, double k, double mu, double u_s, const DarcyOptions& o) {
+  validate(g, k, mu, u_s, o);
+  const DarcyGrid grid = darcy_grid(g, o);
+  const double k_clear = k * o.clear_permeability_factor;
+  std::vector<double> perm(static_cast<std::size_t>(grid.nx) * grid.nz);
+  for (int j = 0; j < grid.nz; ++j)
+    for (int i = 0; i < grid.nx; ++i) perm[static_cast<std::size_t>(j) * grid.nx + i] = grid.zc(j) < g.bed_top_m ? k : k_clear;
+  return solve_on_grid(g, grid, perm, mu, u_s, o);
+}
+
+DarcyResult solve_darcy_field(const DarcyGeometry& g, const std::vector<double>& permeability_m2, double mu,
+                              double u_s, const DarcyOptions& o) {
+  validate(g, 1.0, mu, u_s, o);
+  const DarcyGrid grid = darcy_grid(g, o);
+  if (permeability_m2.size() != static_cast<std::size_t>(grid.nx) * grid.nz)
+    bad(fmt::format("permeability field of {} values for a grid of {} x {} cells", permeability_m2.size(), grid.nx,
+                    grid.nz));
+  for (int j = 0; j < grid.nz; ++j)
+    for (int i = 0; i < grid.nx; ++i) {
+      const double k = permeability_m2[static_cast<std::size_t>(j) * grid.nx + i];
+      if (!grid.wall(g, i, j) && (!(k > 0) || !std::isfinite(k)))
+        bad(fmt::format("permeability = {} m^2 in cell ({}, {}) must be positive and finite", k, i, j));
+    }
+  return solve_on_grid(g, grid, permeability_m2, mu, u_s, o);
 }
 
 double darcy_geometric_factor(const DarcyGeometry& g, const DarcyOptions& o) {

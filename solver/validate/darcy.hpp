@@ -24,6 +24,7 @@
 //
 // Everything is per unit depth in y: fluxes in m^2/s. dP is linear in u_s and in mu/k, so the LBM comparison can
 // use the geometric factor dP k / (mu u_s) (a length, m) from darcy_geometric_factor().
+#include <limits>
 #include <vector>
 
 namespace caisson {
@@ -41,7 +42,20 @@ struct DarcyOptions {
   double clear_permeability_factor = 1e4;   // k_clear / k for the fluid above the bed
   double monitor_height_fraction = 0.95;    // dP is sampled in the row whose cells contain z = this * H
   bool bottom_pressure = false;             // also p = 0 on the whole bottom face (1-D checks)
+  // NaN: the top faces right of the wall carry the suction flux u_s. A number: they hold this pressure instead
+  // (Dirichlet; parallel-conductance checks), and outflow_m2_s is the flux that leaves through them.
+  double top_right_pressure_Pa = std::numeric_limits<double>::quiet_NaN();
 };
+
+// The grid solve_darcy uses for a geometry and options (cell (i, j): x column i, z row j, index j * nx + i).
+struct DarcyGrid {
+  int nx = 0, nz = 0;
+  double dx_m = 0, dz_m = 0;
+  double xc(int i) const { return (i + 0.5) * dx_m; }
+  double zc(int j) const { return (j + 0.5) * dz_m; }
+  bool wall(const DarcyGeometry& g, int i, int j) const;   // the cell's centre lies in the closed wall box
+};
+DarcyGrid darcy_grid(const DarcyGeometry& g, const DarcyOptions& o);
 
 struct DarcyResult {
   // dP = p_left - p_right in the monitor row, in the fluid cells adjacent to the wall on both sides (the last
@@ -62,6 +76,13 @@ struct DarcyResult {
 // cells, and a configuration whose fluid is not all connected to a pressure boundary (the system is singular).
 DarcyResult solve_darcy(const DarcyGeometry& g, double permeability_m2, double viscosity_Pa_s, double suction_m_s,
                         const DarcyOptions& o);
+
+// The same with a permeability per cell (the heterogeneous oracle): permeability_m2[j * nx + i] on the grid of
+// darcy_grid(g, o), wall cells ignored; g.bed_top_m and o.clear_permeability_factor are not used (the field carries
+// the clear fluid too). The homogeneous solve_darcy is this with k below bed_top and k * factor above, bit for bit.
+// Throws InputError for a field of the wrong size or a fluid cell whose permeability is not positive and finite.
+DarcyResult solve_darcy_field(const DarcyGeometry& g, const std::vector<double>& permeability_m2,
+                              double viscosity_Pa_s, double suction_m_s, const DarcyOptions& o);
 
 // The geometric factor dP k / (mu u_s) in m (solve_darcy with k = mu = u_s = 1); throws InputError when dP is
 // undefined (no fluid cell on one side of the wall).
