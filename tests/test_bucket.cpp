@@ -149,15 +149,17 @@ TEST(FreeWall, StaysPutOnTheGrainsWithoutForce) {
   EXPECT_LT(worst, 0.01 * 3e-3);
 }
 
-// The quasi-static oracle: fixed grains at low suction against Darcy with the fixed-bed permeability (15%), dP
-// linear in the suction (5%), inflow = outflow once steady (1e-3). At 2.2 cells per D_max here; 4.4 in the long
-// suite (test_bucket_long).
+// The quasi-static oracle: fixed grains at low suction against Darcy with the bed's permeability field (the bed's
+// own porosity per cell, Kozeny-Carman from the fixed-bed permeability at the same dx, tau and coupling) (15%), dP
+// linear in the suction (5%), inflow = outflow once steady (1e-3). At 2.2 cells per D_max here (the 4.4-cell run
+// is `caisson validate bucket-darcy --knob diameter_cells=4.4`, docs/VALIDATION.md).
 TEST(BucketDarcy, CoarseAgainstDarcyLinearAndBalanced) {
   ValidateOptions o;
   o.quick = true;
   o.knobs["diameter_cells"] = 2.2;
   const ValidationResult r = find_validation_case("bucket-darcy")->run(o);
   for (auto& [k, v] : r.metrics) std::printf("  %s = %.6g\n", k.c_str(), v);
+  for (auto& [k, v] : r.reference) std::printf("  %s = %.6g\n", k.c_str(), v);
   std::printf("  dP Darcy = %.6g Pa, rel error %.4g (tolerance %.2g)\n", r.reference.at("dP_darcy_Pa"), r.rel_error,
               r.tolerance);
   EXPECT_LE(r.rel_error, 0.15);
