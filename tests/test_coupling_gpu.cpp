@@ -107,3 +107,23 @@ TEST(CouplingGpu, BucketSceneMonitorsMatchCpu) {
   EXPECT_LT(rel(a.mean_particle_speed_m_s, b.mean_particle_speed_m_s), 1e-6);
   EXPECT_LT(rel(a.mean_contact_force_N, b.mean_contact_force_N), 1e-6);
 }
+
+// Issue 5's oracle at two resolutions that resolve the loose band along the wall: the bucket's dP at low suction within
+// 15% of the Darcy solution with the bed's own permeability field, dP linear in the suction and the mass balanced
+// (the fixed bed that gives the permeability settles and runs on the CPU, so the oracle is the same on every run).
+class BucketDarcyGpu : public ::testing::TestWithParam<double> {};
+TEST_P(BucketDarcyGpu, AgreesWithTheFieldOracle) {
+  ValidateOptions o;
+  o.backend = Backend::Cuda;
+  o.precision = Precision::Double;
+  o.knobs["diameter_cells"] = GetParam();
+  const ValidationResult r = find_validation_case("bucket-darcy")->run(o);
+  std::printf("  %.1f cells: dP %.6g Pa, Darcy %.6g Pa, rel error %.4g; linearity %.3g, mass balance %.3g\n", GetParam(),
+              r.metrics.at("dP_Pa_u1"), r.reference.at("dP_darcy_Pa"), r.rel_error, r.metrics.at("linearity"),
+              r.metrics.at("mass_balance"));
+  EXPECT_LE(r.rel_error, 0.15);
+  EXPECT_LE(r.metrics.at("linearity"), 0.05);
+  EXPECT_LE(r.metrics.at("mass_balance"), 1e-3);
+  EXPECT_TRUE(r.passed);
+}
+INSTANTIATE_TEST_SUITE_P(Resolutions, BucketDarcyGpu, ::testing::Values(4.4, 8.8));
