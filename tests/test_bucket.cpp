@@ -155,7 +155,7 @@ TEST(FreeWall, StaysPutOnTheGrainsWithoutForce) {
 // is `caisson validate bucket-darcy --knob diameter_cells=4.4`, docs/VALIDATION.md).
 // At 2.2 cells per grain the loose band next to the wall (porosity 0.65 within half a diameter) is one lattice cell
 // wide and the coupled bed cannot carry its permeability: the Darcy oracle with the bed's permeability field is met at
-// 4.4 and 8.8 cells (test_coupling_gpu: BucketDarcyGpu), not here (docs/VALIDATION.md). CI checks the rest of the case
+// 4.4 and 6.6 cells (test_coupling_gpu: BucketDarcyGpu), not here (docs/VALIDATION.md). CI checks the rest of the case
 // on the coarse grid: dP linear in the suction velocity and the mass balance, and that the oracle was computed.
 TEST(BucketDarcy, CoarseLinearAndBalanced) {
   ValidateOptions o;
@@ -164,7 +164,7 @@ TEST(BucketDarcy, CoarseLinearAndBalanced) {
   const ValidationResult r = find_validation_case("bucket-darcy")->run(o);
   for (auto& [k, v] : r.metrics) std::printf("  %s = %.6g\n", k.c_str(), v);
   for (auto& [k, v] : r.reference) std::printf("  %s = %.6g\n", k.c_str(), v);
-  std::printf("  dP Darcy = %.6g Pa, rel error %.4g (the 15%% check is made at 4.4 and 8.8 cells)\n",
+  std::printf("  dP Darcy = %.6g Pa, rel error %.4g (the 15%% check is made at 4.4 and 6.6 cells)\n",
               r.reference.at("dP_darcy_Pa"), r.rel_error);
   EXPECT_GT(r.reference.at("dP_darcy_Pa"), 0.0);
   EXPECT_LE(r.metrics.at("linearity"), 0.05);

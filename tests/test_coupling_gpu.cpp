@@ -126,4 +126,4 @@ TEST_P(BucketDarcyGpu, AgreesWithTheFieldOracle) {
   EXPECT_LE(r.metrics.at("mass_balance"), 1e-3);
   EXPECT_TRUE(r.passed);
 }
-INSTANTIATE_TEST_SUITE_P(Resolutions, BucketDarcyGpu, ::testing::Values(4.4, 8.8));
+INSTANTIATE_TEST_SUITE_P(Resolutions, BucketDarcyGpu, ::testing::Values(4.4, 6.6));

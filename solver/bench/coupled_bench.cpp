@@ -67,20 +67,7 @@ std::string bench_coupled(const CoupledBenchOptions& o) {
     prof = cs->profile();
   }
   auto ms = [&](double s) { return prof.steps > 0 ? s / prof.steps * 1e3 : 0.0; };
-  // GPU: the force sums with one atomic per cell and value instead of summing over the warp's lanes first
-  double plain_atomics_ms = 0;
-  if (cs && o.backend == Backend::Cuda) {
-    sim.fluid().set_warp_force_sums(false);
-    sim.run(2);
-    sim.fluid().synchronize();
-    const long long n = std::max<long long>(4, steps / 2);
-    auto ta = Clock::now();
-    sim.run(n);
-    sim.fluid().synchronize();
-    plain_atomics_ms = seconds_since(ta) / n * 1e3;
-    sim.fluid().set_warp_force_sums(true);
-  }
-
+  const double dev_bytes = double(sim.fluid().device_bytes());  // the run's memory (before the export's buffers)
   // in-situ output: the fields a Catalyst pipeline asks for most (velocity and pressure), exported to host memory
   double export_ms = 0;
   {
@@ -101,7 +88,7 @@ std::string bench_coupled(const CoupledBenchOptions& o) {
   fs.collision = scene.fluid.collision;
   fs.les = scene.fluid.les;
   fs.initial_velocity = {0.005, 0.0, 0.0};
-  double plain_mlups = 0, bpc = 0, dev_bytes = double(sim.fluid().device_bytes());
+  double plain_mlups = 0, bpc = 0;
   {
     auto plain = FluidSolver::create(fs, o.backend, o.precision);
     plain->run(2);
@@ -132,9 +119,6 @@ std::string bench_coupled(const CoupledBenchOptions& o) {
                prof.steps, prof_step_ms, ms(prof.map), ms(prof.fluid), ms(prof.forces), ms(prof.dem),
                prof_step_ms - ms(prof.map) - ms(prof.fluid) - ms(prof.forces) - ms(prof.dem),
                cs->on_backend() ? "yes" : "no");
-  if (plain_atomics_ms > 0)
-    fmt::print("  with one atomic add per covered cell and value (no warp sums): {:.3f} ms per step\n",
-               plain_atomics_ms);
   fmt::print("  in-situ export of velocity and pressure ({:.2f} GB{}): {:.2f} ms per call, {:.3f}% of the run at one "
              "call per 1000 steps (before the pipeline's own time)\n", 32.0 * cells / 1e9,
              o.backend == Backend::Cuda ? " into pinned host memory" : "", export_ms,
@@ -181,7 +165,6 @@ std::string bench_coupled(const CoupledBenchOptions& o) {
     pt.insert("on_backend", cs->on_backend());
     r.insert("parts", pt);
   }
-  if (plain_atomics_ms > 0) r.insert("plain_atomics_step_ms", plain_atomics_ms);
   r.insert("export_velocity_pressure_ms", export_ms);
   r.insert("export_share_per_1000_steps", export_ms / (1000.0 * wall / steps * 1e3));
   return json_string(r);

@@ -11,8 +11,7 @@
 //                    and the momentum each solid takes from the cell is added to its force and torque.
 // Slots are sorted by solid id in the collision, so that the sums do not depend on the order in which the
 // mapping threads wrote them: the CPU and GPU backends give the same numbers.
-// The force and torque sums: on the GPU atomics (their order varies from run to run), first summed over the lanes
-// of a warp that add to the same solid; on the CPU each OpenMP
+// The force and torque sums: on the GPU atomics (their order varies from run to run); on the CPU each OpenMP
 // thread adds into its own slice of the sums, in the order of its cells (a static schedule), and the slices are
 // added in thread order after the step: the same numbers in every run with the same number of threads, which a
 // restarted run needs to continue bit for bit.
@@ -21,10 +20,6 @@
 #include <omp.h>
 #endif
 #include "backend/hd.hpp"
-#if defined(__CUDACC__)
-#include <cooperative_groups.h>
-#include <cooperative_groups/reduce.h>
-#endif
 #include "core/vec3.hpp"
 #include "coupling/options.hpp"
 #include "coupling/overlap.hpp"
@@ -60,7 +55,6 @@ struct SolidArrays {
   SolidBox box[kMaxSolidBoxes];
   double* force = nullptr;         // 6 per solid: force x, y, z, torque x, y, z (lattice units)
   index_t force_slice = 0;         // CPU: doubles per thread slice of force (6 per solid); 0: atomics (GPU)
-  int warp_sums = 1;               // GPU: lanes adding to the same solid sum first (add_solid_force); 0: one atomic each
   int nx = 0, ny = 0, nz = 0;      // block size (wrap of periodic axes)
   int periodic[3] = {0, 0, 0};
 };
@@ -239,39 +233,6 @@ CAISSON_HD CAISSON_FORCEINLINE void sort_slot_pair(int* id, R* e, int a, int b) 
   }
 }
 
-// The force and torque a cell gives to solid `sid`, added to its six sums with atomics. On the GPU (warp_sums) the
-// lanes of a warp that add to the same solid (neighbouring cells of one sphere, or of the wall box: thousands of cells
-// per solid) first sum among themselves and one lane adds the group's total, instead of every lane adding to the
-// same six addresses one after the other.
-CAISSON_HD CAISSON_FORCEINLINE void add_solid_force(double* out, int sid, bool torque, bool warp_sums, double fx,
-                                                    double fy, double fz, double tx, double ty, double tz) {
-#if defined(__CUDA_ARCH__)
-  if (warp_sums) {
-    namespace cg = cooperative_groups;
-    const cg::coalesced_group active = cg::coalesced_threads();
-    const cg::coalesced_group same = cg::labeled_partition(active, sid);
-    const double v[6] = {fx, fy, fz, tx, ty, tz};
-    double sum[6];
-CAISSON_UNROLL
-    for (int k = 0; k < 6; ++k) sum[k] = cg::reduce(same, v[k], cg::plus<double>());
-    if (same.thread_rank() == 0) {
-      for (int k = 0; k < (torque ? 6 : 3); ++k) atomicAdd(out + k, sum[k]);
-    }
-    return;
-  }
-#else
-  (void)sid, (void)warp_sums;
-#endif
-  atomic_add(out + 0, fx);
-  atomic_add(out + 1, fy);
-  atomic_add(out + 2, fz);
-  if (torque) {
-    atomic_add(out + 3, tx);
-    atomic_add(out + 4, ty);
-    atomic_add(out + 5, tz);
-  }
-}
-
 // The fluid step with the coupling: StreamCollide where no solid covers the cell.
 template <class L, class T, bool LES, bool FORCE>
 struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
@@ -283,6 +244,10 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   int weighting;  // PsmWeighting
   int op;         // SolidOperator
 
+  // The collision of a covered cell, pair of directions by pair: each pair's populations are collided, relaxed by the
+  // fluid share and given every solid's term at once, so that no second copy of the populations is kept (the copy
+  // doubled the registers of the D3Q27 kernel, 174 instead of about 100, and the GPU ran a quarter of the threads).
+  // The arithmetic is the slot-by-slot form's, operation for operation (the same numbers on the CPU).
   CAISSON_HD void operator()(index_t i) const {
     static_assert(kCellSolidSlots == 4, "the sorting network below is for four slots");
     constexpr int Q = L::Q;
@@ -315,99 +280,136 @@ CAISSON_UNROLL
       for (int k = 0; k < kCellSolidSlots; ++k) B[k] /= Bsum;
       Bsum = R(1);
     }
-    R f0[Q];
-CAISSON_UNROLL
-    for (int q = 0; q < Q; ++q) f0[q] = fq[q];
-    // The fluid velocity with the half shift of the force that acts here, (1 - B) F.
+    // The moments with the half shift of the force that acts here, (1 - B) F; the collision's rates.
     const R fluid = R(1) - Bsum;
-    R rho, ux, uy, uz;
-    moments<L, R>(f0, FORCE ? fluid * p.fx : R(0), FORCE ? fluid * p.fy : R(0), FORCE ? fluid * p.fz : R(0), rho, ux,
-                  uy, uz);
-    collide_trt<L, R, LES, FORCE>(fq, p, fluid);
-CAISSON_UNROLL
-    for (int q = 0; q < Q; ++q) fq[q] = f0[q] + fluid * (fq[q] - f0[q]);
+    const TrtState<R> st = trt_state<L, R, LES, FORCE>(fq, p, fluid);
+    const R rho = st.rho, ux = st.ux, uy = st.uy, uz = st.uz, drho = st.drho, usq = st.usq;
 
     int x, y, z;
     g.coords(i, x, y, z);
     const double xc = x + 0.5, yc = y + 0.5, zc = z + 0.5;
-    const R drho = rho - R(1);
-    const R usq = ux * ux + uy * uy + uz * uz;
+    // Velocity of each solid at the cell centre, U + Omega x r (r by minimum image along periodic axes).
+    R vx[kCellSolidSlots], vy[kCellSolidSlots], vz[kCellSolidSlots], vsq[kCellSolidSlots];
+    R Fx[kCellSolidSlots], Fy[kCellSolidSlots], Fz[kCellSolidSlots];  // momentum the cell gives to each solid
+CAISSON_UNROLL
+    for (int k = 0; k < kCellSolidSlots; ++k) {
+      vx[k] = vy[k] = vz[k] = R(0);
+      Fx[k] = Fy[k] = Fz[k] = R(0);
+      if (k < nc) {
+        const int sid = id[k];
+        if (sid < s.nspheres) {
+          double rx, ry, rz;
+          lever(sid, xc, yc, zc, rx, ry, rz);
+          const Vec3 vp = s.v[sid], wp = s.w[sid];
+          vx[k] = R(vp.x + wp.y * rz - wp.z * ry);
+          vy[k] = R(vp.y + wp.z * rx - wp.x * rz);
+          vz[k] = R(vp.z + wp.x * ry - wp.y * rx);
+        } else {
+          const SolidBox& bx = s.box[sid - s.nspheres];
+          vx[k] = R(bx.v[0]); vy[k] = R(bx.v[1]); vz[k] = R(bx.v[2]);
+        }
+      }
+      vsq[k] = vx[k] * vx[k] + vy[k] * vy[k] + vz[k] * vz[k];
+    }
     const R relax = R(1) + R(-1) / p.tau;  // 1 - 1/tau
+    {  // the rest population
+      const R f0 = fq[0];
+      const R t = f0 + trt_rest<L, R, FORCE>(f0, st);
+      R out = f0 + fluid * (t - f0);
+      const R w0 = R(L::w(0));
+      const R eq_f = w0 * (drho - R(1.5) * rho * usq);
+CAISSON_UNROLL
+      for (int k = 0; k < kCellSolidSlots; ++k) {
+        if (k < nc) {
+          const R eq_s = w0 * (drho - R(1.5) * rho * vsq[k]);
+          const R cs = op == int(SolidOperator::Superposition)     ? eq_s - f0 + relax * (f0 - eq_f)
+                       : op == int(SolidOperator::NobleTorczynski) ? eq_s - eq_f
+                                                                   : R(0);
+          out += B[k] * cs;
+        }
+      }
+      fq[0] = out;
+    }
+CAISSON_UNROLL
+    for (int q = 1; q < Q; q += 2) {
+      const int qb = q + 1;
+      const R f0q = fq[q], f0b = fq[qb];
+      R sym, anti;
+      trt_pair<L, R, FORCE>(q, f0q, f0b, st, sym, anti);
+      const R tq = f0q + (sym + anti), tb = f0b + (sym - anti);
+      R oq = f0q + fluid * (tq - f0q), ob = f0b + fluid * (tb - f0b);
+      const R w = R(L::w(q));
+      const R cx = R(L::cx(q)), cy = R(L::cy(q)), cz = R(L::cz(q));
+      const R cu = cx * ux + cy * uy + cz * uz;
+      // Equilibria along q and its opposite, of each solid's and of the fluid's velocity (shifted storage).
+      const R fs = w * (drho + rho * (R(4.5) * cu * cu - R(1.5) * usq)), fa = w * rho * R(3) * cu;
+CAISSON_UNROLL
+      for (int k = 0; k < kCellSolidSlots; ++k) {
+        if (k < nc) {
+          const R cv = cx * vx[k] + cy * vy[k] + cz * vz[k];
+          const R es = w * (drho + rho * (R(4.5) * cv * cv - R(1.5) * vsq[k])), ea = w * rho * R(3) * cv;
+          R cq, cqb;
+          if (op == int(SolidOperator::Superposition)) {
+            cq = (es + ea) - f0q + relax * (f0q - (fs + fa));
+            cqb = (es - ea) - f0b + relax * (f0b - (fs - fa));
+          } else if (op == int(SolidOperator::NobleTorczynski)) {
+            cq = f0b - f0q + (es + ea) - (fs - fa);
+            cqb = f0q - f0b + (es - ea) - (fs + fa);
+          } else {
+            cq = f0b - f0q + R(2) * ea;
+            cqb = f0q - f0b - R(2) * ea;
+          }
+          oq += B[k] * cq;
+          ob += B[k] * cqb;
+          const R d = B[k] * (cq - cqb);  // momentum along c_q given to the fluid
+          Fx[k] -= d * cx; Fy[k] -= d * cy; Fz[k] -= d * cz;
+        }
+      }
+      fq[q] = oq;
+      fq[qb] = ob;
+    }
+    store_populations<L, T, R>(f, g, n, i, odd, fq);
+
 CAISSON_UNROLL
     for (int k = 0; k < kCellSolidSlots; ++k) {
       if (k >= nc) break;
       const int sid = id[k];
-      const R Bk = B[k];
-      // Velocity of the solid at the cell centre, U + Omega x r (r by minimum image along periodic axes).
+      const bool sphere = sid < s.nspheres;
       double rx = 0, ry = 0, rz = 0;
-      R vx, vy, vz;
-      if (sid < s.nspheres) {
-        const Vec3 xp = s.x[sid], vp = s.v[sid], wp = s.w[sid];
-        rx = min_image(xc - xp.x, s.nx, s.periodic[0]);
-        ry = min_image(yc - xp.y, s.ny, s.periodic[1]);
-        rz = min_image(zc - xp.z, s.nz, s.periodic[2]);
-        vx = R(vp.x + wp.y * rz - wp.z * ry);
-        vy = R(vp.y + wp.z * rx - wp.x * rz);
-        vz = R(vp.z + wp.x * ry - wp.y * rx);
-      } else {
-        const SolidBox& bx = s.box[sid - s.nspheres];
-        vx = R(bx.v[0]); vy = R(bx.v[1]); vz = R(bx.v[2]);
-      }
-      const R vsq = vx * vx + vy * vy + vz * vz;
-      R Fx = 0, Fy = 0, Fz = 0;  // momentum the cell gives to the solid
-      {
-        const R w0 = R(L::w(0));
-        const R eq_s = w0 * (drho - R(1.5) * rho * vsq), eq_f = w0 * (drho - R(1.5) * rho * usq);
-        const R cs = op == int(SolidOperator::Superposition)     ? eq_s - f0[0] + relax * (f0[0] - eq_f)
-                     : op == int(SolidOperator::NobleTorczynski) ? eq_s - eq_f
-                                                                 : R(0);
-        fq[0] += Bk * cs;
-      }
-CAISSON_UNROLL
-      for (int q = 1; q < Q; q += 2) {
-        const int qb = q + 1;
-        const R w = R(L::w(q));
-        const R cx = R(L::cx(q)), cy = R(L::cy(q)), cz = R(L::cz(q));
-        const R cu = cx * ux + cy * uy + cz * uz, cv = cx * vx + cy * vy + cz * vz;
-        // Equilibria along q and its opposite, of the solid's and of the fluid's velocity (shifted storage).
-        const R es = w * (drho + rho * (R(4.5) * cv * cv - R(1.5) * vsq)), ea = w * rho * R(3) * cv;
-        const R fs = w * (drho + rho * (R(4.5) * cu * cu - R(1.5) * usq)), fa = w * rho * R(3) * cu;
-        R cq, cqb;
-        if (op == int(SolidOperator::Superposition)) {
-          cq = (es + ea) - f0[q] + relax * (f0[q] - (fs + fa));
-          cqb = (es - ea) - f0[qb] + relax * (f0[qb] - (fs - fa));
-        } else if (op == int(SolidOperator::NobleTorczynski)) {
-          cq = f0[qb] - f0[q] + (es + ea) - (fs - fa);
-          cqb = f0[q] - f0[qb] + (es - ea) - (fs + fa);
-        } else {
-          cq = f0[qb] - f0[q] + R(2) * ea;
-          cqb = f0[q] - f0[qb] - R(2) * ea;
-        }
-        fq[q] += Bk * cq;
-        fq[qb] += Bk * cqb;
-        const R d = Bk * (cq - cqb);  // momentum along c_q given to the fluid
-        Fx -= d * cx; Fy -= d * cy; Fz -= d * cz;
-      }
+      if (sphere) lever(sid, xc, yc, zc, rx, ry, rz);
+      const double fx = double(Fx[k]), fy = double(Fy[k]), fz = double(Fz[k]);
       double* out = s.force + 6 * index_t(sid);
 #if !defined(__CUDA_ARCH__)
       if (s.force_slice > 0) {  // CPU: this thread's own slice, no other thread writes it
         out += s.force_slice * index_t(omp_get_thread_num());
-        out[0] += double(Fx);
-        out[1] += double(Fy);
-        out[2] += double(Fz);
-        if (sid < s.nspheres) {
-          out[3] += ry * double(Fz) - rz * double(Fy);
-          out[4] += rz * double(Fx) - rx * double(Fz);
-          out[5] += rx * double(Fy) - ry * double(Fx);
+        out[0] += fx;
+        out[1] += fy;
+        out[2] += fz;
+        if (sphere) {
+          out[3] += ry * fz - rz * fy;
+          out[4] += rz * fx - rx * fz;
+          out[5] += rx * fy - ry * fx;
         }
         continue;
       }
 #endif
-      add_solid_force(out, sid, sid < s.nspheres, s.warp_sums != 0, double(Fx), double(Fy), double(Fz),
-                      ry * double(Fz) - rz * double(Fy), rz * double(Fx) - rx * double(Fz),
-                      rx * double(Fy) - ry * double(Fx));
+      atomic_add(out + 0, fx);
+      atomic_add(out + 1, fy);
+      atomic_add(out + 2, fz);
+      if (sphere) {
+        atomic_add(out + 3, ry * fz - rz * fy);
+        atomic_add(out + 4, rz * fx - rx * fz);
+        atomic_add(out + 5, rx * fy - ry * fx);
+      }
     }
-    store_populations<L, T, R>(f, g, n, i, odd, fq);
+  }
+
+  // r = x_cell - x_p of sphere sid (minimum image along periodic axes)
+  CAISSON_HD void lever(int sid, double xc, double yc, double zc, double& rx, double& ry, double& rz) const {
+    const Vec3 xp = s.x[sid];
+    rx = min_image(xc - xp.x, s.nx, s.periodic[0]);
+    ry = min_image(yc - xp.y, s.ny, s.periodic[1]);
+    rz = min_image(zc - xp.z, s.nz, s.periodic[2]);
   }
 
   CAISSON_HD static double min_image(double d, int len, int periodic) {

@@ -76,8 +76,6 @@ class FluidSolver {
   virtual SolidForces solid_forces(size_t first, size_t count) const = 0;  // host copy of those solids only
   // The sums of the last step on the backend: 6 per solid (force x, y, z, torque x, y, z), spheres then boxes.
   virtual const double* solid_force_sums() const = 0;
-  // GPU: the lanes of a warp that add to the same solid sum first (default); false: one atomic per cell and value.
-  virtual void set_warp_force_sums(bool on) = 0;
   virtual MappingStats mapping_stats() const = 0;  // of the current mapping
   virtual bool coupled() const = 0;
 

@@ -142,7 +142,6 @@ class FluidSolverT final : public FluidSolver {
     return out;
   }
   const double* solid_force_sums() const override { return solid_force_.data(); }
-  void set_warp_force_sums(bool on) override { warp_sums_ = on; solids_.warp_sums = on; }
   MappingStats mapping_stats() const override {
     if (!coupled()) return MappingStats{};
     return Exec::template reduce<MappingStats>(n_, MappingStatsOf{cells()});
@@ -272,7 +271,6 @@ class FluidSolverT final : public FluidSolver {
     for (int a = 0; a < 3; ++a) solids_.periodic[a] = setup_.periodic[a];
     solids_.x = sx_.data(); solids_.v = sv_.data(); solids_.w = sw_.data(); solids_.r = sr_.data();
     solids_.offset = soff_.data();
-    solids_.warp_sums = warp_sums_;
     for (index_t b = 0; b < nb; ++b) solids_.box[b] = boxes[b];
     size_force_slices();
     Exec::for_each(solid_force_.size(), ZeroDoubles{solid_force_.data()});
@@ -363,7 +361,6 @@ class FluidSolverT final : public FluidSolver {
   // export_fields: the fields on the backend and their host copies (allocated on the first export that asks)
   mutable Buffer<double, Exec> ex_vel_, ex_rho_, ex_p_;
   mutable PinnedBuffer<double, Exec> pin_vel_, pin_rho_, pin_p_;
-  bool warp_sums_ = true;
   bool map_per_cell_ = [] { const char* e = std::getenv("CAISSON_MAP_PER_CELL"); return e && e[0] == '1'; }();
   const double* source_r_ = nullptr;  // SolidSource: the radius array prepare_spheres last read
   index_t source_n_ = 0;

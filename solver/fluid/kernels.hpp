@@ -159,17 +159,25 @@ struct FluidView {
   }
 };
 
-// TRT (or SRT) collision with Guo forcing and optional Smagorinsky LES, in place on fq. `shift` scales the
-// force in the half-force velocity shift (1 for the fluid; 1 - B in a partially saturated cell, where only that
-// share of the force acts: the coupling scales the forcing term by the same 1 - B).
+// TRT (or SRT) collision with Guo forcing and optional Smagorinsky LES, in three parts (the coupling's collision uses
+// them pair by pair). What the TRT collision of one cell needs besides its populations: the moments (with the share `shift` of the force in
+// the half-force velocity shift), the relaxation rates (LES: from the local strain) and Guo's factors.
+template <class R>
+struct TrtState {
+  R rho, ux, uy, uz, drho, usq;
+  R lp, lm, gp, gm;  // lambda+, lambda-; Guo's (1 - 1/(2 tau)) per part
+  R fx, fy, fz, uF;  // the force (unshifted) and u . F
+};
+
 template <class L, class R, bool LES, bool FORCE>
-CAISSON_HD CAISSON_FORCEINLINE void collide_trt(R* fq, const CollisionParams<R>& p, R shift = R(1)) {
+CAISSON_HD CAISSON_FORCEINLINE TrtState<R> trt_state(const R* fq, const CollisionParams<R>& p, R shift) {
   constexpr int Q = L::Q;
-  const R fx = FORCE ? p.fx : R(0), fy = FORCE ? p.fy : R(0), fz = FORCE ? p.fz : R(0);
-  R rho, ux, uy, uz;
-  moments<L, R>(fq, shift * fx, shift * fy, shift * fz, rho, ux, uy, uz);
-  const R drho = rho - R(1);
-  const R usq = ux * ux + uy * uy + uz * uz;
+  TrtState<R> s;
+  s.fx = FORCE ? p.fx : R(0), s.fy = FORCE ? p.fy : R(0), s.fz = FORCE ? p.fz : R(0);
+  moments<L, R>(fq, shift * s.fx, shift * s.fy, shift * s.fz, s.rho, s.ux, s.uy, s.uz);
+  const R rho = s.rho, ux = s.ux, uy = s.uy, uz = s.uz;
+  s.drho = rho - R(1);
+  s.usq = ux * ux + uy * uy + uz * uz;
   R lp = p.lambda_plus, lm = p.lambda_minus;
   if (LES) {
     // Non-equilibrium momentum flux Q_ab = sum c_a c_b f - (rho/3 delta_ab + rho u_a u_b) (shifted storage).
@@ -180,7 +188,7 @@ CAISSON_UNROLL
       sxx += cx * cx * fq[q]; syy += cy * cy * fq[q]; szz += cz * cz * fq[q];
       sxy += cx * cy * fq[q]; sxz += cx * cz * fq[q]; syz += cy * cz * fq[q];
     }
-    const R third = drho / R(3);
+    const R third = s.drho / R(3);
     sxx -= third + rho * ux * ux; syy -= third + rho * uy * uy; szz -= third + rho * uz * uz;
     sxy -= rho * ux * uy; sxz -= rho * ux * uz; syz -= rho * uy * uz;
     const R qq = sqrt(sxx * sxx + syy * syy + szz * szz + R(2) * (sxy * sxy + sxz * sxz + syz * syz));
@@ -189,32 +197,52 @@ CAISSON_UNROLL
     lp = R(-1) / tau_eff;
     lm = p.trt ? R(-1) / (R(0.5) + p.magic / (tau_eff - R(0.5))) : lp;
   }
-  const R gp = R(1) + R(0.5) * lp, gm = R(1) + R(0.5) * lm;  // Guo's factors (1 - 1/(2 tau)) per part
-  const R uF = ux * fx + uy * fy + uz * fz;
-  {
-    const R w0 = R(L::w(0));
-    const R feq0 = w0 * (drho - R(1.5) * rho * usq);
-    fq[0] += lp * (fq[0] - feq0) + (FORCE ? gp * w0 * (R(-3) * uF) : R(0));
+  s.lp = lp, s.lm = lm;
+  s.gp = R(1) + R(0.5) * lp, s.gm = R(1) + R(0.5) * lm;
+  s.uF = ux * s.fx + uy * s.fy + uz * s.fz;
+  return s;
+}
+
+// The collision's increment of the rest population.
+template <class L, class R, bool FORCE>
+CAISSON_HD CAISSON_FORCEINLINE R trt_rest(R f, const TrtState<R>& s) {
+  const R w0 = R(L::w(0));
+  const R feq0 = w0 * (s.drho - R(1.5) * s.rho * s.usq);
+  return s.lp * (f - feq0) + (FORCE ? s.gp * w0 * (R(-3) * s.uF) : R(0));
+}
+
+// The symmetric and antisymmetric increments of the pair q (odd), q + 1 from its populations fq, fqb.
+template <class L, class R, bool FORCE>
+CAISSON_HD CAISSON_FORCEINLINE void trt_pair(int q, R fq, R fqb, const TrtState<R>& s, R& sym, R& anti) {
+  const R w = R(L::w(q));
+  const R cx = R(L::cx(q)), cy = R(L::cy(q)), cz = R(L::cz(q));
+  const R cu = cx * s.ux + cy * s.uy + cz * s.uz;
+  const R feq_s = w * (s.drho + s.rho * (R(4.5) * cu * cu - R(1.5) * s.usq));
+  const R feq_a = w * s.rho * R(3) * cu;
+  const R fp = R(0.5) * (fq + fqb);
+  const R fm = R(0.5) * (fq - fqb);
+  sym = s.lp * (fp - feq_s);
+  anti = s.lm * (fm - feq_a);
+  if (FORCE) {
+    const R cF = cx * s.fx + cy * s.fy + cz * s.fz;
+    sym += s.gp * w * (R(9) * cu * cF - R(3) * s.uF);
+    anti += s.gm * w * R(3) * cF;
   }
+}
+
+// The collision in place (fq: the cell's populations, shifted storage), with the Guo forcing term; `shift`: the share
+// of the force in the half-force velocity shift (1 for the fluid; 1 - B in a partially saturated cell, where only that
+// share of the force acts: the coupling scales the forcing term by the same 1 - B).
+template <class L, class R, bool LES, bool FORCE>
+CAISSON_HD CAISSON_FORCEINLINE void collide_trt(R* fq, const CollisionParams<R>& p, R shift = R(1)) {
+  const TrtState<R> s = trt_state<L, R, LES, FORCE>(fq, p, shift);
+  fq[0] += trt_rest<L, R, FORCE>(fq[0], s);
 CAISSON_UNROLL
-  for (int q = 1; q < Q; q += 2) {
-    const int qb = q + 1;
-    const R w = R(L::w(q));
-    const R cx = R(L::cx(q)), cy = R(L::cy(q)), cz = R(L::cz(q));
-    const R cu = cx * ux + cy * uy + cz * uz;
-    const R feq_s = w * (drho + rho * (R(4.5) * cu * cu - R(1.5) * usq));
-    const R feq_a = w * rho * R(3) * cu;
-    const R fp = R(0.5) * (fq[q] + fq[qb]);
-    const R fm = R(0.5) * (fq[q] - fq[qb]);
-    R sym = lp * (fp - feq_s);
-    R anti = lm * (fm - feq_a);
-    if (FORCE) {
-      const R cF = cx * fx + cy * fy + cz * fz;
-      sym += gp * w * (R(9) * cu * cF - R(3) * uF);
-      anti += gm * w * R(3) * cF;
-    }
+  for (int q = 1; q < L::Q; q += 2) {
+    R sym, anti;
+    trt_pair<L, R, FORCE>(q, fq[q], fq[q + 1], s, sym, anti);
     fq[q] += sym + anti;
-    fq[qb] += sym - anti;
+    fq[q + 1] += sym - anti;
   }
 }
 

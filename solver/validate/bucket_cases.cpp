@@ -115,19 +115,20 @@ ValidationResult validate_bucket_darcy(const ValidateOptions& o) {
   if (std::abs(fb_cells * L.dx_m - dmean) > 1e-9)
     throw InputError(fmt::format("bucket-darcy: dx = {:.6g} m is not 3 mm / n, so the fixed-bed set-up cannot use "
                                  "it (diameter_cells = 1.1 n)", L.dx_m));
-  // The fixed bed is poured, settled and run on the CPU whatever the backend of the bucket runs: the oracle then
-  // has one value per resolution (the GPU DEM sums contact forces with atomics, so each GPU pour settles a slightly
+  // The fixed bed is poured and settled on the CPU whatever the backend of the bucket runs, so that the oracle has
+  // one value per resolution (the GPU DEM sums contact forces with atomics, so each GPU pour settles a slightly
   // different bed: the session-4 H100 run's fixed bed carried k = 1.43e-9 m^2 to 1.72e-9 at the bucket's
-  // porosity where this CPU bed gives 1.65e-9). At D = 4 cells it takes about 20 s on one core.
+  // porosity where this CPU bed gives 1.65e-9); its flow runs on the bucket's backend (in double the backends agree
+  // to round-off). At D = 4 cells the CPU flow takes about 20 s on one core; at D = 8 it is the GPU's work.
   ValidateOptions fo = o;
-  fo.backend = Backend::Cpu;
   fo.quick = true;
   fo.knobs = {{"diameter_cells", double(fb_cells)},
               {"width_diameters", o.knob("fixed_bed_width_diameters", 6)},
               {"slab_diameters", 4},
               {"tau", L.tau},
               {"operator", double(int(base.coupling.solid_operator))},
-              {"weighting", double(int(base.coupling.weighting))}};
+              {"weighting", double(int(base.coupling.weighting))},
+              {"pour_on_cpu", 1}};
   const ValidationResult fb = validate_fixed_bed(fo);
   const double k_fb = fb.metrics.at(fmt::format("permeability_m2_D{}", fb_cells));
   const double phi_fb = fb.metrics.at("dem_porosity_of_the_slab");

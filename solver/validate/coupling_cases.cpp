@@ -305,7 +305,9 @@ ValidationResult validate_fixed_bed(const ValidateOptions& o) {
   c.lo = {0, 0, 0};
   c.hi = {side, side, top + dmax};
   add_domain_planes(c, false);
-  auto dem = DemSystem::create(c, loose, o.backend);
+  // pour_on_cpu = 1: the pour runs on the CPU whatever the backend (the GPU DEM sums its contact forces with atomics,
+  // so each GPU pour settles a slightly different bed; the CPU's is the same on every run and thread count).
+  auto dem = DemSystem::create(c, loose, o.knob("pour_on_cpu", 0) > 0 ? Backend::Cpu : o.backend);
   const SettleReport sr = settle(*dem, o.knob("kinetic_threshold", 1e-5), 3.0);
   const Spheres bed = dem->state();
   const double zlo = 2 * dmean, zhi = zlo + H * dmean;
