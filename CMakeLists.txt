@@ -18,12 +18,15 @@ option(CAISSON_ENABLE_GUI "Build caisson-gui when ImGui/GLFW/OSMesa are found" O
 option(CAISSON_BUILD_TESTS "Build the tests" ON)
 option(CAISSON_NATIVE "Tune host code for this CPU (-march=native)" ON)
 option(CAISSON_FUZZ "Build the libFuzzer targets (tests/fuzz; clang, the fuzz preset)" OFF)
+set(CAISSON_ENABLE_MPI AUTO CACHE STRING "Distribute over ranks with MPI: AUTO (when Open MPI is found), ON or OFF")
+set_property(CACHE CAISSON_ENABLE_MPI PROPERTY STRINGS AUTO ON OFF)
 set(CAISSON_FUZZ_RUNS 100000 CACHE STRING "inputs per fuzz target in its ctest test")
 
 include(cmake/CaissonCuda.cmake)
 
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 include(cmake/CaissonDeps.cmake)   # fmt, toml++, CLI11: Debian packages, or their headers (GPU machine)
+include(cmake/CaissonMpi.cmake)    # sets CAISSON_HAVE_MPI (solver/parallel/mpi_communicator.cpp)
 
 add_subdirectory(solver)
 if(CAISSON_ENABLE_GUI)

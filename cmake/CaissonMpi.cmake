@@ -1,0 +1,27 @@
+# MPI (solver/parallel): CAISSON_ENABLE_MPI = AUTO builds it when find_package(MPI) finds Open MPI, ON requires
+# it, OFF leaves it out. Without it the serial communicator is the only one and everything else is unchanged.
+set(CAISSON_HAVE_MPI OFF)
+string(TOUPPER "${CAISSON_ENABLE_MPI}" _caisson_mpi)
+if(NOT _caisson_mpi STREQUAL "OFF")
+  find_package(MPI COMPONENTS CXX QUIET)
+  if(MPI_CXX_FOUND)
+    include(CheckCXXSourceCompiles)
+    set(CMAKE_REQUIRED_LIBRARIES MPI::MPI_CXX)
+    set(CMAKE_REQUIRED_DEFINITIONS -DOMPI_SKIP_MPICXX -DMPICH_SKIP_MPICXX)  # the C API only
+    check_cxx_source_compiles("#include <mpi.h>\n#ifndef OPEN_MPI\n#error not Open MPI\n#endif\nint main() { return 0; }"
+                              CAISSON_MPI_IS_OPEN_MPI)
+    unset(CMAKE_REQUIRED_LIBRARIES)
+    unset(CMAKE_REQUIRED_DEFINITIONS)
+    if(_caisson_mpi STREQUAL "AUTO" AND NOT CAISSON_MPI_IS_OPEN_MPI)
+      message(STATUS "Caisson: MPI found but not Open MPI; pass -DCAISSON_ENABLE_MPI=ON to use it anyway")
+    else()
+      set(CAISSON_HAVE_MPI ON)
+      find_program(CAISSON_MPIEXEC NAMES mpirun mpiexec HINTS ${MPIEXEC_EXECUTABLE})
+      message(STATUS "Caisson: MPI ${MPI_CXX_VERSION} (Open MPI: ${CAISSON_MPI_IS_OPEN_MPI}), launcher ${CAISSON_MPIEXEC}")
+    endif()
+  elseif(_caisson_mpi STREQUAL "ON")
+    message(FATAL_ERROR "CAISSON_ENABLE_MPI=ON but no MPI was found (Debian: apt-get install libopenmpi-dev)")
+  else()
+    message(STATUS "Caisson: MPI not found, a run is one process")
+  endif()
+endif()
