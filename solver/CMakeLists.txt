@@ -9,6 +9,8 @@ add_library(caisson_solver
   grains/bed.cpp
   grains/bed_command.cpp
   domain/setup.cpp
+  domain/decomposition.cpp
+  parallel/serial_communicator.cpp
   fluid/fluid_solver.cpp
   fluid/fluid_cpu.cpp
   backend/bandwidth_cpu.cpp
@@ -69,6 +71,16 @@ if(CAISSON_HAVE_CUDA)
   target_compile_options(caisson_solver PRIVATE
     $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr --extended-lambda -Xptxas=-warn-spills -lineinfo>)
   set_target_properties(caisson_solver PROPERTIES CUDA_SEPARABLE_COMPILATION OFF POSITION_INDEPENDENT_CODE ON)
+endif()
+# The ranks of a distributed run (parallel/communicator.hpp): MPI_COMM_WORLD with MPI, one rank without.
+if(CAISSON_HAVE_MPI)
+  target_sources(caisson_solver PRIVATE parallel/mpi_communicator.cpp)
+  target_link_libraries(caisson_solver PRIVATE MPI::MPI_CXX)
+  set_source_files_properties(parallel/mpi_communicator.cpp PROPERTIES COMPILE_DEFINITIONS
+                              "OMPI_SKIP_MPICXX=1;MPICH_SKIP_MPICXX=1")  # the C API only
+  target_compile_definitions(caisson_solver PUBLIC CAISSON_HAVE_MPI=1)
+else()
+  target_sources(caisson_solver PRIVATE parallel/world_serial.cpp)
 endif()
 
 add_executable(caisson app/main.cpp)

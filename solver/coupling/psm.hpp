@@ -55,7 +55,7 @@ struct SolidArrays {
   SolidBox box[kMaxSolidBoxes];
   double* force = nullptr;         // 6 per solid: force x, y, z, torque x, y, z (lattice units)
   index_t force_slice = 0;         // CPU: doubles per thread slice of force (6 per solid); 0: atomics (GPU)
-  int nx = 0, ny = 0, nz = 0;      // block size (wrap of periodic axes)
+  int nx = 0, ny = 0, nz = 0;      // size of the global grid (wrap of periodic axes; the block's when alone)
   int periodic[3] = {0, 0, 0};
 };
 
@@ -116,9 +116,13 @@ struct MapSpheres {
     const double dx = cx + 0.5 - xp.x, dy = cy + 0.5 - xp.y, dz = cz + 0.5 - xp.z;
     const double dist = ::sqrt(dx * dx + dy * dy + dz * dz);
     if (dist > R + 1.0) return;
-    if (!wrap_cell(cx, g.nx, s.periodic[0]) || !wrap_cell(cy, g.ny, s.periodic[1]) ||
-        !wrap_cell(cz, g.nz, s.periodic[2]))
+    // Wrapped in the global grid, then this block's cells only (a sphere whose cube straddles a face between
+    // blocks is mapped by every block it reaches, each onto its own cells).
+    if (!wrap_cell(cx, s.nx, s.periodic[0]) || !wrap_cell(cy, s.ny, s.periodic[1]) ||
+        !wrap_cell(cz, s.nz, s.periodic[2]))
       return;
+    cx -= g.ox, cy -= g.oy, cz -= g.oz;
+    if (!g.interior(cx, cy, cz)) return;
     const index_t i = g.index(cx, cy, cz);
     if (cell::type(flags[i]) != cell::Fluid) return;
     const double eps = samples > 0 ? sphere_fraction_sampled(dx, dy, dz, 0, 0, 0, R, samples)
@@ -127,7 +131,7 @@ struct MapSpheres {
   }
 };
 
-struct MapBoxes {  // one box: every cell of [lo, hi) (whole cells, clipped to the block)
+struct MapBoxes {  // one box: every cell of [lo, hi) (whole cells, clipped to the block; block coordinates)
   SolidArrays s;
   CellSolids c;
   const std::uint8_t* flags;
@@ -139,7 +143,7 @@ struct MapBoxes {  // one box: every cell of [lo, hi) (whole cells, clipped to t
     const index_t i = g.index(x, y, z);
     if (cell::type(flags[i]) != cell::Fluid) return;
     const SolidBox& B = s.box[b];
-    const double eps = box_fraction(x + 0.5, y + 0.5, z + 0.5, B.lo, B.hi);
+    const double eps = box_fraction(x + g.ox + 0.5, y + g.oy + 0.5, z + g.oz + 0.5, B.lo, B.hi);
     if (eps > 0) add_cell_solid(c, i, s.nspheres + b, eps);
   }
 };
@@ -233,7 +237,7 @@ CAISSON_UNROLL
 
     int x, y, z;
     g.coords(i, x, y, z);
-    const double xc = x + 0.5, yc = y + 0.5, zc = z + 0.5;
+    const double xc = x + g.ox + 0.5, yc = y + g.oy + 0.5, zc = z + g.oz + 0.5;  // global, as the solids
     const R drho = rho - R(1);
     const R usq = ux * ux + uy * uy + uz * uz;
     const R relax = R(1) + R(-1) / p.tau;  // 1 - 1/tau

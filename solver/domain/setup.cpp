@@ -1,4 +1,5 @@
 #include "domain/setup.hpp"
+#include <algorithm>
 #include <cmath>
 #include <fmt/format.h>
 #include "core/error.hpp"
@@ -21,9 +22,97 @@ int cell_type_of(BcType t) {
 
 }  // namespace
 
+size_t PeerHalo::values(int q) const {
+  size_t v = 0;
+  for (const HaloLink& l : links) v += size_t(__builtin_popcount(l.mask & ((q == 32) ? 0xffffffffu : ((1u << q) - 1u))));
+  return v;
+}
+
+namespace {
+
+// One halo cell of a block that images a cell of the grid: ghosts of periodic axes and of the faces between
+// blocks (the same rule as the single block's, read in global coordinates: a halo cell outside the grid only along
+// periodic axes, or inside it, is a ghost of its wrapped image; one also outside a closed face is not filled but
+// returns what odd steps write into it).
+struct HaloEntry {
+  index_t halo;      // in the block
+  int owner;         // rank of the image
+  index_t image;     // in the owner's block
+  bool fill;
+  std::uint32_t give_back;  // populations returned after odd steps
+};
+
+template <class F>
+void for_each_halo(const Decomposition& d, int r, const std::array<bool, 3>& periodic, int Q, F&& f) {
+  const BlockGeometry g = d.block(r);
+  const int n[3] = {g.nx, g.ny, g.nz}, o[3] = {g.ox, g.oy, g.oz};
+  const std::uint32_t all = (Q == 32) ? 0xffffffffu : ((1u << Q) - 1u);
+  for (int z = -1; z <= g.nz; ++z)
+    for (int y = -1; y <= g.ny; ++y)
+      for (int x = -1; x <= g.nx; ++x) {
+        const int c[3] = {x, y, z};
+        bool out_ghost = false, out_wall = false;
+        int w[3];
+        for (int a = 0; a < 3; ++a) {
+          const int G = c[a] + o[a], N = d.global[size_t(a)];
+          w[a] = G;
+          if (c[a] >= 0 && c[a] < n[a]) continue;
+          if (G >= 0 && G < N) out_ghost = true;  // a face between blocks
+          else if (periodic[a]) out_ghost = true, w[a] = (G + N) % N;
+          else out_wall = true;
+        }
+        if (!out_ghost) continue;
+        HaloEntry e;
+        e.halo = g.index(x, y, z);
+        e.owner = d.owner(w[d.axis]);
+        const BlockGeometry go = d.block(e.owner);
+        e.image = go.index(w[0] - go.ox, w[1] - go.oy, w[2] - go.oz);
+        e.fill = !out_wall;
+        e.give_back = 0;
+        for (int q = 1; q < Q; ++q)
+          if (g.interior(x - D3Q27::cx(q), y - D3Q27::cy(q), z - D3Q27::cz(q))) e.give_back |= 1u << q;
+        (void)all;
+        f(e);
+      }
+}
+
+// The ranks whose halo may image this block's cells (the neighbours along the split axis, across the periodic
+// wrap too), this rank excluded.
+std::vector<int> halo_neighbours(const Decomposition& d, bool periodic_split) {
+  std::vector<int> out;
+  const int R = d.ranks(), r = d.rank;
+  for (int k : {r - 1, r + 1}) {
+    int p = k;
+    if (p < 0 || p >= R) {
+      if (!periodic_split) continue;
+      p = (p + R) % R;
+    }
+    if (p != r && std::find(out.begin(), out.end(), p) == out.end()) out.push_back(p);
+  }
+  return out;
+}
+
+PeerHalo& peer_entry(std::vector<PeerHalo>& v, int peer) {
+  for (PeerHalo& p : v)
+    if (p.peer == peer) return p;
+  v.push_back(PeerHalo{peer, {}});
+  return v.back();
+}
+
+}  // namespace
+
 void finalize_setup(FluidSetup& s) {
   const BlockGeometry& g = s.geometry;
   const int Q = lattice_q(s.lattice);
+  if (s.decomposition.global[0] == 0) s.decomposition = single_block({{g.nx, g.ny, g.nz}});
+  const Decomposition& d = s.decomposition;
+  // Halo cells that image a fluid cell of another block stream as ghosts.
+  for (int z = -1; z <= g.nz; ++z)
+    for (int y = -1; y <= g.ny; ++y)
+      for (int x = -1; x <= g.nx; ++x) {
+        std::uint8_t& fl = s.flags[g.index(x, y, z)];
+        if (!g.interior(x, y, z) && cell::type(fl) == cell::Fluid) fl = cell::make(cell::Ghost, 0);
+      }
   // Near-boundary bit: a fluid cell with a neighbour whose populations do not stream.
   for (int z = 0; z < g.nz; ++z)
     for (int y = 0; y < g.ny; ++y)
@@ -37,58 +126,59 @@ void finalize_setup(FluidSetup& s) {
           if (!cell::streams(s.flags[j])) { fl |= cell::kNearBoundary; break; }
         }
       }
-  // Halo lists: every halo cell outside the interior only along periodic axes is a ghost of its
-  // wrapped image; halo cells outside along a periodic axis and a wall axis also return what odd
-  // steps write into them (needed by free-slip reflections next to periodic edges).
+  // Halo lists: every halo cell outside the interior only along periodic axes (or towards another block) is a
+  // ghost of its wrapped image; halo cells outside along such an axis and a wall axis also return what odd
+  // steps write into them (needed by free-slip reflections next to periodic edges). Images on this rank are
+  // local copies; the others are messages, built from both sides in the ghost-holder's halo order.
   s.fill_ghosts.clear();
   s.return_ghosts.clear();
-  const int n[3] = {g.nx, g.ny, g.nz};
+  s.send_fill.clear(), s.recv_fill.clear(), s.send_return.clear(), s.recv_return.clear();
   const std::uint32_t all = (Q == 32) ? 0xffffffffu : ((1u << Q) - 1u);
-  for (int z = -1; z <= g.nz; ++z)
-    for (int y = -1; y <= g.ny; ++y)
-      for (int x = -1; x <= g.nx; ++x) {
-        int c[3] = {x, y, z};
-        bool out_periodic = false, out_wall = false;
-        int w[3];
-        for (int a = 0; a < 3; ++a) {
-          bool out = c[a] < 0 || c[a] >= n[a];
-          if (out && s.periodic[a]) out_periodic = true;
-          if (out && !s.periodic[a]) out_wall = true;
-          w[a] = s.periodic[a] ? (c[a] + n[a]) % n[a] : c[a];
-        }
-        if (!out_periodic) continue;
-        index_t h = g.index(x, y, z), img = g.index(w[0], w[1], w[2]);
-        if (!out_wall) s.fill_ghosts.push_back({h, img, all});
-        std::uint32_t mask = 0;
-        for (int q = 1; q < Q; ++q)
-          if (g.interior(x - D3Q27::cx(q), y - D3Q27::cy(q), z - D3Q27::cz(q))) mask |= 1u << q;
-        if (mask) s.return_ghosts.push_back({img, h, mask});
-      }
+  for_each_halo(d, d.rank, s.periodic, Q, [&](const HaloEntry& e) {
+    if (e.owner == d.rank) {
+      if (e.fill) s.fill_ghosts.push_back({e.halo, e.image, all});
+      if (e.give_back) s.return_ghosts.push_back({e.image, e.halo, e.give_back});
+      return;
+    }
+    if (e.fill) peer_entry(s.recv_fill, e.owner).links.push_back({e.halo, all});
+    if (e.give_back) peer_entry(s.send_return, e.owner).links.push_back({e.halo, e.give_back});
+  });
+  for (int p : halo_neighbours(d, s.periodic[size_t(d.axis)]))
+    for_each_halo(d, p, s.periodic, Q, [&](const HaloEntry& e) {
+      if (e.owner != d.rank) return;
+      if (e.fill) peer_entry(s.send_fill, p).links.push_back({e.image, all});
+      if (e.give_back) peer_entry(s.recv_return, p).links.push_back({e.image, e.give_back});
+    });
 }
 
 FluidSetup make_box_setup(int nx, int ny, int nz, std::array<bool, 3> periodic, LatticeKind lattice) {
+  return make_box_setup(single_block({{nx, ny, nz}}), periodic, lattice);
+}
+
+FluidSetup make_box_setup(const Decomposition& d, std::array<bool, 3> periodic, LatticeKind lattice) {
   FluidSetup s;
   s.lattice = lattice;
   s.periodic = periodic;
-  s.geometry.nx = nx;
-  s.geometry.ny = ny;
-  s.geometry.nz = nz;
+  s.decomposition = d;
+  s.geometry = d.block();
   const BlockGeometry& g = s.geometry;
   s.flags.assign(g.cells(), cell::make(cell::Wall, 0));
   s.slot_names.assign(BoundaryTable::kSlots, "");
   s.slot_names[0] = "no-slip walls";
-  for (int z = -1; z <= nz; ++z)
-    for (int y = -1; y <= ny; ++y)
-      for (int x = -1; x <= nx; ++x) {
-        int c[3] = {x, y, z}, n[3] = {nx, ny, nz};
+  const int o[3] = {g.ox, g.oy, g.oz};
+  for (int z = -1; z <= g.nz; ++z)
+    for (int y = -1; y <= g.ny; ++y)
+      for (int x = -1; x <= g.nx; ++x) {
+        int c[3] = {x, y, z};
         bool out_wall = false, out_any = false;
-        for (int a = 0; a < 3; ++a) {
-          bool out = c[a] < 0 || c[a] >= n[a];
+        for (int a = 0; a < 3; ++a) {  // in global coordinates
+          const int G = c[a] + o[a], N = d.global[size_t(a)];
+          bool out = G < 0 || G >= N;
           out_any |= out;
           out_wall |= out && !periodic[a];
         }
         index_t i = g.index(x, y, z);
-        if (!out_any) s.flags[i] = cell::make(cell::Fluid, 0);
+        if (!out_any) s.flags[i] = cell::make(cell::Fluid, 0);  // (a halo cell of it becomes a ghost)
         else if (!out_wall) s.flags[i] = cell::make(cell::Ghost, 0);
       }
   finalize_setup(s);
@@ -97,10 +187,18 @@ FluidSetup make_box_setup(int nx, int ny, int nz, std::array<bool, 3> periodic, 
 
 FluidSetup make_fluid_setup(const Scene& scene) {
   const LatticeScene& L = scene.lattice;
+  return make_fluid_setup(scene, single_block({{L.nx, L.ny, L.nz}}));
+}
+
+FluidSetup make_fluid_setup(const Scene& scene, const Decomposition& d) {
+  const LatticeScene& L = scene.lattice;
+  if (d.global[0] != L.nx || d.global[1] != L.ny || d.global[2] != L.nz)
+    throw InputError(fmt::format("{}: decomposition of {} x {} x {} cells for a grid of {} x {} x {}", scene.file,
+                                 d.global[0], d.global[1], d.global[2], L.nx, L.ny, L.nz));
   if (scene.boundaries.size() + 2 > BoundaryTable::kSlots)
     throw InputError(fmt::format("{}: boundary: at most {} [[boundary]] entries are supported", scene.file,
                                  BoundaryTable::kSlots - 2));
-  FluidSetup s = make_box_setup(L.nx, L.ny, L.nz, scene.periodic, scene.fluid.lattice);
+  FluidSetup s = make_box_setup(d, scene.periodic, scene.fluid.lattice);
   s.collision = scene.fluid.collision;
   s.tau = L.tau;
   s.magic = scene.fluid.magic;
@@ -114,6 +212,7 @@ FluidSetup make_fluid_setup(const Scene& scene) {
   s.initial_velocity = L.initial_velocity;
   const BlockGeometry& g = s.geometry;
   const int n[3] = {L.nx, L.ny, L.nz};
+  const int o[3] = {g.ox, g.oy, g.oz};  // the block in the grid: every rule below reads global coordinates
 
   // Boundary slots.
   for (size_t k = 0; k < scene.boundaries.size(); ++k) {
@@ -129,10 +228,10 @@ FluidSetup make_fluid_setup(const Scene& scene) {
 
   // Halo cells outside exactly one wall face take that face's condition (the last matching entry wins, so a
   // patch listed after a whole-face entry overrides it); edges and corners between two wall faces stay no-slip.
-  for (int z = -1; z <= L.nz; ++z)
-    for (int y = -1; y <= L.ny; ++y)
-      for (int x = -1; x <= L.nx; ++x) {
-        int c[3] = {x, y, z};
+  for (int z = -1; z <= g.nz; ++z)
+    for (int y = -1; y <= g.ny; ++y)
+      for (int x = -1; x <= g.nx; ++x) {
+        int c[3] = {x + o[0], y + o[1], z + o[2]};
         int faces = 0, face = -1;
         for (int a = 0; a < 3; ++a) {
           if (scene.periodic[a]) continue;
@@ -166,13 +265,16 @@ FluidSetup make_fluid_setup(const Scene& scene) {
   // Obstacles and a fixed bucket wall are no-slip cells; a free wall is a moving box of the coupling instead.
   std::vector<ObstacleBox> boxes = scene.obstacles;
   if (scene.wall.present && !scene.wall.free) boxes.push_back(ObstacleBox{scene.wall.min_m, scene.wall.max_m});
-  for (const ObstacleBox& o : boxes)
-    for (int z = 0; z < L.nz; ++z)
-      for (int y = 0; y < L.ny; ++y)
-        for (int x = 0; x < L.nx; ++x) {
-          double cx = (x + 0.5) * L.dx_m, cy = (y + 0.5) * L.dx_m, cz = (z + 0.5) * L.dx_m;
-          if (cx >= o.min_m.x && cx <= o.max_m.x && cy >= o.min_m.y && cy <= o.max_m.y && cz >= o.min_m.z &&
-              cz <= o.max_m.z)
+  // Cells of the grid's interior only, the halo cells that image another block's cells included.
+  for (const ObstacleBox& b : boxes)
+    for (int z = -1; z <= g.nz; ++z)
+      for (int y = -1; y <= g.ny; ++y)
+        for (int x = -1; x <= g.nx; ++x) {
+          const int X = x + o[0], Y = y + o[1], Z = z + o[2];
+          if (X < 0 || X >= L.nx || Y < 0 || Y >= L.ny || Z < 0 || Z >= L.nz) continue;
+          double cx = (X + 0.5) * L.dx_m, cy = (Y + 0.5) * L.dx_m, cz = (Z + 0.5) * L.dx_m;
+          if (cx >= b.min_m.x && cx <= b.max_m.x && cy >= b.min_m.y && cy <= b.max_m.y && cz >= b.min_m.z &&
+              cz <= b.max_m.z)
             s.flags[g.index(x, y, z)] = cell::make(cell::Wall, kObstacleSlot);
         }
   finalize_setup(s);

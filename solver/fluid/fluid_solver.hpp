@@ -7,6 +7,7 @@
 #include "domain/setup.hpp"
 #include "coupling/psm.hpp"
 #include "fluid/kernels.hpp"
+#include "parallel/communicator.hpp"
 
 namespace caisson {
 
@@ -55,6 +56,9 @@ class FluidSolver {
   virtual FluidSums sums() const = 0;                  // over all fluid cells
   virtual FluidSums sums(const CellBox& box) const = 0;
   virtual Force3 boundary_force(int slot) const = 0;   // force of the fluid on a boundary slot (lattice)
+  // The same less the force of the fluid at rest (rho0 = 1, every link less its 2 w_q), summed without that large
+  // part: a small net force (the bucket wall's) keeps its digits, and sums over blocks in another order agree.
+  virtual Force3 boundary_force_less_rest(int slot) const = 0;
   virtual WatchStats watch() const = 0;                // worst cells, for the instability watchdog
 
   // Raw state, for checkpoints and tests: populations (shifted, in the AA layout of the current parity).
@@ -70,6 +74,17 @@ class FluidSolver {
   virtual int q() const = 0;
   virtual double bytes_per_cell_step() const = 0;  // minimum bytes one step moves per fluid cell
   virtual size_t device_bytes() const = 0;          // memory held on the backend
+
+  // A block of a distributed grid (setup().send_fill etc. not empty) exchanges its halo with the other ranks
+  // after every step through this communicator (the serial one until set).
+  void set_communicator(const Communicator& c) { comm_ = &c; }
+  const Communicator& communicator() const { return *comm_; }
+  // Time spent in the exchange with other ranks (packing, messages, unpacking) since the start, seconds.
+  double halo_seconds() const { return halo_seconds_; }
+
+ protected:
+  const Communicator* comm_ = &serial_communicator();
+  double halo_seconds_ = 0;
 };
 
 // Factories for each backend (fluid_cpu.cpp, fluid_cuda.cu).

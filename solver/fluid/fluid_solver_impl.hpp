@@ -2,6 +2,7 @@
 // Implementation of FluidSolver for one (lattice, storage type, executor). Included by the backend
 // translation units only (fluid_cpu.cpp with CpuExec, fluid_cuda.cu with CudaExec).
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -44,6 +45,10 @@ class FluidSolverT final : public FluidSolver {
       }
     }
 #endif
+    for (const PeerHalo& p : s.send_fill) send_fill_.push_back(make_peer(p));
+    for (const PeerHalo& p : s.recv_fill) recv_fill_.push_back(make_peer(p));
+    for (const PeerHalo& p : s.send_return) send_return_.push_back(make_peer(p));
+    for (const PeerHalo& p : s.recv_return) recv_return_.push_back(make_peer(p));
     Exec::for_each(n_, InitEquilibrium<L, T>{f_.data(), n_, s.initial_density, s.initial_velocity.x,
                                              s.initial_velocity.y, s.initial_velocity.z});
     Exec::synchronize();
@@ -66,6 +71,7 @@ class FluidSolverT final : public FluidSolver {
     } else if (cpu_rows_) {  // the CPU's row path: the step and its halo copies
       if (setup_.les) launch_rows<true>(odd);
       else launch_rows<false>(odd);
+      exchange_with_ranks(odd);
       ++t_;
       return;
 #endif
@@ -76,6 +82,7 @@ class FluidSolverT final : public FluidSolver {
       Exec::for_each(fill_.size(), HaloExchange<L, T>{f_.data(), n_, fill_.data()});
     if (odd && !setup_.return_ghosts.empty())
       Exec::for_each(give_back_.size(), HaloExchange<L, T>{f_.data(), n_, give_back_.data()});
+    exchange_with_ranks(odd);
     ++t_;
   }
   long long time_step() const override { return t_; }
@@ -103,7 +110,11 @@ class FluidSolverT final : public FluidSolver {
     solids_ = SolidArrays{};
     solids_.nspheres = int(ns);
     solids_.nboxes = int(nb);
-    solids_.nx = g_.nx; solids_.ny = g_.ny; solids_.nz = g_.nz;
+    const Decomposition& d = setup_.decomposition;  // solids are in global lattice coordinates
+    const bool alone = d.global[0] == 0;            // a setup made by hand: the block is the grid
+    solids_.nx = alone ? g_.nx : d.global[0];
+    solids_.ny = alone ? g_.ny : d.global[1];
+    solids_.nz = alone ? g_.nz : d.global[2];
     for (int a = 0; a < 3; ++a) solids_.periodic[a] = setup_.periodic[a];
     double rmax = 0;
     std::vector<double> offset(ns);
@@ -132,10 +143,10 @@ class FluidSolverT final : public FluidSolver {
     }
     for (index_t b = 0; b < nb; ++b) {
       const SolidBox& B = set.boxes[b];
-      int lo[3], hi[3], len[3] = {g_.nx, g_.ny, g_.nz};
-      for (int a = 0; a < 3; ++a) {
-        lo[a] = std::max(0, int(std::floor(B.lo[a])));
-        hi[a] = std::min(len[a], int(std::ceil(B.hi[a])));
+      int lo[3], hi[3], len[3] = {g_.nx, g_.ny, g_.nz}, o[3] = {g_.ox, g_.oy, g_.oz};
+      for (int a = 0; a < 3; ++a) {  // global cells of the box, clipped to this block, in block coordinates
+        lo[a] = std::max(0, int(std::floor(B.lo[a])) - o[a]);
+        hi[a] = std::min(len[a], int(std::ceil(B.hi[a])) - o[a]);
       }
       if (hi[0] <= lo[0] || hi[1] <= lo[1] || hi[2] <= lo[2]) continue;
       const index_t cover = index_t(hi[0] - lo[0]) * (hi[1] - lo[1]) * (hi[2] - lo[2]);
@@ -175,7 +186,10 @@ class FluidSolverT final : public FluidSolver {
     return Exec::template reduce<FluidSums>(box.count(), SumRegion<L, T>{view(), box});
   }
   Force3 boundary_force(int slot) const override {
-    return Exec::template reduce<Force3>(n_, BoundaryForce<L, T>{view(), slot});
+    return Exec::template reduce<Force3>(n_, BoundaryForce<L, T>{view(), slot, false});
+  }
+  Force3 boundary_force_less_rest(int slot) const override {
+    return Exec::template reduce<Force3>(n_, BoundaryForce<L, T>{view(), slot, true});
   }
 
   WatchStats watch() const override {
@@ -219,6 +233,55 @@ class FluidSolverT final : public FluidSolver {
   }
 
  private:
+  // The halo messages with one other rank: the links on the backend, each link's first value in the message, and
+  // the message itself on the backend and on the host (the CPU's host copy is the backend's: no copy).
+  struct Peer {
+    int peer = 0;
+    Buffer<HaloLink, Exec> links;
+    Buffer<index_t, Exec> offset;
+    Buffer<T, Exec> values;
+    std::vector<T> host;
+  };
+  static Peer make_peer(const PeerHalo& p) {
+    Peer r;
+    r.peer = p.peer;
+    std::vector<index_t> off;
+    index_t at = 0;
+    for (const HaloLink& l : p.links) {
+      off.push_back(at);
+      for (int q = 0; q < L::Q; ++q) at += (l.mask >> q) & 1u;
+    }
+    r.links.upload(p.links);
+    r.offset.upload(off);
+    r.values.resize(at);
+    if (Exec::backend != Backend::Cpu) r.host.resize(size_t(at));
+    return r;
+  }
+  static T* host_of(Peer& p) { return Exec::backend == Backend::Cpu ? p.values.data() : p.host.data(); }
+  // After an even step the ghosts imaging other ranks' cells are filled; after an odd step what the step wrote
+  // into them goes back (the periodic HaloCopy lists' two roles, across ranks).
+  void exchange_with_ranks(int odd) {
+    std::vector<Peer>& out = odd ? send_return_ : send_fill_;
+    std::vector<Peer>& in = odd ? recv_return_ : recv_fill_;
+    if (out.empty() && in.empty()) return;
+    const auto t0 = std::chrono::steady_clock::now();
+    std::vector<Communicator::Send> sends;
+    std::vector<Communicator::Recv> recvs;
+    for (Peer& p : out) {
+      Exec::for_each(p.links.size(), PackHalo<L, T>{f_.data(), n_, p.links.data(), p.offset.data(), p.values.data()});
+      if constexpr (Exec::backend != Backend::Cpu) p.values.download(p.host);
+      sends.push_back({p.peer, host_of(p), sizeof(T) * size_t(p.values.size())});
+    }
+    for (Peer& p : in) recvs.push_back({p.peer, host_of(p), sizeof(T) * size_t(p.values.size())});
+    Exec::synchronize();
+    comm_->exchange(sends, recvs);
+    for (Peer& p : in) {
+      if constexpr (Exec::backend != Backend::Cpu) p.values.upload(p.host);
+      Exec::for_each(p.links.size(), UnpackHalo<L, T>{f_.data(), n_, p.links.data(), p.offset.data(), p.values.data()});
+    }
+    halo_seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  }
+
   FluidView<L, T> view() const {
     return FluidView<L, T>{f_.data(), flags_.data(), g_, n_, int(t_ & 1), bt_, params_.fx, params_.fy, params_.fz};
   }
@@ -283,6 +346,7 @@ class FluidSolverT final : public FluidSolver {
   Buffer<Vec3, Exec> sx_, sv_, sw_;
   Buffer<double, Exec> sr_, soff_, solid_force_;
   SolidArrays solids_;
+  std::vector<Peer> send_fill_, recv_fill_, send_return_, recv_return_;
   long long t_ = 0;
 };
 

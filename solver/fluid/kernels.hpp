@@ -390,6 +390,7 @@ struct BoundaryForce {
   using R = typename Arith<T>::type;
   FluidView<L, T> v;
   int slot;
+  bool less_rest = false;  // leave out the fluid at rest (rho0 = 1: 2 w_q per link): no cancellation in the sum
   CAISSON_HD Force3 operator()(index_t i) const {
     Force3 F;
     if (!v.is_fluid(i) || !(v.flags[i] & cell::kNearBoundary)) return F;
@@ -401,7 +402,7 @@ struct BoundaryForce {
       if ((t != cell::Wall && t != cell::Velocity) || cell::slot(sf) != slot) continue;
       // Momentum given to the fluid by the link: c_q f_q(x) - c_qb f*_qb(x) = c_q (f_q + f*_qb), unshifted;
       // f*_qb(x) is the population that left x into the wall.
-      const double m = double(fq[q]) + v.post(i, L::opposite(q)) + 2.0 * L::w(q);
+      const double m = double(fq[q]) + v.post(i, L::opposite(q)) + (less_rest ? 0.0 : 2.0 * L::w(q));
       F.x -= L::cx(q) * m; F.y -= L::cy(q) * m; F.z -= L::cz(q) * m;
     }
     return F;
@@ -424,6 +425,41 @@ struct HaloExchange {
 CAISSON_UNROLL
     for (int q = 0; q < L::Q; ++q)
       if (c.mask & (1u << q)) f[q * n + c.dst] = f[q * n + c.src];
+  }
+};
+
+// Halo exchange with other ranks: the populations of a list of cells packed into one message and unpacked
+// from one, in list order (link k starts at offset[k] of the message).
+struct HaloLink {
+  index_t cell;
+  std::uint32_t mask;  // populations of the cell in the message
+};
+template <class L, class T>
+struct PackHalo {
+  const T* f;
+  index_t n;
+  const HaloLink* links;
+  const index_t* offset;
+  T* out;
+  CAISSON_HD void operator()(index_t k) const {
+    const HaloLink h = links[k];
+    index_t o = offset[k];
+    for (int q = 0; q < L::Q; ++q)
+      if (h.mask & (1u << q)) out[o++] = f[q * n + h.cell];
+  }
+};
+template <class L, class T>
+struct UnpackHalo {
+  T* f;
+  index_t n;
+  const HaloLink* links;
+  const index_t* offset;
+  const T* in;
+  CAISSON_HD void operator()(index_t k) const {
+    const HaloLink h = links[k];
+    index_t o = offset[k];
+    for (int q = 0; q < L::Q; ++q)
+      if (h.mask & (1u << q)) f[q * n + h.cell] = in[o++];
   }
 };
 
