@@ -14,6 +14,7 @@
 #include "bench/dem_bench.hpp"
 #include "grains/bed.hpp"
 #include "io/checkpoint.hpp"
+#include "parallel/communicator.hpp"
 #include "core/error.hpp"
 #include "core/scene.hpp"
 #include "sim/replay.hpp"
@@ -25,6 +26,8 @@
 
 namespace fs = std::filesystem;
 using namespace caisson;
+
+int caisson_main(int argc, char** argv, const Communicator& comm);
 
 namespace {
 
@@ -57,22 +60,37 @@ std::string read_text(const fs::path& p) {
 }
 
 // Writes RUN_DIR/checkpoints/step_<N>.h5 and keeps the last two; logs size and write time in checkpoints.log.
+// Distributed, every rank writes its own file: rank 0 step_<N>.h5 (with the run's monitors and steering so far),
+// rank r step_<N>.rank<r>.h5 (checkpoint_rank_path); a restart reads them with the same rank count.
 void write_run_checkpoint(const Simulation& sim, const fs::path& run_dir) {
+  const Communicator& comm = sim.communicator();
   const fs::path dir = run_dir / "checkpoints";
-  fs::create_directories(dir);
+  if (comm.root()) fs::create_directories(dir);
+  comm.barrier();
   Checkpoint c = make_checkpoint(sim);
-  c.monitors_csv = read_text(run_dir / "monitors.csv");
-  c.steering_csv = read_text(run_dir / "steering.csv");
-  const fs::path file = dir / fmt::format("step_{}.h5", sim.step_count());
+  if (comm.root()) {
+    c.monitors_csv = read_text(run_dir / "monitors.csv");
+    c.steering_csv = read_text(run_dir / "steering.csv");
+  }
+  const fs::path main_file = dir / fmt::format("step_{}.h5", sim.step_count());
+  const fs::path file = checkpoint_rank_path(main_file.string(), comm.rank());
   const auto t0 = std::chrono::steady_clock::now();
   write_checkpoint(file.string(), c);
+  comm.barrier();
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::ofstream(dir / "checkpoints.log", std::ios::app)
-      << fmt::format("step {} bytes {} write_s {:.4f}\n", sim.step_count(), fs::file_size(file), s);
-  std::vector<std::pair<long long, fs::path>> all;
+  const std::string suffix = comm.rank() > 0 ? fmt::format(".rank{}.h5", comm.rank()) : ".h5";
+  if (comm.root())
+    std::ofstream(dir / "checkpoints.log", std::ios::app)
+        << fmt::format("step {} bytes {} write_s {:.4f}{}\n", sim.step_count(), fs::file_size(file), s,
+                       comm.size() > 1 ? fmt::format(" ranks {}", comm.size()) : std::string());
+  std::vector<std::pair<long long, fs::path>> all;  // this rank's files
   for (auto& e : fs::directory_iterator(dir)) {
     const std::string n = e.path().filename().string();
-    if (n.rfind("step_", 0) == 0 && e.path().extension() == ".h5") all.push_back({std::atoll(n.c_str() + 5), e.path()});
+    if (n.rfind("step_", 0) != 0 || n.size() <= suffix.size() || n.compare(n.size() - suffix.size(), suffix.size(), suffix))
+      continue;
+    const std::string mid = n.substr(5, n.size() - 5 - suffix.size());
+    if (mid.empty() || mid.find_first_not_of("0123456789") != std::string::npos) continue;
+    all.push_back({std::atoll(mid.c_str()), e.path()});
   }
   std::sort(all.begin(), all.end());
   for (size_t k = 0; k + 2 < all.size(); ++k) fs::remove(all[k].second);
@@ -86,10 +104,12 @@ void write_file(const fs::path& p, const std::string& text) {
 
 // The x-z plane through block row y of the fields (SI units), for diagnosing an instability.
 // The bucket's end-of-run outputs: per-particle state (particles.csv) and summary.toml (piping, the wall).
+// Collective (the wall's force is a sum over the ranks); rank 0 writes.
 void write_bucket_outputs(const Simulation& sim, const fs::path& dir) {
+  const Simulation::WallNow w = sim.wall();
+  if (!sim.communicator().root()) return;
   if (sim.grains() && sim.grains()->size() > 0) write_file(dir / "particles.csv", sim.particles_csv());
   if (!sim.scene().wall.present) return;
-  const Simulation::WallNow w = sim.wall();
   std::string o = fmt::format("# end of the run (written by caisson run)\n[run]\nstep = {}\ntime_s = {:.17g}\n\n"
                               "[wall]\ntip_m = {:.17g}\nembedment_m = {:.17g}\nvelocity_m_s = {:.17g}\n\n",
                               sim.step_count(), sim.time_s(), w.lo.z, sim.bed_surface_m() - w.lo.z, w.velocity_m_s);
@@ -103,19 +123,24 @@ void write_bucket_outputs(const Simulation& sim, const fs::path& dir) {
   write_file(dir / "summary.toml", o);
 }
 
+// Collective: every rank's part of the plane (its x-slab), written by rank 0 in rank order.
 void write_diagnosis_slice(const Simulation& sim, int y, const fs::path& file) {
   const MacroFields m = sim.fluid().macroscopic();
   const LatticeScene& L = sim.scene().lattice;
+  std::string rows;
+  for (int z = 0; z < m.g.nz; ++z)
+    for (int x = 0; x < m.g.nx; ++x) {
+      index_t i = m.g.index(x, y - m.g.oy, z);
+      rows += fmt::format("{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g}\n", (x + m.g.ox + 0.5) * L.dx_m,
+                          (z + m.g.oz + 0.5) * L.dx_m, (m.rho[i] - 1.0) / 3.0 * L.pressure_scale(),
+                          m.ux[i] * L.velocity_scale(), m.uy[i] * L.velocity_scale(), m.uz[i] * L.velocity_scale());
+    }
+  const std::vector<std::string> parts = sim.communicator().gather(rows, 0);
+  if (!sim.communicator().root()) return;
   std::ofstream o(file);
   o << "# fields at step " << sim.step_count() << " in the x-z plane y = " << y << " (cell row), SI units\n";
   o << "x_m,z_m,pressure_Pa,ux_m_s,uy_m_s,uz_m_s\n";
-  for (int z = 0; z < m.g.nz; ++z)
-    for (int x = 0; x < m.g.nx; ++x) {
-      index_t i = m.g.index(x, y, z);
-      o << fmt::format("{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g}\n", (x + 0.5) * L.dx_m, (z + 0.5) * L.dx_m,
-                       (m.rho[i] - 1.0) / 3.0 * L.pressure_scale(), m.ux[i] * L.velocity_scale(),
-                       m.uy[i] * L.velocity_scale(), m.uz[i] * L.velocity_scale());
-    }
+  for (const std::string& p : parts) o << p;
 }
 
 class Progress {
@@ -145,7 +170,10 @@ class Progress {
   std::chrono::steady_clock::time_point t0_ = std::chrono::steady_clock::now(), last_{};
 };
 
-int cmd_run(const RunArgs& a) {
+// Distributed (mpirun): every rank runs its slab of the grid; rank 0 alone owns the run directory and the
+// terminal, the others write only their checkpoint files. Every Simulation call below is collective.
+int cmd_run(const RunArgs& a, const Communicator& comm) {
+  const bool root = comm.root();
   Scene scene = load_scene(a.scene, a.sets);
   if (a.steps > 0) scene.steps = a.steps, scene.time_s = 0;
   if (a.time > 0) scene.time_s = a.time, scene.steps = 0;
@@ -159,7 +187,11 @@ int cmd_run(const RunArgs& a) {
                           "and reconfigure)");
   Checkpoint restart;  // read before anything is written: a bad checkpoint leaves no run directory behind
   if (!a.restart.empty()) {
-    restart = read_checkpoint(a.restart, scene, precision);
+    restart = read_checkpoint(checkpoint_rank_path(a.restart, comm.rank()), scene, precision);
+    if (restart.ranks != comm.size() || restart.rank != comm.rank())
+      throw InputError(fmt::format("{}: the checkpoint is rank {} of {} ranks; this run has {} rank{} (restart with "
+                                   "mpirun -np {})", a.restart, restart.rank, restart.ranks, comm.size(),
+                                   comm.size() == 1 ? "" : "s", restart.ranks));
     if (restart.state.time_step >= scene.total_steps())
       throw InputError(fmt::format("{}: the checkpoint is at step {}; --steps names the end step and must be "
                                    "larger", a.restart, restart.state.time_step));
@@ -173,24 +205,35 @@ int cmd_run(const RunArgs& a) {
   fs::path out = a.out.empty() ? fs::path("runs") / fmt::format("{}-{}", scene.name, stamp) : fs::path(a.out);
   if (fs::exists(out) && !a.force)
     throw InputError(fmt::format("{}: the run directory exists; pass --force to replace it", out.string()));
-  fs::path tmp = out.string() + fmt::format(".partial-{}", getpid());
-  fs::create_directories(tmp);
+  std::string tmp_name = out.string() + fmt::format(".partial-{}", getpid());  // rank 0's
+  comm.broadcast(tmp_name, 0);
+  fs::path tmp = tmp_name;
+  if (root) fs::create_directories(tmp);
+  // Only rank 0 writes the run directory's files; the others' streams go nowhere.
+  auto sink = [&](const fs::path& p) { return root ? std::ofstream(p) : std::ofstream(); };
   try {
-    Simulation sim(scene, backend, precision);
+    Simulation sim(scene, backend, precision, comm);
     if (!a.restart.empty()) sim.import_state(restart.state);
-    write_file(tmp / "scene.toml", scene_to_toml(scene));
-    write_file(tmp / "run_info.toml",
-               fmt::format("# how this run was made (read by caisson replay)\nprogram = \"caisson run\"\n"
-                           "backend = \"{}\"\nprecision = \"{}\"\ndevice = \"{}\"\n",
-                           to_string(backend), to_string(precision), device_name(backend)));
-    std::ofstream mon(tmp / "monitors.csv");
+    if (root) {
+      write_file(tmp / "scene.toml", scene_to_toml(scene));
+      write_file(tmp / "run_info.toml",
+                 fmt::format("# how this run was made (read by caisson replay)\nprogram = \"caisson run\"\n"
+                             "backend = \"{}\"\nprecision = \"{}\"\ndevice = \"{}\"\n{}",
+                             to_string(backend), to_string(precision), device_name(backend),
+                             comm.size() > 1 ? fmt::format("ranks = {}\n", comm.size()) : std::string()));
+    }
+    std::ofstream mon = sink(tmp / "monitors.csv");
     if (!a.restart.empty()) mon << restart.monitors_csv;  // the rows so far, continued below
-    else mon << monitor_header() << "\n" << monitor_csv(sim.monitors()) << "\n";
-    std::ofstream steer(tmp / "steering.csv");
+    else {
+      const MonitorRow first = sim.monitors();
+      mon << monitor_header() << "\n" << monitor_csv(first) << "\n";
+    }
+    std::ofstream steer = sink(tmp / "steering.csv");
     steer << (a.restart.empty() ? std::string("step,key,value\n") : restart.steering_csv);
     size_t logged = sim.applied_changes().size();
     sim.add_observer(0, [&](const StepView& v) {
-      mon << monitor_csv(v.sim.monitors()) << "\n";
+      const MonitorRow row = v.sim.monitors();  // collective
+      mon << monitor_csv(row) << "\n";
       mon.flush();
       (void)v;
     });
@@ -222,10 +265,11 @@ int cmd_run(const RunArgs& a) {
     auto finish_insitu = [] {};
 #endif
     const long long total = scene.total_steps();
-    const double cells = double(sim.fluid().geometry().interior_cells());
-    fmt::print(stderr, "{}: {} x {} x {} cells, {} steps on {} ({}), {}\n", scene.name, sim.fluid().geometry().nx,
-                 sim.fluid().geometry().ny, sim.fluid().geometry().nz, total, to_string(backend),
-                 device_name(backend), to_string(precision));
+    const double cells = double(scene.lattice.nx) * scene.lattice.ny * scene.lattice.nz;
+    if (root)
+      fmt::print(stderr, "{}: {} x {} x {} cells, {} steps on {} ({}), {}{}\n", scene.name, scene.lattice.nx,
+                 scene.lattice.ny, scene.lattice.nz, total, to_string(backend), device_name(backend),
+                 to_string(precision), comm.size() > 1 ? ", " + comm.describe() + ", x-slabs" : std::string());
     Progress bar(total, cells);
     while (sim.step_count() < total && insitu_error.empty()) {
       try {
@@ -243,6 +287,8 @@ int cmd_run(const RunArgs& a) {
         mon.close();
         steer.close();
         finish_insitu();
+        comm.barrier();
+        if (!root) return 3;
         if (fs::exists(out)) fs::remove_all(out);
         fs::rename(tmp, out);
         fmt::print(stderr, "caisson: {}\ncaisson: the run stopped; its outputs so far and {} are in {}\n", e.what(),
@@ -258,10 +304,10 @@ int cmd_run(const RunArgs& a) {
         steer.flush();
         write_run_checkpoint(sim, tmp);
       }
-      bar.update(sim.step_count());
+      if (root) bar.update(sim.step_count());
     }
     sim.fluid().synchronize();
-    bar.update(sim.step_count(), true);
+    if (root) bar.update(sim.step_count(), true);
     finish_insitu();
     if (!insitu_error.empty()) {  // keep what the run wrote up to here (monitors, images), exit 2
       mon.close();
@@ -272,13 +318,18 @@ int cmd_run(const RunArgs& a) {
                  insitu_error, sim.step_count(), out.string());
       return 2;
     }
-    if (sim.step_count() % sim.output_every() != 0) mon << monitor_csv(sim.monitors()) << "\n";
+    if (sim.step_count() % sim.output_every() != 0) {
+      const MonitorRow row = sim.monitors();
+      mon << monitor_csv(row) << "\n";
+    }
     mon.close();
     steer.close();
     write_bucket_outputs(sim, tmp);
     MonitorRow last = sim.monitors();
     if (!std::isfinite(last.mass_kg) || !std::isfinite(last.max_velocity_m_s))
       throw InstabilityError(fmt::format("step {}: the fluid state is no longer finite", sim.step_count()));
+    comm.barrier();  // every rank's checkpoint files are in tmp
+    if (!root) return 0;
     if (fs::exists(out)) fs::remove_all(out);
     fs::rename(tmp, out);
     fmt::print("run directory: {}  ({:.2f} s, {:.1f} MLUPS)\n", out.string(), bar.elapsed(),
@@ -293,7 +344,7 @@ int cmd_run(const RunArgs& a) {
     }
   } catch (...) {
     std::error_code ec;
-    fs::remove_all(tmp, ec);
+    if (root) fs::remove_all(tmp, ec);
     throw;
   }
   return 0;
@@ -372,6 +423,16 @@ int cmd_replay(const std::string& dir, std::string backend, std::string precisio
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Under mpirun: MPI_COMM_WORLD (MPI is initialised here and finalised when main returns); else one rank.
+  const Communicator& comm = world_communicator(&argc, &argv);
+  struct Finalize { ~Finalize() { finalize_world(); } } finalize_at_exit;
+  const int rc = caisson_main(argc, argv, comm);
+  // A rank that failed alone would leave the others waiting (the watchdog, exit 3, stops every rank together).
+  if (rc != 0 && rc != 3 && comm.size() > 1) comm.abort(rc);
+  return rc;
+}
+
+int caisson_main(int argc, char** argv, const Communicator& comm) {
   CLI::App app{"Caisson: grain-scale piping erosion around suction buckets (LBM-DEM)"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "caisson 0.1.0");
@@ -467,7 +528,7 @@ int main(int argc, char** argv) {
       int rc = app.exit(e);
       return rc == 0 ? 0 : 2;
     }
-    if (*run) return check_catalyst(ra, argc, argv), cmd_run(ra);
+    if (*run) return check_catalyst(ra, argc, argv), cmd_run(ra, comm);
     if (*replay) return cmd_replay(rdir, rbackend, rprecision);
     if (*info) {
       Scene s = load_scene(info_scene, info_sets);
@@ -546,10 +607,13 @@ int main(int argc, char** argv) {
       return 0;
     }
   } catch (const CaissonError& e) {
-    fmt::print(stderr, "caisson: {}\n", e.what());
+    // Bad input is the same on every rank: rank 0 says it once. Anything else may be one rank's own.
+    if (comm.root() || !dynamic_cast<const InputError*>(&e))
+      fmt::print(stderr, "caisson: {}{}\n", comm.size() > 1 && !comm.root() ? fmt::format("rank {}: ", comm.rank()) : "",
+                 e.what());
     return e.exit_code();
   } catch (const std::exception& e) {
-    fmt::print(stderr, "caisson: error: {}\n", e.what());
+    fmt::print(stderr, "caisson: {}error: {}\n", comm.size() > 1 ? fmt::format("rank {}: ", comm.rank()) : "", e.what());
     return 1;
   }
   return 0;

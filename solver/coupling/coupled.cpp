@@ -47,7 +47,16 @@ void CoupledSystem::step() {
   if (!frozen_ || !mapped_) fluid_.set_solids(solids());
   mapped_ = true;
   fluid_.step();
-  const SolidForces f = fluid_.solid_forces();
+  SolidForces f = fluid_.solid_forces();
+  const Communicator& comm = fluid_.communicator();
+  if (comm.size() > 1) {  // each rank summed over its own cells: add the ranks' partial sums
+    std::vector<double> sums(6 * f.force.size());
+    for (size_t k = 0; k < f.force.size(); ++k)
+      for (int a = 0; a < 3; ++a) sums[6 * k + size_t(a)] = f.force[k][a], sums[6 * k + 3 + size_t(a)] = f.torque[k][a];
+    comm.sum(sums.data(), sums.size());
+    for (size_t k = 0; k < f.force.size(); ++k)
+      for (int a = 0; a < 3; ++a) f.force[k][a] = sums[6 * k + size_t(a)], f.torque[k][a] = sums[6 * k + 3 + size_t(a)];
+  }
   const double F = sc_.force(), T = sc_.torque();
   const size_t np = dem_.size();
   for (size_t k = 0; k < force_.size() && k < f.force.size(); ++k) {

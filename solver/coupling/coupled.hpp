@@ -21,6 +21,9 @@ class CoupledSystem {
   // substeps: DEM steps per fluid step (dem.config().dt * substeps must equal one fluid step).
   // coupled_boxes: which DEM boxes take part in the coupling (the bucket wall), in order. A coupled box free
   // along z feels the fluid: its applied force becomes the one it had here plus the fluid's vertical force.
+  // Distributed (fluid.communicator() of several ranks): every rank holds all grains and runs the same DEM; each
+  // maps them onto its own cells, and the per-solid force and torque partial sums are added over the ranks
+  // before the DEM step, so every rank integrates the same forces.
   CoupledSystem(FluidSolver& fluid, DemSystem& dem, const CouplingScales& scales, int substeps,
                 std::vector<int> coupled_boxes = {});
 

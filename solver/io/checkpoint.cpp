@@ -30,6 +30,13 @@ std::string lattice_name(LatticeKind k) { return k == LatticeKind::D3Q19 ? "D3Q1
 
 void set_checkpoint_fault(CheckpointFault f) { g_fault = f; }
 
+std::string checkpoint_rank_path(const std::string& path, int rank) {
+  if (rank == 0) return path;
+  const std::string ext = ".h5";
+  const bool h5 = path.size() >= ext.size() && path.compare(path.size() - ext.size(), ext.size(), ext) == 0;
+  return (h5 ? path.substr(0, path.size() - ext.size()) : path) + fmt::format(".rank{}.h5", rank);
+}
+
 Checkpoint make_checkpoint(const Simulation& sim) {
   Checkpoint c;
   const Scene& s = sim.scene();
@@ -38,6 +45,7 @@ Checkpoint make_checkpoint(const Simulation& sim) {
   c.precision = to_string(sim.fluid().precision());
   c.backend = to_string(sim.fluid().backend());
   c.nx = s.lattice.nx, c.ny = s.lattice.ny, c.nz = s.lattice.nz;
+  c.ranks = sim.communicator().size(), c.rank = sim.communicator().rank();
   c.state = sim.export_state();
   return c;
 }
@@ -311,6 +319,8 @@ void write_checkpoint(const std::string& path, const Checkpoint& c) {
       write_str(f, "backend", c.backend);
       const long long size[3] = {c.nx, c.ny, c.nz};
       write_ds(f, "cells", H5T_NATIVE_LLONG, 3, size);
+      write_i64(f, "ranks", c.ranks);
+      write_i64(f, "rank", c.rank);
       const SimState& s = c.state;
       write_i64(f, "time_step", s.time_step);
       write_i64(f, "output_every", s.output_every);
@@ -373,6 +383,10 @@ Checkpoint read_checkpoint(const std::string& path) {
     auto cells = r.read<long long>("cells", H5T_NATIVE_LLONG);
     if (cells.size() != 3) throw H5Error("cells: expected 3 values");
     c.nx = int(cells[0]), c.ny = int(cells[1]), c.nz = int(cells[2]);
+    if (H5Lexists(f, "ranks", H5P_DEFAULT) > 0) {  // absent: written by one process
+      c.ranks = int(r.i64("ranks"));
+      c.rank = int(r.i64("rank"));
+    }
     SimState& s = c.state;
     s.time_step = r.i64("time_step");
     s.output_every = r.i64("output_every");

@@ -15,13 +15,18 @@ constexpr int kCheckpointVersion = 2;
 struct Checkpoint {
   int version = kCheckpointVersion;
   std::string scene_name, lattice, precision, backend;
-  int nx = 0, ny = 0, nz = 0;
+  int nx = 0, ny = 0, nz = 0;        // the whole grid
+  int ranks = 1, rank = 0;           // distributed: this file holds rank `rank` of `ranks` (its block's fluid)
   SimState state;
   std::string monitors_csv;  // monitors.csv as written up to the checkpoint
   std::string steering_csv;  // steering.csv as written up to the checkpoint
 };
 
 bool checkpoint_available();  // built with HDF5
+
+// The file of rank r of a distributed checkpoint: rank 0's is `path` itself (the whole run's file with one rank, and
+// the one holding the run's monitors and steering log), rank r's is path with ".h5" replaced by ".rank<r>.h5".
+std::string checkpoint_rank_path(const std::string& path, int rank);
 
 // Fills the header fields from the simulation (scene name, lattice, precision, backend, size, state).
 Checkpoint make_checkpoint(const Simulation& sim);

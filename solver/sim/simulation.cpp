@@ -4,6 +4,7 @@
 #include <limits>
 #include <fmt/format.h>
 #include "core/error.hpp"
+#include "domain/decomposition.hpp"
 #include "grains/bed.hpp"
 
 namespace caisson {
@@ -12,24 +13,6 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 // 17 significant digits: a double read back is the same double, so replay compares bit for bit.
 std::string csv_num(double v) { return std::isfinite(v) ? fmt::format("{:.17g}", v) : "nan"; }
-// BoundaryForce (fluid/kernels.hpp) of a fluid at rest at rho0 = 1: every link into the slot carries 2 w_q.
-template <class L>
-double rest_force_z(const FluidSetup& s, int slot) {
-  const BlockGeometry& g = s.geometry;
-  double F = 0;
-  for (int z = 0; z < g.nz; ++z)
-    for (int y = 0; y < g.ny; ++y)
-      for (int x = 0; x < g.nx; ++x) {
-        const index_t i = g.index(x, y, z);
-        if (cell::type(s.flags[i]) != cell::Fluid) continue;
-        for (int q = 1; q < L::Q; ++q) {
-          const std::uint8_t sf = s.flags[i - g.offset(L::cx(q), L::cy(q), L::cz(q))];
-          const int t = cell::type(sf);
-          if ((t == cell::Wall || t == cell::Velocity) && cell::slot(sf) == slot) F -= L::cz(q) * 2.0 * L::w(q);
-        }
-      }
-  return F;
-}
 }  // namespace
 
 std::string monitor_header() {
@@ -46,18 +29,14 @@ std::string monitor_csv(const MonitorRow& r) {
                      csv_num(r.wall_grain_force_N));
 }
 
-Simulation::Simulation(const Scene& scene, Backend backend, Precision precision)
-    : scene_(scene), output_every_(scene.output_every), bed_surface_m_(kNaN) {
-  fluid_ = FluidSolver::create(make_fluid_setup(scene_), backend, precision);
+Simulation::Simulation(const Scene& scene, Backend backend, Precision precision, const Communicator& comm)
+    : scene_(scene), comm_(&comm), output_every_(scene.output_every), bed_surface_m_(kNaN) {
+  const LatticeScene& L = scene_.lattice;
+  const Decomposition d = decompose({{L.nx, L.ny, L.nz}}, comm.size(), comm.rank());
+  fluid_ = FluidSolver::create(make_fluid_setup(scene_, d), backend, precision);
+  fluid_->set_communicator(comm);
   setup_grains(backend);
   setup_probes();
-  // The momentum exchange on a fixed wall includes the reference pressure rho0 c_s^2 on its tip: the force of the
-  // fluid at rest (rho0 = 1) is the zero of the reported force. (A coupled box feels no such force.)
-  if (scene_.wall.present && !scene_.wall.free)
-    wall_force_ref_N_ = scene_.fluid.lattice == LatticeKind::D3Q27
-                            ? rest_force_z<Lattice<27>>(fluid_->setup(), kObstacleSlot)
-                            : rest_force_z<Lattice<19>>(fluid_->setup(), kObstacleSlot);
-  wall_force_ref_N_ *= scene_.lattice.force_scale();
   update_suction();
 }
 
@@ -155,12 +134,30 @@ Simulation::WallNow Simulation::wall() const {
     w.grain_force_N = dem_->size() > 0 ? dem_->box_force(wall_box_).z : 0.0;
   }
   if (scene_.wall.free) w.fluid_force_N = coupled_->box_hydro_force(0).z;
-  else w.fluid_force_N = fluid_->boundary_force(kObstacleSlot).z * scene_.lattice.force_scale() - wall_force_ref_N_;
+  else
+    // The momentum exchange on a fixed wall includes the reference pressure rho0 c_s^2 on its tip: the force of
+    // the fluid at rest (rho0 = 1) is the zero of the reported force, left out link by link. (A coupled box feels
+    // no such force.)
+    w.fluid_force_N = comm_->sum(fluid_->boundary_force_less_rest(kObstacleSlot).z) * scene_.lattice.force_scale();
   return w;
 }
 
+FluidSums Simulation::sums_over_ranks(const CellBox& b) const {
+  const BlockGeometry& g = fluid_->geometry();
+  CellBox c{std::max(b.x0 - g.ox, 0), std::max(b.y0 - g.oy, 0), std::max(b.z0 - g.oz, 0),
+            std::min(b.x1 - g.ox, g.nx), std::min(b.y1 - g.oy, g.ny), std::min(b.z1 - g.oz, g.nz)};
+  FluidSums s;
+  if (c.x1 > c.x0 && c.y1 > c.y0 && c.z1 > c.z0) s = fluid_->sums(c);
+  if (comm_->size() == 1) return s;
+  double v[6] = {s.mass, s.mx, s.my, s.mz, s.kinetic, s.cells};
+  comm_->sum(v, 6);
+  s.mass = v[0], s.mx = v[1], s.my = v[2], s.mz = v[3], s.kinetic = v[4], s.cells = v[5];
+  s.max_speed = comm_->max(s.max_speed);
+  return s;
+}
+
 double Simulation::differential_pressure() const {
-  const FluidSums a = fluid_->sums(probe_left_), b = fluid_->sums(probe_right_);
+  const FluidSums a = sums_over_ranks(probe_left_), b = sums_over_ranks(probe_right_);
   return (a.mass / a.cells - b.mass / b.cells) / 3.0 * scene_.lattice.pressure_scale();
 }
 
@@ -324,28 +321,50 @@ void Simulation::check_grains() {
 void Simulation::check_stability() {
   const WatchdogSpec& w = scene_.watchdog;
   if (has_particles()) check_grains();
-  const WatchStats st = fluid_->watch();
+  WatchStats st = fluid_->watch();
   const BlockGeometry& g = fluid_->geometry();
   const LatticeScene& L = scene_.lattice;
-  auto describe = [&](index_t cell, const std::string& what) {
+  // Every rank's worst cells in grid coordinates; over ranks the worst value wins (ties: the lowest rank, which
+  // holds the lowest x, as the single block's lowest cell index within a rank).
+  struct Worst { double value; int x, y, z; };
+  auto grid_cell = [&](index_t cell, double value) {
+    Worst r{value, 0, 0, 0};
+    if (cell >= 0) g.coords(cell, r.x, r.y, r.z), r.x += g.ox, r.y += g.oy, r.z += g.oz;
+    return r;
+  };
+  auto over_ranks = [&](Worst mine) {
+    if (comm_->size() == 1) return mine;
+    const double best = comm_->max(mine.value);
+    double who = mine.value == best ? double(comm_->rank()) : 1e300;
+    comm_->min(&who, 1);
+    double c[3] = {0, 0, 0};
+    if (double(comm_->rank()) == who) c[0] = mine.x, c[1] = mine.y, c[2] = mine.z;
+    comm_->sum(c, 3);
+    return Worst{best, int(c[0]), int(c[1]), int(c[2])};
+  };
+  const double nonfinite = comm_->sum(st.nonfinite);
+  // the first non-finite cell: the lowest rank that has one
+  const Worst bad = over_ranks(grid_cell(st.first_nonfinite, st.nonfinite > 0 ? 1.0 : 0.0));
+  const Worst fast = over_ranks(grid_cell(st.max_speed_cell, st.max_speed));
+  const Worst low = over_ranks(grid_cell(st.rho_min_cell, -st.rho_min));
+  const Worst high = over_ranks(grid_cell(st.rho_max_cell, st.rho_max));
+  auto describe = [&](const Worst& c, const std::string& what) {
     Alarm a;
     a.step = step_count();
-    g.coords(cell, a.x, a.y, a.z);
+    a.x = c.x, a.y = c.y, a.z = c.z;
     a.what = fmt::format("step {}: cell ({}, {}, {}) at ({:.4g}, {:.4g}, {:.4g}) m: {}", a.step, a.x, a.y, a.z,
                          (a.x + 0.5) * L.dx_m, (a.y + 0.5) * L.dx_m, (a.z + 0.5) * L.dx_m, what);
     alarm_ = a;
     throw InstabilityError("numerical instability: " + a.what);
   };
-  if (st.nonfinite > 0)
-    describe(st.first_nonfinite, fmt::format("density or velocity is not finite ({} cells)", st.nonfinite));
-  const double mach = st.max_speed * std::sqrt(3.0);
+  if (nonfinite > 0) describe(bad, fmt::format("density or velocity is not finite ({} cells)", nonfinite));
+  const double mach = fast.value * std::sqrt(3.0);
   if (mach > w.max_mach)
-    describe(st.max_speed_cell, fmt::format("Mach {:.4g} above {:.4g} (speed {:.4g} m/s)", mach, w.max_mach,
-                                            st.max_speed * L.velocity_scale()));
-  if (st.rho_min < w.density_min)
-    describe(st.rho_min_cell, fmt::format("density {:.6g} below {:.6g}", st.rho_min, w.density_min));
-  if (st.rho_max > w.density_max)
-    describe(st.rho_max_cell, fmt::format("density {:.6g} above {:.6g}", st.rho_max, w.density_max));
+    describe(fast, fmt::format("Mach {:.4g} above {:.4g} (speed {:.4g} m/s)", mach, w.max_mach,
+                               fast.value * L.velocity_scale()));
+  if (-low.value < w.density_min) describe(low, fmt::format("density {:.6g} below {:.6g}", -low.value, w.density_min));
+  if (high.value > w.density_max)
+    describe(high, fmt::format("density {:.6g} above {:.6g}", high.value, w.density_max));
 }
 
 void Simulation::run(long long steps) {
@@ -413,7 +432,7 @@ MonitorRow Simulation::monitors() const {
   r.dP_Pa = r.embedment_m = r.mean_contact_force_N = r.mean_particle_speed_m_s = r.mean_hydro_force_N =
       r.max_displacement_m = kNaN;
   const LatticeScene& L = scene_.lattice;
-  FluidSums s = fluid_->sums();
+  const FluidSums s = sums_over_ranks(CellBox{0, 0, 0, L.nx, L.ny, L.nz});
   const double cell_mass = L.rho_kg_m3 * L.dx_m * L.dx_m * L.dx_m;
   r.mass_kg = s.mass * cell_mass;
   r.kinetic_energy_J = s.kinetic * cell_mass * L.velocity_scale() * L.velocity_scale();
@@ -426,8 +445,8 @@ MonitorRow Simulation::monitors() const {
     if (has_monitor("embedment")) r.embedment_m = bed_surface_m_ - w.lo.z;
     if (has_monitor("flow_balance")) {
       const double q = L.dx_m * L.dx_m * L.dx_m / L.dt_s;  // lattice volume flux (rho0 = 1) -> m^3/s
-      r.inflow_m3_s = -fluid_->sums(inflow_layer_).mz * q;
-      r.outflow_m3_s = fluid_->sums(outflow_layer_).mz * q;
+      r.inflow_m3_s = -sums_over_ranks(inflow_layer_).mz * q;
+      r.outflow_m3_s = sums_over_ranks(outflow_layer_).mz * q;
     }
   }
   if (has_particles() && has_monitor("grains")) {

@@ -57,7 +57,10 @@ struct SimState {
 
 class Simulation {
  public:
-  Simulation(const Scene& scene, Backend backend, Precision precision);
+  // Distributed over the ranks of comm: each holds one x-slab of the grid (domain/decomposition.hpp) and all of
+  // the grains; every method below is then collective (all ranks call it, all get the same answer).
+  Simulation(const Scene& scene, Backend backend, Precision precision,
+             const Communicator& comm = serial_communicator());
 
   // One time step: apply pending control changes, advance the fluid, call due observers.
   void step();
@@ -75,6 +78,7 @@ class Simulation {
   // The bucket application (scenes with [particles] and/or [wall]). Grains: the DEM in SI units, coupled to the
   // fluid; null without [particles] (and without a free wall, which lives in the DEM as a box).
   const DemSystem* grains() const { return dem_.get(); }
+  DemSystem* grains() { return dem_.get(); }  // e.g. to set a grain's state (every rank the same)
   const CoupledSystem* coupling() const { return coupled_.get(); }
   bool has_particles() const { return dem_ && dem_->size() > 0; }
   struct WallNow {
@@ -94,6 +98,7 @@ class Simulation {
   const FluidSolver& fluid() const { return *fluid_; }
   FluidSolver& fluid() { return *fluid_; }
   long long output_every() const { return output_every_; }
+  const Communicator& communicator() const { return *comm_; }
 
   // Applies one setting now (used at step boundaries); throws InputError for unknown keys.
   void apply_setting(const std::string& key, double value);
@@ -104,7 +109,7 @@ class Simulation {
   // watchdog.max_overlap_fraction of the smaller diameter of the pair (the grain's own against a wall).
   struct Alarm {
     long long step = -1;
-    int x = 0, y = 0, z = 0;     // block coordinates of the cell (of the grain's centre, clamped to the block)
+    int x = 0, y = 0, z = 0;     // grid coordinates of the cell (of the grain's centre, clamped to the grid)
     int grain = -1;              // the grain, when a grain check fired
     std::string what;            // one line
   };
@@ -121,6 +126,7 @@ class Simulation {
 
  private:
   Scene scene_;
+  const Communicator* comm_;
   std::unique_ptr<FluidSolver> fluid_;
   ControlBlock control_;
   std::vector<AppliedChange> applied_;
@@ -133,12 +139,12 @@ class Simulation {
   std::unique_ptr<CoupledSystem> coupled_;
   int wall_box_ = -1;            // index of the wall among the DEM boxes
   double bed_surface_m_;
-  double wall_force_ref_N_ = 0;  // fixed wall: the force of the fluid at rest (reference pressure on the tip)
   PipingDetector piping_;
   void update_piping(double dP_Pa);
   void check_grains();
   double differential_pressure() const;  // dP of the probes next to the wall, Pa (two small reductions)
-  CellBox probe_left_, probe_right_, inflow_layer_, outflow_layer_;
+  CellBox probe_left_, probe_right_, inflow_layer_, outflow_layer_;  // grid coordinates
+  FluidSums sums_over_ranks(const CellBox& grid_box) const;  // of the cells of a box of the grid, on every rank
   bool has_monitor(const char* m) const;
   void setup_grains(Backend backend);
   void setup_probes();
