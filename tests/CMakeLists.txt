@@ -74,3 +74,28 @@ endif()
 
 # In-situ visualisation (ParaView Catalyst), when the adaptor is built.
 add_subdirectory(catalyst)
+
+# MPI (solver/parallel, domain/decomposition): the distributed run against the single-process run, on 1, 2 and 4
+# ranks oversubscribed on the 2-core machine; registered only when MPI is built. One OpenMP thread per rank.
+if(CAISSON_HAVE_MPI)
+  add_executable(test_mpi test_mpi.cpp)
+  target_link_libraries(test_mpi PRIVATE caisson_solver GTest::gtest)
+  target_compile_definitions(test_mpi PRIVATE CAISSON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  set(CAISSON_MPIRUN ${CAISSON_MPIEXEC} --oversubscribe)
+  execute_process(COMMAND id -u OUTPUT_VARIABLE _caisson_uid OUTPUT_STRIP_TRAILING_WHITESPACE)
+  if(_caisson_uid STREQUAL "0")
+    list(APPEND CAISSON_MPIRUN --allow-run-as-root)  # Open MPI refuses root without it (containers, CI)
+  endif()
+  foreach(np 1 2 4)
+    add_test(NAME mpi_agreement_np${np} COMMAND ${CAISSON_MPIRUN} -np ${np} $<TARGET_FILE:test_mpi>)
+    set_tests_properties(mpi_agreement_np${np} PROPERTIES LABELS validation PROCESSORS 2
+                         ENVIRONMENT "OMP_NUM_THREADS=1;OMP_WAIT_POLICY=PASSIVE")
+  endforeach()
+  # The command line under mpirun: monitors.csv of `caisson run` on 1, 2 and 4 ranks against the plain run, the
+  # run directory written once, checkpoints per rank and a restart on 2 ranks continuing bit for bit.
+  string(REPLACE ";" " " _caisson_mpirun_line "${CAISSON_MPIRUN}")
+  add_test(NAME cli_mpi COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_mpi.sh $<TARGET_FILE:caisson> ${PROJECT_SOURCE_DIR}
+           "${_caisson_mpirun_line}")
+  set_tests_properties(cli_mpi PROPERTIES LABELS validation PROCESSORS 2
+                       ENVIRONMENT "OMP_NUM_THREADS=1;OMP_WAIT_POLICY=PASSIVE")
+endif()
