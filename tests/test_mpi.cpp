@@ -262,11 +262,12 @@ TEST(MpiCoupled, GrainCrossingAFaceKeepsItsContactHistory) {
   }
   EXPECT_TRUE(crossed) << "the grain did not cross the face (x0 " << x0 << ", face " << face << ")";
   EXPECT_FALSE(kept.empty()) << "no contact lasted through the crossing";
-  EXPECT_LE(world().max(spring_diff), 1e-9) << "tangential springs against the single run, relative";
+  spring_diff = world().max(spring_diff);
+  EXPECT_LE(spring_diff, 1e-9) << "tangential springs against the single run, relative";
   if (world().root())
     fmt::print("  grain {} from x = {:.5g} m across the face at {:.5g} m ({:.3g} m/s): {} of {} contacts kept, "
                "springs within {:.3g} of the single run\n", pick, x0, face, v, kept.size(), before.size(),
-               world().max(spring_diff));
+               spring_diff);
 }
 
 int main(int argc, char** argv) {
