@@ -32,6 +32,7 @@ add_library(caisson_solver
   bench/coupled_bench.cpp
   bench/stability_bench.cpp
   bench/accuracy_bench.cpp
+  bench/mpi_bench.cpp
 )
 target_compile_definitions(caisson_solver PRIVATE
   CAISSON_PLOT_SCRIPT_DEFAULT="${CMAKE_CURRENT_SOURCE_DIR}/plots/plot_series.py"

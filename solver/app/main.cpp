@@ -182,6 +182,10 @@ int cmd_run(const RunArgs& a, const Communicator& comm) {
   Precision precision = parse_precision(a.precision);
   require_backend(backend);
   if (a.checkpoint_every < 0) throw InputError("--checkpoint-every: must be 0 (never) or more");
+  if (!a.catalyst.empty() && comm.size() > 1)
+    throw CapabilityError(fmt::format("--catalyst: in-situ pipelines see one block; under mpirun ({} ranks) each rank "
+                                      "holds one x-slab and feeding Catalyst one piece per rank is not done yet",
+                                      comm.size()));
   if ((a.checkpoint_every > 0 || !a.restart.empty()) && !checkpoint_available())
     throw CapabilityError("--checkpoint-every/--restart: this caisson was built without HDF5 (install libhdf5-dev "
                           "and reconfigure)");
@@ -548,6 +552,8 @@ int caisson_main(int argc, char** argv, const Communicator& comm) {
                    "--plot)\n");
         fmt::print("coupled  the whole coupled step of a bucket scene (--scene, --set): GLUPS, share of the coupling, "
                    "projected full C3\n");
+        fmt::print("mpi   under mpirun -np N: weak and strong scaling of the fluid in x-slabs, the halo's time and "
+                   "bytes per step\n");
         return blist ? 0 : 2;
       }
       std::string text;  // the benchmark's JSON
@@ -590,6 +596,15 @@ int caisson_main(int argc, char** argv, const Communicator& comm) {
         o.sets = bsets;
         o.steps = bsteps;
         text = bench_coupled(o);
+      } else if (bname == "mpi") {
+        MpiBenchOptions o;
+        o.backend = parse_backend(bbackend);
+        if (!bprecision.empty()) o.precision = parse_precision(bprecision);
+        if (!blattice.empty()) o.lattice = parse_lattice_option(blattice);
+        o.size = bsize;
+        o.steps = bsteps;
+        text = bench_mpi(o, comm);
+        if (!comm.root()) return 0;
       } else {
         if (bname != "lbm") throw InputError(fmt::format("bench {}: unknown benchmark (caisson bench --list)", bname));
         BenchOptions o;

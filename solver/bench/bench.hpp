@@ -3,6 +3,7 @@
 #include <vector>
 #include "backend/backend.hpp"
 #include "core/scene.hpp"
+#include "parallel/communicator.hpp"
 
 namespace caisson {
 
@@ -67,6 +68,17 @@ std::string bench_accuracy(const AccuracyBenchOptions& o);
 // /usr/bin/python3; a warning, no error, when it cannot (the CSV stays).
 void run_plot_script(const char* env_var, const std::string& default_path, const std::string& csv,
                      const std::string& png, const std::string& title);
+
+struct MpiBenchOptions {
+  Backend backend = Backend::Cpu;
+  Precision precision = Precision::Double;
+  LatticeKind lattice = LatticeKind::D3Q27;
+  int size = 0;         // n: weak scaling n^3 cells per rank, strong scaling 4n x n x n (0: 48 on the CPU)
+  long long steps = 0;  // 0: about two seconds each
+};
+// Weak and strong scaling of the fluid over the ranks of comm, and the halo's cost per step (bench/mpi_bench.cpp);
+// collective; JSON text and a table on rank 0.
+std::string bench_mpi(const MpiBenchOptions& o, const Communicator& comm);
 
 StabilityOutcome stability_run(const StabilityBenchOptions& o, int n, double tau, double lid, bool les, long long steps);
 
