@@ -129,19 +129,60 @@ TEST(MpiFluid, BucketFluidBitForBit) {
   compare_fluid(s, {1, 30, 61});
 }
 
-// Free-slip walls next to the faces between blocks (the reflections read ghosts of the neighbour rank) and a
-// D3Q19 lattice in float.
-TEST(MpiFluid, FreeSlipD3Q19Float) {
-  Scene s = load_scene(kScenes + "poiseuille.toml",
-                       {"domain.size_m=[0.012, 0.006, 0.005]", "domain.periodic=[false, false, true]",
-                        "fluid.lattice=\"D3Q19\""});
-  ScalarPath scalar;
-  Simulation dist(s, Backend::Cpu, Precision::Float, world());
-  Simulation alone(s, Backend::Cpu, Precision::Float, serial_communicator());
-  dist.run(41), alone.run(41);
-  // float populations, compared as the doubles they convert to (exact)
-  const long long bad = (long long)world().sum(double(differing_cells(dist.fluid(), alone.fluid())));
-  EXPECT_EQ(bad, 0);
+// Free-slip faces (y-, x-) met by the faces between blocks (the reflections read ghosts of the neighbour rank), a
+// moving lid (y+), a pressure patch on half of x+, periodic z, a body force; D3Q27 in double, D3Q19 in float.
+const char* kFreeSlipBox = R"(
+[scene]
+name = "free_slip_box"
+[domain]
+size_m = [0.012, 0.006, 0.005]
+periodic = [false, false, true]
+[resolution]
+dx_m = 1e-3
+tau = 0.8
+[fluid]
+density_kg_m3 = 1000.0
+kinematic_viscosity_m2_s = 1e-6
+body_acceleration_m_s2 = [0, 2e-6, 0]
+[[boundary]]
+face = "y-"
+type = "free_slip"
+[[boundary]]
+face = "x-"
+type = "free_slip"
+[[boundary]]
+face = "y+"
+type = "velocity"
+velocity_m_s = [1e-4, 0, 0]
+[[boundary]]
+face = "x+"
+type = "pressure"
+pressure_Pa = 0.0
+from_m = [0.012, 0.0, 0.0]
+to_m = [0.012, 0.003, 0.005]
+[run]
+steps = 10
+)";
+
+TEST(MpiFluid, FreeSlipLidAndPressurePatchBitForBit) {
+  for (const char* lattice : {"D3Q27", "D3Q19"}) {
+    const Precision p = std::string(lattice) == "D3Q27" ? Precision::Double : Precision::Float;
+    const Scene s = parse_scene(kFreeSlipBox, "free_slip_box", {std::string("fluid.lattice=") + lattice});
+    ScalarPath scalar;
+    Simulation dist(s, Backend::Cpu, p, world());
+    Simulation alone(s, Backend::Cpu, p, serial_communicator());
+    for (long long end : {1, 2, 41, 70}) {
+      while (dist.step_count() < end) dist.step(), alone.step();
+      // float populations compared as the doubles they convert to (exactly)
+      const long long bad = (long long)world().sum(double(differing_cells(dist.fluid(), alone.fluid())));
+      EXPECT_EQ(bad, 0) << lattice << " " << to_string(p) << " after " << end << " steps";
+    }
+    const double d = world().max(monitor_difference(dist.monitors(), alone.monitors()));
+    EXPECT_LE(d, p == Precision::Double ? 1e-12 : 1e-6) << "monitors";
+    if (world().root())
+      fmt::print("  free-slip box {} {} on {} ranks, 70 steps: identical cells, monitors within {:.3g}\n", lattice,
+                 to_string(p), world().size(), d);
+  }
 }
 
 // The CPU's default row path: within round-off of the single block (the chunks differ near the faces).

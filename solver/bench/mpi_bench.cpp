@@ -18,7 +18,7 @@ namespace {
 
 struct MpiRun {
   std::string mode;
-  double cells = 0, cells_per_rank = 0, wall = 0, mlups = 0, halo_max = 0, halo_mean = 0, bytes = 0;
+  double cells = 0, cells_per_rank = 0, wall = 0, mlups = 0, halo_max = 0, halo_mean = 0, copy_max = 0, bytes = 0;
   long long steps = 0;
 };
 
@@ -45,7 +45,7 @@ MpiRun run_box(const MpiBenchOptions& o, const Communicator& comm, const std::st
     double per = comm.max(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / 4);
     steps = std::max<long long>(10, (long long)(2.0 / per)) & ~1LL;
   }
-  const double halo0 = solver->halo_seconds();
+  const double halo0 = solver->halo_seconds(), copy0 = solver->halo_copy_seconds();
   comm.barrier();
   auto t0 = std::chrono::steady_clock::now();
   solver->run(steps);
@@ -61,6 +61,7 @@ MpiRun run_box(const MpiBenchOptions& o, const Communicator& comm, const std::st
   const double halo = (solver->halo_seconds() - halo0) / double(steps);
   r.halo_max = comm.max(halo);
   r.halo_mean = comm.sum(halo) / comm.size();
+  r.copy_max = comm.max((solver->halo_copy_seconds() - copy0) / double(steps));
   r.bytes = comm.max(bytes) / 2;  // per step
   return r;
 }
@@ -79,14 +80,15 @@ std::string bench_mpi(const MpiBenchOptions& o, const Communicator& comm) {
   if (!comm.root()) return json_string(head);
   fmt::print("{} ranks ({}), {} each, {} {}, periodic box in x-slabs, TRT\n", R, comm.describe(), device,
              to_string(o.lattice), to_string(o.precision));
-  fmt::print("{:<7} {:>16} {:>10} {:>8} {:>12} {:>12} {:>12} {:>10}\n", "mode", "cells", "per rank", "MLUPS",
-             "MLUPS/rank", "ms/step", "halo ms/step", "halo KB");
+  fmt::print("{:<7} {:>9} {:>9} {:>8} {:>11} {:>8} {:>13} {:>11} {:>8}\n", "mode", "cells", "per rank", "MLUPS",
+             "MLUPS/rank", "ms/step", "halo ms/step", "of which", "halo KB");
+  fmt::print("{:<7} {:>9} {:>9} {:>8} {:>11} {:>8} {:>13} {:>11} {:>8}\n", "", "", "", "", "", "",
+             "(slowest)", "pack+unpack", "sent");
   toml::array out;
   for (const MpiRun& r : runs) {
     const double ms = 1e3 * r.wall / double(r.steps);
-    fmt::print("{:<7} {:>16} {:>10.0f} {:>8.2f} {:>12.2f} {:>12.2f} {:>12.3f} {:>10.1f}\n", r.mode,
-               fmt::format("{:.0f}", r.cells), r.cells_per_rank, r.mlups, r.mlups / R, ms, 1e3 * r.halo_max,
-               r.bytes / 1e3);
+    fmt::print("{:<7} {:>9.0f} {:>9.0f} {:>8.2f} {:>11.2f} {:>8.2f} {:>13.3f} {:>11.3f} {:>8.1f}\n", r.mode, r.cells,
+               r.cells_per_rank, r.mlups, r.mlups / R, ms, 1e3 * r.halo_max, 1e3 * r.copy_max, r.bytes / 1e3);
     toml::table t;
     t.insert("case", "mpi");
     t.insert("mode", r.mode);
@@ -104,6 +106,7 @@ std::string bench_mpi(const MpiBenchOptions& o, const Communicator& comm) {
     t.insert("mlups_per_rank", r.mlups / R);
     t.insert("halo_seconds_per_step_max", r.halo_max);
     t.insert("halo_seconds_per_step_mean", r.halo_mean);
+    t.insert("halo_copy_seconds_per_step_max", r.copy_max);
     t.insert("halo_fraction", r.halo_max * double(r.steps) / r.wall);
     t.insert("halo_bytes_per_step_per_rank", r.bytes);
     t.insert("decomposition", "x-slabs");

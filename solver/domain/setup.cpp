@@ -39,6 +39,7 @@ struct HaloEntry {
   int owner;         // rank of the image
   index_t image;     // in the owner's block
   bool fill;
+  std::uint32_t fill_mask;  // populations the next odd step can read (the ghosts of other ranks get only these)
   std::uint32_t give_back;  // populations returned after odd steps
 };
 
@@ -68,9 +69,25 @@ void for_each_halo(const Decomposition& d, int r, const std::array<bool, 3>& per
         const BlockGeometry go = d.block(e.owner);
         e.image = go.index(w[0] - go.ox, w[1] - go.oy, w[2] - go.oz);
         e.fill = !out_wall;
-        e.give_back = 0;
-        for (int q = 1; q < Q; ++q)
-          if (g.interior(x - D3Q27::cx(q), y - D3Q27::cy(q), z - D3Q27::cz(q))) e.give_back |= 1u << q;
+        // An odd step reads population q of a ghost h from the cell it streams into, h - c_q (interior), and a
+        // free-slip reflection reads it where h - c_q is the free-slip cell (only domain faces are free-slip: outside
+        // the grid along a closed axis). An odd step writes population q into h from h - c_q (interior).
+        e.give_back = e.fill_mask = 0;
+        for (int q = 1; q < Q; ++q) {
+          const int t[3] = {x - D3Q27::cx(q), y - D3Q27::cy(q), z - D3Q27::cz(q)};
+          if (g.interior(t[0], t[1], t[2])) {
+            e.give_back |= 1u << q;
+            e.fill_mask |= 1u << q;
+            continue;
+          }
+          bool in_block = true, closed_face = false;
+          for (int a = 0; a < 3; ++a) {
+            if (t[a] < -1 || t[a] > n[a]) in_block = false;
+            const int G = t[a] + o[a];
+            if (!periodic[a] && (G < 0 || G >= d.global[size_t(a)])) closed_face = true;
+          }
+          if (in_block && closed_face) e.fill_mask |= 1u << q;
+        }
         (void)all;
         f(e);
       }
@@ -129,7 +146,8 @@ void finalize_setup(FluidSetup& s) {
   // Halo lists: every halo cell outside the interior only along periodic axes (or towards another block) is a
   // ghost of its wrapped image; halo cells outside along such an axis and a wall axis also return what odd
   // steps write into them (needed by free-slip reflections next to periodic edges). Images on this rank are
-  // local copies; the others are messages, built from both sides in the ghost-holder's halo order.
+  // local copies of every population (as for one block); the others are messages, built from both sides in the
+  // ghost-holder's halo order, of only the populations that cross the face (9 of 27 on a face, D3Q27).
   s.fill_ghosts.clear();
   s.return_ghosts.clear();
   s.send_fill.clear(), s.recv_fill.clear(), s.send_return.clear(), s.recv_return.clear();
@@ -140,13 +158,13 @@ void finalize_setup(FluidSetup& s) {
       if (e.give_back) s.return_ghosts.push_back({e.image, e.halo, e.give_back});
       return;
     }
-    if (e.fill) peer_entry(s.recv_fill, e.owner).links.push_back({e.halo, all});
+    if (e.fill && e.fill_mask) peer_entry(s.recv_fill, e.owner).links.push_back({e.halo, e.fill_mask});
     if (e.give_back) peer_entry(s.send_return, e.owner).links.push_back({e.halo, e.give_back});
   });
   for (int p : halo_neighbours(d, s.periodic[size_t(d.axis)]))
     for_each_halo(d, p, s.periodic, Q, [&](const HaloEntry& e) {
       if (e.owner != d.rank) return;
-      if (e.fill) peer_entry(s.send_fill, p).links.push_back({e.image, all});
+      if (e.fill && e.fill_mask) peer_entry(s.send_fill, p).links.push_back({e.image, e.fill_mask});
       if (e.give_back) peer_entry(s.recv_return, p).links.push_back({e.image, e.give_back});
     });
 }

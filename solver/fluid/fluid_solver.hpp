@@ -81,10 +81,11 @@ class FluidSolver {
   const Communicator& communicator() const { return *comm_; }
   // Time spent in the exchange with other ranks (packing, messages, unpacking) since the start, seconds.
   double halo_seconds() const { return halo_seconds_; }
+  double halo_copy_seconds() const { return halo_copy_seconds_; }  // of which packing and unpacking
 
  protected:
   const Communicator* comm_ = &serial_communicator();
-  double halo_seconds_ = 0;
+  double halo_seconds_ = 0, halo_copy_seconds_ = 0;
 };
 
 // Factories for each backend (fluid_cpu.cpp, fluid_cuda.cu).

@@ -233,28 +233,25 @@ class FluidSolverT final : public FluidSolver {
   }
 
  private:
-  // The halo messages with one other rank: the links on the backend, each link's first value in the message, and
+  // The halo messages with one other rank: where each value of the message lives in the population array (the
+  // links' populations, q-major: both ranks list the same links with the same masks, so they agree on the order),
   // the message itself on the backend and on the host (the CPU's host copy is the backend's: no copy).
   struct Peer {
     int peer = 0;
-    Buffer<HaloLink, Exec> links;
-    Buffer<index_t, Exec> offset;
+    Buffer<index_t, Exec> at;
     Buffer<T, Exec> values;
     std::vector<T> host;
   };
-  static Peer make_peer(const PeerHalo& p) {
+  Peer make_peer(const PeerHalo& p) const {
     Peer r;
     r.peer = p.peer;
-    std::vector<index_t> off;
-    index_t at = 0;
-    for (const HaloLink& l : p.links) {
-      off.push_back(at);
-      for (int q = 0; q < L::Q; ++q) at += (l.mask >> q) & 1u;
-    }
-    r.links.upload(p.links);
-    r.offset.upload(off);
-    r.values.resize(at);
-    if (Exec::backend != Backend::Cpu) r.host.resize(size_t(at));
+    std::vector<index_t> at;
+    for (int q = 0; q < L::Q; ++q)
+      for (const HaloLink& l : p.links)
+        if ((l.mask >> q) & 1u) at.push_back(index_t(q) * n_ + l.cell);
+    r.at.upload(at);
+    r.values.resize(index_t(at.size()));
+    if (Exec::backend != Backend::Cpu) r.host.resize(at.size());
     return r;
   }
   static T* host_of(Peer& p) { return Exec::backend == Backend::Cpu ? p.values.data() : p.host.data(); }
@@ -268,18 +265,23 @@ class FluidSolverT final : public FluidSolver {
     std::vector<Communicator::Send> sends;
     std::vector<Communicator::Recv> recvs;
     for (Peer& p : out) {
-      Exec::for_each(p.links.size(), PackHalo<L, T>{f_.data(), n_, p.links.data(), p.offset.data(), p.values.data()});
+      Exec::for_each(p.at.size(), PackHalo<T>{f_.data(), p.at.data(), p.values.data()});
       if constexpr (Exec::backend != Backend::Cpu) p.values.download(p.host);
       sends.push_back({p.peer, host_of(p), sizeof(T) * size_t(p.values.size())});
     }
     for (Peer& p : in) recvs.push_back({p.peer, host_of(p), sizeof(T) * size_t(p.values.size())});
     Exec::synchronize();
+    const auto t1 = std::chrono::steady_clock::now();
     comm_->exchange(sends, recvs);
+    const auto t2 = std::chrono::steady_clock::now();
     for (Peer& p : in) {
       if constexpr (Exec::backend != Backend::Cpu) p.values.upload(p.host);
-      Exec::for_each(p.links.size(), UnpackHalo<L, T>{f_.data(), n_, p.links.data(), p.offset.data(), p.values.data()});
+      Exec::for_each(p.at.size(), UnpackHalo<T>{f_.data(), p.at.data(), p.values.data()});
     }
-    halo_seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    Exec::synchronize();
+    const auto t3 = std::chrono::steady_clock::now();
+    halo_seconds_ += std::chrono::duration<double>(t3 - t0).count();
+    halo_copy_seconds_ += std::chrono::duration<double>((t1 - t0) + (t3 - t2)).count();
   }
 
   FluidView<L, T> view() const {

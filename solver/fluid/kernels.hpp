@@ -428,39 +428,27 @@ CAISSON_UNROLL
   }
 };
 
-// Halo exchange with other ranks: the populations of a list of cells packed into one message and unpacked
-// from one, in list order (link k starts at offset[k] of the message).
+// Halo exchange with other ranks: the populations of a list of cells (and of each the populations its mask names)
+// packed into one message and unpacked from one. On the backend a message is the list of its values' places in the
+// population array, population by population (q-major), so that consecutive values lie one row of cells apart in
+// one array and not Q arrays apart.
 struct HaloLink {
   index_t cell;
   std::uint32_t mask;  // populations of the cell in the message
 };
-template <class L, class T>
+template <class T>
 struct PackHalo {
   const T* f;
-  index_t n;
-  const HaloLink* links;
-  const index_t* offset;
+  const index_t* at;
   T* out;
-  CAISSON_HD void operator()(index_t k) const {
-    const HaloLink h = links[k];
-    index_t o = offset[k];
-    for (int q = 0; q < L::Q; ++q)
-      if (h.mask & (1u << q)) out[o++] = f[q * n + h.cell];
-  }
+  CAISSON_HD void operator()(index_t k) const { out[k] = f[at[k]]; }
 };
-template <class L, class T>
+template <class T>
 struct UnpackHalo {
   T* f;
-  index_t n;
-  const HaloLink* links;
-  const index_t* offset;
+  const index_t* at;
   const T* in;
-  CAISSON_HD void operator()(index_t k) const {
-    const HaloLink h = links[k];
-    index_t o = offset[k];
-    for (int q = 0; q < L::Q; ++q)
-      if (h.mask & (1u << q)) f[q * n + h.cell] = in[o++];
-  }
+  CAISSON_HD void operator()(index_t k) const { f[at[k]] = in[k]; }
 };
 
 }  // namespace caisson
