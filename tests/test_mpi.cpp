@@ -211,6 +211,59 @@ TEST(MpiFluid, BucketFluidRowPathWithinRoundOff) {
                world().size(), worst, d);
 }
 
+// Spheres on the faces between blocks and across the periodic wrap of the split axis (x), moving and spinning:
+// each block maps only the spheres whose cube reaches it, in global coordinates; the coupled fluid stays bit for bit
+// (the covered fractions and the solid velocities at the cells are the single block's), the per-sphere forces and
+// torques summed over the ranks agree within round-off.
+TEST(MpiCoupled, SpheresOnTheFacesAndAcrossThePeriodicWrap) {
+  const std::array<int, 3> n{{24, 8, 10}};
+  auto setup = [&](const Decomposition& d) {
+    FluidSetup s = make_box_setup(d, {true, true, false}, LatticeKind::D3Q27);
+    s.tau = 0.8;
+    s.body_force = {2e-6, 0, 0};
+    return s;
+  };
+  auto dist = FluidSolver::create(setup(decompose(n, world().size(), world().rank())), Backend::Cpu, Precision::Double);
+  dist->set_communicator(world());
+  auto alone = FluidSolver::create(setup(single_block(n)), Backend::Cpu, Precision::Double);
+  SolidSet set;
+  const double xs[] = {0.3, 23.6, 6.02, 12.0, 17.9, 18.2};  // faces at 12 (2 ranks), 6, 12, 18 (4 ranks), the wrap at 0
+  for (int k = 0; k < 6; ++k)
+    set.add_sphere({xs[k], 1.5 + 1.1 * k, 3.0 + 0.7 * k}, 2.2, {0.001 * (k - 2), 0.0005, -0.0003 * k},
+                   {0.0002, -0.0001 * k, 0.0003});
+  double worst = 0;
+  for (int step = 0; step < 20; ++step) {
+    for (size_t k = 0; k < set.spheres(); ++k) set.x[k].x += 0.05 * (k % 2 ? 1 : -1);  // crossing the faces
+    for (auto& x : set.x) x.x = x.x < 0 ? x.x + n[0] : (x.x >= n[0] ? x.x - n[0] : x.x);
+    dist->set_solids(set);
+    alone->set_solids(set);
+    dist->step();
+    alone->step();
+    SolidForces a = dist->solid_forces();
+    const SolidForces b = alone->solid_forces();
+    std::vector<double> v;
+    for (size_t k = 0; k < a.force.size(); ++k)
+      for (int c = 0; c < 3; ++c) v.push_back(a.force[k][c]), v.push_back(a.torque[k][c]);
+    world().sum(v.data(), v.size());
+    for (size_t k = 0; k < b.force.size(); ++k) {
+      double fn = 0, tn = 0;
+      for (int c = 0; c < 3; ++c) fn = std::max(fn, std::abs(b.force[k][c])), tn = std::max(tn, std::abs(b.torque[k][c]));
+      for (int c = 0; c < 3; ++c) {
+        worst = std::max(worst, std::abs(v[6 * k + 2 * size_t(c)] - b.force[k][c]) / fn);
+        worst = std::max(worst, std::abs(v[6 * k + 2 * size_t(c) + 1] - b.torque[k][c]) / tn);
+      }
+    }
+  }
+  const long long bad = (long long)world().sum(double(differing_cells(*dist, *alone)));
+  EXPECT_EQ(bad, 0) << "coupled fluid cells differing from the single block";
+  worst = world().max(worst);
+  EXPECT_LE(worst, 1e-12) << "force and torque per sphere, relative to the largest component";
+  EXPECT_GT(std::abs(alone->solid_forces().force[0].x), 0.0);
+  if (world().root())
+    fmt::print("  6 spheres on the faces and across the wrap, {} ranks, 20 steps: identical cells, forces within "
+               "{:.3g}\n", world().size(), worst);
+}
+
 // Grains replicated on every rank (bucket_small: 24 x 8 x 40 cells, ~350 grains, the wall fixed mid-x).
 TEST(MpiCoupled, BucketSmallMonitorsAgree) {
   Scene s = load_scene(kScenes + "bucket_small.toml", {"suction.ramp_s=0.001"});

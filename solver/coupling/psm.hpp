@@ -101,10 +101,11 @@ struct MapSpheres {
   BlockGeometry g;
   int side;     // edge of the cube in cells, floor(2 R_max + 2) + 1 (the same for all spheres: the largest)
   int samples;  // 0: linear approximation; s > 0: s^3 sub-samples per cell (the reference)
+  const int* only = nullptr;  // the spheres to map, when not all (a block of several: those whose cube reaches it)
   CAISSON_HD void operator()(index_t k) const {
     // 32-bit division (64-bit division costs several times more on both backends); the launch checks the range.
     const unsigned cube = unsigned(side) * unsigned(side) * unsigned(side);
-    const int p = int(unsigned(k) / cube);
+    const int p = only ? only[unsigned(k) / cube] : int(unsigned(k) / cube);
     const int l = int(unsigned(k) % cube);
     const Vec3 xp = s.x[p];
     const double R = s.r[p];

@@ -135,11 +135,29 @@ class FluidSolverT final : public FluidSolver {
     Exec::for_each(n_, ClearCellSolids{cs.count});
     if (ns > 0) {
       const int side = int(std::floor(2 * rmax + 2)) + 1;  // MapSpheres: every cell within R + 1 of a centre
-      if (double(ns) * side * side * side >= 4294967296.0)
-        throw CapabilityError("coupling: " + std::to_string(ns) + " spheres of radius " + std::to_string(rmax) +
+      // A block of a split grid maps only the spheres whose cube reaches its slab (the cube's first cell as
+      // MapSpheres finds it, wrapped along a periodic split axis); the others have no cell here.
+      const Decomposition& dd = setup_.decomposition;
+      std::vector<int> only;
+      if (dd.split()) {
+        const int a = dd.axis, N = dd.global[size_t(a)], lo = dd.start[size_t(dd.rank)], hi = dd.start[size_t(dd.rank) + 1];
+        for (index_t k = 0; k < ns; ++k) {
+          const int first = int(std::ceil(set.x[k][a] - set.r[k] - 1.5)), last = first + side - 1;
+          bool reaches = false;
+          for (int shift : {-N, 0, N})
+            if ((shift == 0 || setup_.periodic[size_t(a)]) && first + shift < hi && last + shift >= lo) reaches = true;
+          if (reaches) only.push_back(int(k));
+        }
+        map_only_.upload(only);
+      }
+      const index_t mapped = dd.split() ? index_t(only.size()) : ns;
+      if (double(mapped) * side * side * side >= 4294967296.0)
+        throw CapabilityError("coupling: " + std::to_string(mapped) + " spheres of radius " + std::to_string(rmax) +
                               " cells are more than one mapping launch addresses");
-      Exec::for_each(ns * side * side * side,
-                     MapSpheres{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples});
+      if (mapped > 0)
+        Exec::for_each(mapped * side * side * side,
+                       MapSpheres{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples,
+                                  dd.split() ? map_only_.data() : nullptr});
     }
     for (index_t b = 0; b < nb; ++b) {
       const SolidBox& B = set.boxes[b];
@@ -347,6 +365,7 @@ class FluidSolverT final : public FluidSolver {
   Buffer<float, Exec> cell_eps_;
   Buffer<Vec3, Exec> sx_, sv_, sw_;
   Buffer<double, Exec> sr_, soff_, solid_force_;
+  Buffer<int, Exec> map_only_;  // a split grid: the spheres this block maps
   SolidArrays solids_;
   std::vector<Peer> send_fill_, recv_fill_, send_return_, recv_return_;
   long long t_ = 0;
