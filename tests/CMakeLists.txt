@@ -75,13 +75,19 @@ endif()
 # In-situ visualisation (ParaView Catalyst), when the adaptor is built.
 add_subdirectory(catalyst)
 
+# The x-slab decomposition and the exchange between blocks as threads of one process (every build, MPI or not).
+caisson_test(test_decomposition unit test_decomposition.cpp)
+target_compile_definitions(test_decomposition PRIVATE CAISSON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
 # MPI (solver/parallel, domain/decomposition): the distributed run against the single-process run, on 1, 2 and 4
 # ranks oversubscribed on the 2-core machine; registered only when MPI is built. One OpenMP thread per rank.
 if(CAISSON_HAVE_MPI)
   add_executable(test_mpi test_mpi.cpp)
   target_link_libraries(test_mpi PRIVATE caisson_solver GTest::gtest)
   target_compile_definitions(test_mpi PRIVATE CAISSON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  set(CAISSON_MPIRUN ${CAISSON_MPIEXEC} --oversubscribe)
+  # Shared-memory messages by copy: the single-copy mechanism (CMA, process_vm_readv) is refused in many
+  # containers, where Open MPI 4 then fails the run instead of falling back.
+  set(CAISSON_MPIRUN ${CAISSON_MPIEXEC} --oversubscribe --mca btl_vader_single_copy_mechanism none)
   execute_process(COMMAND id -u OUTPUT_VARIABLE _caisson_uid OUTPUT_STRIP_TRAILING_WHITESPACE)
   if(_caisson_uid STREQUAL "0")
     list(APPEND CAISSON_MPIRUN --allow-run-as-root)  # Open MPI refuses root without it (containers, CI)
