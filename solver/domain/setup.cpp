@@ -47,7 +47,6 @@ template <class F>
 void for_each_halo(const Decomposition& d, int r, const std::array<bool, 3>& periodic, int Q, F&& f) {
   const BlockGeometry g = d.block(r);
   const int n[3] = {g.nx, g.ny, g.nz}, o[3] = {g.ox, g.oy, g.oz};
-  const std::uint32_t all = (Q == 32) ? 0xffffffffu : ((1u << Q) - 1u);
   for (int z = -1; z <= g.nz; ++z)
     for (int y = -1; y <= g.ny; ++y)
       for (int x = -1; x <= g.nx; ++x) {
@@ -88,7 +87,6 @@ void for_each_halo(const Decomposition& d, int r, const std::array<bool, 3>& per
           }
           if (in_block && closed_face) e.fill_mask |= 1u << q;
         }
-        (void)all;
         f(e);
       }
 }
