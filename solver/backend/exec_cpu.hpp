@@ -49,9 +49,9 @@ struct CpuExec {
   template <class T>
   static void free_pinned(T* p) { std::free(p); }
   template <class T>
-  static void to_host(T* host, const T* dev, index_t n) { std::memcpy(host, dev, sizeof(T) * n); }
+  static void to_host(T* host, const T* dev, index_t n) { if (n > 0) std::memcpy(host, dev, sizeof(T) * size_t(n)); }
   template <class T>
-  static void to_device(T* dev, const T* host, index_t n) { std::memcpy(dev, host, sizeof(T) * n); }
+  static void to_device(T* dev, const T* host, index_t n) { if (n > 0) std::memcpy(dev, host, sizeof(T) * size_t(n)); }
   static void synchronize() {}
 };
 

@@ -13,7 +13,10 @@ CoupledSystem::CoupledSystem(FluidSolver& fluid, DemSystem& dem, const CouplingS
   force_.assign(dem_.size() + boxes_.size(), Vec3{});
   torque_.assign(force_.size(), Vec3{});
   for (int k : boxes_) box_applied_z_.push_back(dem_.box(k).applied_force_z);
-  direct_ = dem_.backend() == fluid_.backend();
+  // On the backend when the fluid and the DEM share it and the grid is not split over ranks (a split grid maps the
+  // spheres each block reaches, chosen on the host, and adds the ranks' force sums on the host).
+  direct_ = dem_.backend() == fluid_.backend() && !fluid_.setup().decomposition.split() &&
+            fluid_.communicator().size() == 1;
 }
 
 namespace {
@@ -102,7 +105,16 @@ void CoupledSystem::step() {
       }
     }
   } else {
-    const SolidForces f = fluid_.solid_forces();
+    SolidForces f = fluid_.solid_forces();
+    const Communicator& comm = fluid_.communicator();
+    if (comm.size() > 1) {  // each rank summed over its own cells: add the ranks' partial sums
+      std::vector<double> sums(6 * f.force.size());
+      for (size_t k = 0; k < f.force.size(); ++k)
+        for (int a = 0; a < 3; ++a) sums[6 * k + size_t(a)] = f.force[k][a], sums[6 * k + 3 + size_t(a)] = f.torque[k][a];
+      comm.sum(sums.data(), sums.size());
+      for (size_t k = 0; k < f.force.size(); ++k)
+        for (int a = 0; a < 3; ++a) f.force[k][a] = sums[6 * k + size_t(a)], f.torque[k][a] = sums[6 * k + 3 + size_t(a)];
+    }
     for (size_t k = 0; k < force_.size() && k < f.force.size(); ++k) {
       force_[k] = F * f.force[k];
       torque_[k] = T * f.torque[k];

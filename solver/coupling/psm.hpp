@@ -55,7 +55,7 @@ struct SolidArrays {
   SolidBox box[kMaxSolidBoxes];
   double* force = nullptr;         // 6 per solid: force x, y, z, torque x, y, z (lattice units)
   index_t force_slice = 0;         // CPU: doubles per thread slice of force (6 per solid); 0: atomics (GPU)
-  int nx = 0, ny = 0, nz = 0;      // block size (wrap of periodic axes)
+  int nx = 0, ny = 0, nz = 0;      // size of the global grid (wrap of periodic axes; the block's when alone)
   int periodic[3] = {0, 0, 0};
 };
 
@@ -113,10 +113,11 @@ struct MapSpheres {
   BlockGeometry g;
   int side;     // edge of the cube in cells, floor(2 R_max + 2) + 1 (the same for all spheres: the largest)
   int samples;  // 0: linear approximation; s > 0: s^3 sub-samples per cell (the reference)
+  const int* only = nullptr;  // the spheres to map, when not all (a block of several: those whose cube reaches it)
   CAISSON_HD void operator()(index_t k) const {
     // 32-bit division (64-bit division costs several times more on both backends); the launch checks the range.
     const unsigned cube = unsigned(side) * unsigned(side) * unsigned(side);
-    const int p = int(unsigned(k) / cube);
+    const int p = only ? only[unsigned(k) / cube] : int(unsigned(k) / cube);
     const int l = int(unsigned(k) % cube);
     const Vec3 xp = s.x[p];
     const double R = s.r[p];
@@ -128,9 +129,13 @@ struct MapSpheres {
     const double dx = cx + 0.5 - xp.x, dy = cy + 0.5 - xp.y, dz = cz + 0.5 - xp.z;
     const double dist = ::sqrt(dx * dx + dy * dy + dz * dz);
     if (dist > R + 1.0) return;
-    if (!wrap_cell(cx, g.nx, s.periodic[0]) || !wrap_cell(cy, g.ny, s.periodic[1]) ||
-        !wrap_cell(cz, g.nz, s.periodic[2]))
+    // Wrapped in the global grid, then this block's cells only (a sphere whose cube straddles a face between
+    // blocks is mapped by every block it reaches, each onto its own cells).
+    if (!wrap_cell(cx, s.nx, s.periodic[0]) || !wrap_cell(cy, s.ny, s.periodic[1]) ||
+        !wrap_cell(cz, s.nz, s.periodic[2]))
       return;
+    cx -= g.ox, cy -= g.oy, cz -= g.oz;
+    if (!g.interior(cx, cy, cz)) return;
     const index_t i = g.index(cx, cy, cz);
     if (cell::type(flags[i]) != cell::Fluid) return;
     const double eps = samples > 0 ? sphere_fraction_sampled(dx, dy, dz, 0, 0, 0, R, samples)
@@ -149,9 +154,10 @@ struct MapSphereRows {
   BlockGeometry g;
   int side;     // as MapSpheres
   int samples;  // as MapSpheres
+  const int* only = nullptr;  // as MapSpheres
   CAISSON_HD void operator()(index_t k) const {
     const unsigned rows = unsigned(side) * unsigned(side);
-    const int p = int(unsigned(k) / rows);
+    const int p = only ? only[unsigned(k) / rows] : int(unsigned(k) / rows);
     const int l = int(unsigned(k) % rows);
     const Vec3 xp = s.x[p];
     const double R = s.r[p];
@@ -160,7 +166,10 @@ struct MapSphereRows {
     const double dy = cy + 0.5 - xp.y, dz = cz + 0.5 - xp.z;
     const double h2 = (R + 1.0) * (R + 1.0) - dy * dy - dz * dz;
     if (h2 < 0) return;
-    if (!wrap_cell(cy, g.ny, s.periodic[1]) || !wrap_cell(cz, g.nz, s.periodic[2])) return;
+    // Wrapped in the global grid, then this block's cells only (as MapSpheres).
+    if (!wrap_cell(cy, s.ny, s.periodic[1]) || !wrap_cell(cz, s.nz, s.periodic[2])) return;
+    cy -= g.oy, cz -= g.oz;
+    if (cy < 0 || cy >= g.ny || cz < 0 || cz >= g.nz) return;
     // Cells of the cube's row whose centre may lie within R + 1: |x + 1/2 - x_p| <= sqrt(h2), one cell of margin for
     // the rounding of the root; the distance test below decides, as in MapSpheres.
     const int x_first = int(::ceil(xp.x - R - 1.5));
@@ -172,7 +181,9 @@ struct MapSphereRows {
       const double dist = ::sqrt(dx * dx + dy * dy + dz * dz);  // MapSpheres' expression: the same rounding
       if (dist > R + 1.0) continue;
       int cx = x;
-      if (!wrap_cell(cx, g.nx, s.periodic[0])) continue;
+      if (!wrap_cell(cx, s.nx, s.periodic[0])) continue;
+      cx -= g.ox;
+      if (cx < 0 || cx >= g.nx) continue;
       const index_t i = g.index(cx, cy, cz);
       if (cell::type(flags[i]) != cell::Fluid) continue;
       const double eps = samples > 0 ? sphere_fraction_sampled(dx, dy, dz, 0, 0, 0, R, samples)
@@ -184,7 +195,7 @@ struct MapSphereRows {
   CAISSON_HD static int min_int(int a, int b) { return a < b ? a : b; }
 };
 
-struct MapBoxes {  // one box: every cell of [lo, hi) (whole cells, clipped to the block)
+struct MapBoxes {  // one box: every cell of [lo, hi) (whole cells, clipped to the block; block coordinates)
   SolidArrays s;
   CellSolids c;
   const std::uint8_t* flags;
@@ -196,7 +207,7 @@ struct MapBoxes {  // one box: every cell of [lo, hi) (whole cells, clipped to t
     const index_t i = g.index(x, y, z);
     if (cell::type(flags[i]) != cell::Fluid) return;
     const SolidBox& B = s.box[b];
-    const double eps = box_fraction(x + 0.5, y + 0.5, z + 0.5, B.lo, B.hi);
+    const double eps = box_fraction(x + g.ox + 0.5, y + g.oy + 0.5, z + g.oz + 0.5, B.lo, B.hi);
     if (eps > 0) add_cell_solid(c, i, s.nspheres + b, eps);
   }
 };
@@ -287,7 +298,7 @@ CAISSON_UNROLL
 
     int x, y, z;
     g.coords(i, x, y, z);
-    const double xc = x + 0.5, yc = y + 0.5, zc = z + 0.5;
+    const double xc = x + g.ox + 0.5, yc = y + g.oy + 0.5, zc = z + g.oz + 0.5;  // global, as the solids
     // Velocity of each solid at the cell centre, U + Omega x r (r by minimum image along periodic axes).
     R vx[kCellSolidSlots], vy[kCellSolidSlots], vz[kCellSolidSlots], vsq[kCellSolidSlots];
     R Fx[kCellSolidSlots], Fy[kCellSolidSlots], Fz[kCellSolidSlots];  // momentum the cell gives to each solid

@@ -2,6 +2,7 @@
 // Implementation of FluidSolver for one (lattice, storage type, executor). Included by the backend
 // translation units only (fluid_cpu.cpp with CpuExec, fluid_cuda.cu with CudaExec).
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <stdexcept>
@@ -45,6 +46,10 @@ class FluidSolverT final : public FluidSolver {
       }
     }
 #endif
+    for (const PeerHalo& p : s.send_fill) send_fill_.push_back(make_peer(p));
+    for (const PeerHalo& p : s.recv_fill) recv_fill_.push_back(make_peer(p));
+    for (const PeerHalo& p : s.send_return) send_return_.push_back(make_peer(p));
+    for (const PeerHalo& p : s.recv_return) recv_return_.push_back(make_peer(p));
     Exec::for_each(n_, InitEquilibrium<L, T>{f_.data(), n_, s.initial_density, s.initial_velocity.x,
                                              s.initial_velocity.y, s.initial_velocity.z});
     Exec::synchronize();
@@ -67,6 +72,7 @@ class FluidSolverT final : public FluidSolver {
     } else if (cpu_rows_) {  // the CPU's row path: the step and its halo copies
       if (setup_.les) launch_rows<true>(odd);
       else launch_rows<false>(odd);
+      exchange_with_ranks(odd);
       ++t_;
       return;
 #endif
@@ -77,6 +83,7 @@ class FluidSolverT final : public FluidSolver {
       Exec::for_each(fill_.size(), HaloExchange<L, T>{f_.data(), n_, fill_.data()});
     if (odd && !setup_.return_ghosts.empty())
       Exec::for_each(give_back_.size(), HaloExchange<L, T>{f_.data(), n_, give_back_.data()});
+    exchange_with_ranks(odd);
     ++t_;
   }
   long long time_step() const override { return t_; }
@@ -100,11 +107,30 @@ class FluidSolverT final : public FluidSolver {
     if (ns > 0) {
       prepare_spheres(set.r);
       sx_.upload(set.x); sv_.upload(set.v); sw_.upload(set.w);
+      // A block of a split grid maps only the spheres whose cube reaches its slab (the cube's first cell as the
+      // mapping finds it, wrapped along a periodic split axis); the others have no cell here.
+      const Decomposition& dd = setup_.decomposition;
+      if (dd.split()) {
+        const int side = mapping_side();
+        std::vector<int> only;
+        const int a = dd.axis, N = dd.global[size_t(a)], lo = dd.start[size_t(dd.rank)], hi = dd.start[size_t(dd.rank) + 1];
+        for (index_t k = 0; k < ns; ++k) {
+          const int first = int(std::ceil(set.x[k][a] - set.r[k] - 1.5)), last = first + side - 1;
+          bool reaches = false;
+          for (int shift : {-N, 0, N})
+            if ((shift == 0 || setup_.periodic[size_t(a)]) && first + shift < hi && last + shift >= lo) reaches = true;
+          if (reaches) only.push_back(int(k));
+        }
+        map_only_.upload(only);
+        map_only_count_ = index_t(only.size());
+      }
     }
     source_r_ = nullptr;  // the radii now come from the host set
     map_solids(ns, set.boxes);
   }
   void set_solids(const SolidSource& src) override {
+    if (setup_.decomposition.split())  // which spheres reach this block is decided on the host (SolidSet)
+      throw std::logic_error("set_solids: a block of a split grid takes its solids from the host (SolidSet)");
     const index_t ns = index_t(src.n);
     if (ns + index_t(src.boxes.size()) == 0) {
       nsolids_ = 0;
@@ -188,7 +214,10 @@ class FluidSolverT final : public FluidSolver {
     return Exec::template reduce<FluidSums>(box.count(), SumRegion<L, T>{view(), box});
   }
   Force3 boundary_force(int slot) const override {
-    return Exec::template reduce<Force3>(n_, BoundaryForce<L, T>{view(), slot});
+    return Exec::template reduce<Force3>(n_, BoundaryForce<L, T>{view(), slot, false});
+  }
+  Force3 boundary_force_less_rest(int slot) const override {
+    return Exec::template reduce<Force3>(n_, BoundaryForce<L, T>{view(), slot, true});
   }
 
   WatchStats watch() const override {
@@ -233,6 +262,57 @@ class FluidSolverT final : public FluidSolver {
   }
 
  private:
+  // The halo messages with one other rank: where each value of the message lives in the population array (the
+  // links' populations, q-major: both ranks list the same links with the same masks, so they agree on the order),
+  // the message itself on the backend and on the host (the CPU's host copy is the backend's: no copy).
+  struct Peer {
+    int peer = 0;
+    Buffer<index_t, Exec> at;
+    Buffer<T, Exec> values;
+    std::vector<T> host;
+  };
+  Peer make_peer(const PeerHalo& p) const {
+    Peer r;
+    r.peer = p.peer;
+    std::vector<index_t> at;
+    for (int q = 0; q < L::Q; ++q)
+      for (const HaloLink& l : p.links)
+        if ((l.mask >> q) & 1u) at.push_back(index_t(q) * n_ + l.cell);
+    r.at.upload(at);
+    r.values.resize(index_t(at.size()));
+    if (Exec::backend != Backend::Cpu) r.host.resize(at.size());
+    return r;
+  }
+  static T* host_of(Peer& p) { return Exec::backend == Backend::Cpu ? p.values.data() : p.host.data(); }
+  // After an even step the ghosts imaging other ranks' cells are filled; after an odd step what the step wrote
+  // into them goes back (the periodic HaloCopy lists' two roles, across ranks).
+  void exchange_with_ranks(int odd) {
+    std::vector<Peer>& out = odd ? send_return_ : send_fill_;
+    std::vector<Peer>& in = odd ? recv_return_ : recv_fill_;
+    if (out.empty() && in.empty()) return;
+    const auto t0 = std::chrono::steady_clock::now();
+    std::vector<Communicator::Send> sends;
+    std::vector<Communicator::Recv> recvs;
+    for (Peer& p : out) {
+      Exec::for_each(p.at.size(), PackHalo<T>{f_.data(), p.at.data(), p.values.data()});
+      if constexpr (Exec::backend != Backend::Cpu) p.values.download(p.host);
+      sends.push_back({p.peer, host_of(p), sizeof(T) * size_t(p.values.size())});
+    }
+    for (Peer& p : in) recvs.push_back({p.peer, host_of(p), sizeof(T) * size_t(p.values.size())});
+    Exec::synchronize();
+    const auto t1 = std::chrono::steady_clock::now();
+    comm_->exchange(sends, recvs);
+    const auto t2 = std::chrono::steady_clock::now();
+    for (Peer& p : in) {
+      if constexpr (Exec::backend != Backend::Cpu) p.values.upload(p.host);
+      Exec::for_each(p.at.size(), UnpackHalo<T>{f_.data(), p.at.data(), p.values.data()});
+    }
+    Exec::synchronize();
+    const auto t3 = std::chrono::steady_clock::now();
+    halo_seconds_ += std::chrono::duration<double>(t3 - t0).count();
+    halo_copy_seconds_ += std::chrono::duration<double>((t1 - t0) + (t3 - t2)).count();
+  }
+
   FluidView<L, T> view() const {
     return FluidView<L, T>{f_.data(), flags_.data(), g_, n_, int(t_ & 1), bt_, params_.fx, params_.fy, params_.fz};
   }
@@ -254,6 +334,8 @@ class FluidSolverT final : public FluidSolver {
     soff_.upload(offset);
     rmax_ = rmax;
   }
+  // Edge of every sphere's mapping cube: every cell within R + 1 of a centre (the largest R).
+  int mapping_side() const { return int(std::floor(2 * rmax_ + 2)) + 1; }
   // Maps ns spheres (sx_, sv_, sw_, sr_, soff_ hold them) and the boxes onto the cells for the next steps.
   void map_solids(index_t ns, const std::vector<SolidBox>& boxes) {
     const index_t nb = index_t(boxes.size());
@@ -267,7 +349,11 @@ class FluidSolverT final : public FluidSolver {
     solids_ = SolidArrays{};
     solids_.nspheres = int(ns);
     solids_.nboxes = int(nb);
-    solids_.nx = g_.nx; solids_.ny = g_.ny; solids_.nz = g_.nz;
+    const Decomposition& d = setup_.decomposition;  // solids are in global lattice coordinates
+    const bool alone = d.global[0] == 0;            // a setup made by hand: the block is the grid
+    solids_.nx = alone ? g_.nx : d.global[0];
+    solids_.ny = alone ? g_.ny : d.global[1];
+    solids_.nz = alone ? g_.nz : d.global[2];
     for (int a = 0; a < 3; ++a) solids_.periodic[a] = setup_.periodic[a];
     solids_.x = sx_.data(); solids_.v = sv_.data(); solids_.w = sw_.data(); solids_.r = sr_.data();
     solids_.offset = soff_.data();
@@ -276,23 +362,27 @@ class FluidSolverT final : public FluidSolver {
     Exec::for_each(solid_force_.size(), ZeroDoubles{solid_force_.data()});
     const CellSolids cs = cells();
     Exec::for_each(n_, ClearCellSolids{cs.count});
-    if (ns > 0) {
-      const int side = int(std::floor(2 * rmax_ + 2)) + 1;  // MapSpheres: every cell within R + 1 of a centre
-      if (double(ns) * side * side * (map_per_cell_ ? side : 1) >= 4294967296.0)
-        throw CapabilityError("coupling: " + std::to_string(ns) + " spheres of radius " + std::to_string(rmax_) +
+    const bool some = d.split();  // a block of a split grid: only the spheres that reach it (map_only_)
+    const index_t mapped = some ? map_only_count_ : ns;
+    const int* only = some ? map_only_.data() : nullptr;
+    if (mapped > 0) {
+      const int side = mapping_side();
+      if (double(mapped) * side * side * (map_per_cell_ ? side : 1) >= 4294967296.0)
+        throw CapabilityError("coupling: " + std::to_string(mapped) + " spheres of radius " + std::to_string(rmax_) +
                               " cells are more than one mapping launch addresses");
       if (map_per_cell_)  // CAISSON_MAP_PER_CELL=1: one thread per cell of the cube (for comparisons)
-        Exec::for_each(ns * side * side * side,
-                       MapSpheres{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples});
+        Exec::for_each(mapped * side * side * side,
+                       MapSpheres{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples, only});
       else
-        Exec::for_each(ns * side * side, MapSphereRows{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples});
+        Exec::for_each(mapped * side * side,
+                       MapSphereRows{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples, only});
     }
     for (index_t b = 0; b < nb; ++b) {
       const SolidBox& B = boxes[b];
-      int lo[3], hi[3], len[3] = {g_.nx, g_.ny, g_.nz};
-      for (int a = 0; a < 3; ++a) {
-        lo[a] = std::max(0, int(std::floor(B.lo[a])));
-        hi[a] = std::min(len[a], int(std::ceil(B.hi[a])));
+      int lo[3], hi[3], len[3] = {g_.nx, g_.ny, g_.nz}, o[3] = {g_.ox, g_.oy, g_.oz};
+      for (int a = 0; a < 3; ++a) {  // global cells of the box, clipped to this block, in block coordinates
+        lo[a] = std::max(0, int(std::floor(B.lo[a])) - o[a]);
+        hi[a] = std::min(len[a], int(std::ceil(B.hi[a])) - o[a]);
       }
       if (hi[0] <= lo[0] || hi[1] <= lo[1] || hi[2] <= lo[2]) continue;
       const index_t cover = index_t(hi[0] - lo[0]) * (hi[1] - lo[1]) * (hi[2] - lo[2]);
@@ -356,6 +446,7 @@ class FluidSolverT final : public FluidSolver {
   Buffer<float, Exec> cell_eps_;
   Buffer<Vec3, Exec> sx_, sv_, sw_;
   Buffer<double, Exec> sr_, soff_, solid_force_;
+  Buffer<int, Exec> map_only_;  // a split grid: the spheres this block maps
   SolidArrays solids_;
   double rmax_ = 0;       // largest sphere radius of the mapping (lattice units)
   // export_fields: the fields on the backend and their host copies (allocated on the first export that asks)
@@ -365,6 +456,8 @@ class FluidSolverT final : public FluidSolver {
   const double* source_r_ = nullptr;  // SolidSource: the radius array prepare_spheres last read
   index_t source_n_ = 0;
   double source_length_ = 0;
+  index_t map_only_count_ = 0;  // a split grid: how many of map_only_
+  std::vector<Peer> send_fill_, recv_fill_, send_return_, recv_return_;
   long long t_ = 0;
 };
 

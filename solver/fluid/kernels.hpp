@@ -447,6 +447,7 @@ struct BoundaryForce {
   using R = typename Arith<T>::type;
   FluidView<L, T> v;
   int slot;
+  bool less_rest = false;  // leave out the fluid at rest (rho0 = 1: 2 w_q per link): no cancellation in the sum
   CAISSON_HD Force3 operator()(index_t i) const {
     Force3 F;
     if (!v.is_fluid(i) || !(v.flags[i] & cell::kNearBoundary)) return F;
@@ -458,7 +459,7 @@ struct BoundaryForce {
       if ((t != cell::Wall && t != cell::Velocity) || cell::slot(sf) != slot) continue;
       // Momentum given to the fluid by the link: c_q f_q(x) - c_qb f*_qb(x) = c_q (f_q + f*_qb), unshifted;
       // f*_qb(x) is the population that left x into the wall.
-      const double m = double(fq[q]) + v.post(i, L::opposite(q)) + 2.0 * L::w(q);
+      const double m = double(fq[q]) + v.post(i, L::opposite(q)) + (less_rest ? 0.0 : 2.0 * L::w(q));
       F.x -= L::cx(q) * m; F.y -= L::cy(q) * m; F.z -= L::cz(q) * m;
     }
     return F;
@@ -482,6 +483,29 @@ CAISSON_UNROLL
     for (int q = 0; q < L::Q; ++q)
       if (c.mask & (1u << q)) f[q * n + c.dst] = f[q * n + c.src];
   }
+};
+
+// Halo exchange with other ranks: the populations of a list of cells (and of each the populations its mask names)
+// packed into one message and unpacked from one. On the backend a message is the list of its values' places in the
+// population array, population by population (q-major), so that consecutive values lie one row of cells apart in
+// one array and not Q arrays apart.
+struct HaloLink {
+  index_t cell;
+  std::uint32_t mask;  // populations of the cell in the message
+};
+template <class T>
+struct PackHalo {
+  const T* f;
+  const index_t* at;
+  T* out;
+  CAISSON_HD void operator()(index_t k) const { out[k] = f[at[k]]; }
+};
+template <class T>
+struct UnpackHalo {
+  T* f;
+  const index_t* at;
+  const T* in;
+  CAISSON_HD void operator()(index_t k) const { f[at[k]] = in[k]; }
 };
 
 }  // namespace caisson
