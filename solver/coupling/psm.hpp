@@ -146,7 +146,8 @@ struct MapSpheres {
 
 // The same cells as MapSpheres, one thread per (sphere, row along x of its cube): the row's cells within R + 1 of the
 // centre follow from one square root, so the cells of the cube outside that sphere (about two thirds of it) are
-// never visited. The cells mapped and their fractions are MapSpheres' own.
+// never visited. The cells mapped and their fractions are MapSpheres' own. The CPU's mapping; on the GPU the longer,
+// uneven threads lose to MapSpheres' many short ones (3.8-4.0 against 1.64 ms a paper-size C3 step on an H100).
 struct MapSphereRows {
   SolidArrays s;
   CellSolids c;

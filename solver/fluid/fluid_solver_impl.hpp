@@ -370,7 +370,7 @@ class FluidSolverT final : public FluidSolver {
       if (double(mapped) * side * side * (map_per_cell_ ? side : 1) >= 4294967296.0)
         throw CapabilityError("coupling: " + std::to_string(mapped) + " spheres of radius " + std::to_string(rmax_) +
                               " cells are more than one mapping launch addresses");
-      if (map_per_cell_)  // CAISSON_MAP_PER_CELL=1: one thread per cell of the cube (for comparisons)
+      if (map_per_cell_)  // one thread per cell of the cube (the GPU's default)
         Exec::for_each(mapped * side * side * side,
                        MapSpheres{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples, only});
       else
@@ -452,7 +452,13 @@ class FluidSolverT final : public FluidSolver {
   // export_fields: the fields on the backend and their host copies (allocated on the first export that asks)
   mutable Buffer<double, Exec> ex_vel_, ex_rho_, ex_p_;
   mutable PinnedBuffer<double, Exec> pin_vel_, pin_rho_, pin_p_;
-  bool map_per_cell_ = [] { const char* e = std::getenv("CAISSON_MAP_PER_CELL"); return e && e[0] == '1'; }();
+  // The sphere mapping: one thread per cell of the cube on the GPU (1.64 ms a paper-size C3 step on an H100, against
+  // 3.8-4.0 ms by rows: many short threads), by rows on the CPU (30% less time on the demo: the cells outside the
+  // sphere are never visited). CAISSON_MAP_PER_CELL=1 or 0 chooses either on any backend, for comparisons.
+  bool map_per_cell_ = [] {
+    const char* e = std::getenv("CAISSON_MAP_PER_CELL");
+    return e && e[0] ? e[0] == '1' : Exec::backend == Backend::Cuda;
+  }();
   const double* source_r_ = nullptr;  // SolidSource: the radius array prepare_spheres last read
   index_t source_n_ = 0;
   double source_length_ = 0;
