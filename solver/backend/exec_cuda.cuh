@@ -38,13 +38,7 @@ struct CudaExec {
   static constexpr int block_size = 256;
 
   template <class F>
-  static void for_each(index_t n, const F& f) {
-    if (n <= 0) return;
-    index_t blocks = (n + block_size - 1) / block_size;
-    caisson_for_each_kernel<<<static_cast<unsigned>(blocks), block_size>>>(f, n);
-    CAISSON_CUDA_CHECK(cudaGetLastError());
-  }
-
+  static void for_each(index_t n, const F& f) { for_each(n, f, block_size); }
   // The same with another block size (small launches: more blocks spread over more multiprocessors).
   template <class F>
   static void for_each(index_t n, const F& f, int block) {

@@ -97,13 +97,7 @@ void CoupledSystem::step() {
     // The spheres' sums go to the DEM on the backend; only the free boxes' come to the host now.
     if (np > 0) dem_.set_hydrodynamic_from(fluid_.solid_force_sums(), F, T);
     stale_ = true;
-    if (!frozen_ && any_free_box()) {
-      const SolidForces fb = fluid_.solid_forces(np, boxes_.size());
-      for (size_t k = 0; k < boxes_.size(); ++k) {
-        force_[np + k] = F * fb.force[k];
-        torque_[np + k] = T * fb.torque[k];
-      }
-    }
+    if (!frozen_ && any_free_box()) keep(fluid_.solid_forces(np, boxes_.size()), np);
   } else {
     SolidForces f = fluid_.solid_forces();
     const Communicator& comm = fluid_.communicator();
@@ -115,10 +109,7 @@ void CoupledSystem::step() {
       for (size_t k = 0; k < f.force.size(); ++k)
         for (int a = 0; a < 3; ++a) f.force[k][a] = sums[6 * k + size_t(a)], f.torque[k][a] = sums[6 * k + 3 + size_t(a)];
     }
-    for (size_t k = 0; k < force_.size() && k < f.force.size(); ++k) {
-      force_[k] = F * f.force[k];
-      torque_[k] = T * f.torque[k];
-    }
+    keep(f, 0);
     if (np > 0) {
       dem_.set_hydrodynamic(std::vector<Vec3>(force_.begin(), force_.begin() + long(np)),
                             std::vector<Vec3>(torque_.begin(), torque_.begin() + long(np)));

@@ -89,13 +89,16 @@ class CoupledSystem {
   // Inline (virtual calls only): the Catalyst adaptor, a library without the solver's symbols, reads hydro_force().
   void refresh() const {
     if (!stale_) return;
-    const SolidForces f = fluid_.solid_forces();
-    const double F = sc_.force(), T = sc_.torque();
-    for (size_t k = 0; k < force_.size() && k < f.force.size(); ++k) {
-      force_[k] = F * f.force[k];
-      torque_[k] = T * f.torque[k];
-    }
+    keep(fluid_.solid_forces(), 0);
     stale_ = false;
+  }
+  // The fluid's sums (lattice units) of solids first, first + 1, ... into force_ and torque_ (DEM units).
+  void keep(const SolidForces& f, size_t first) const {
+    const double F = sc_.force(), T = sc_.torque();
+    for (size_t k = 0; k < f.force.size() && first + k < force_.size(); ++k) {
+      force_[first + k] = F * f.force[k];
+      torque_[first + k] = T * f.torque[k];
+    }
   }
   bool any_free_box() const;
 };

@@ -106,6 +106,17 @@ CAISSON_HD inline bool wrap_cell(int& c, int n, int periodic) {
   return c >= 0 && c < n;
 }
 
+// Cell i (a cell of the block within R + 1 of sphere p's centre, at offset d and distance dist from it): its covered
+// fraction appended to its slots when the cell is fluid and the fraction not zero. Both sphere mappings end here.
+CAISSON_HD CAISSON_FORCEINLINE void map_sphere_cell(const SolidArrays& s, const CellSolids& c, const std::uint8_t* flags,
+                                                    int samples, index_t i, int p, double R, double dx, double dy,
+                                                    double dz, double dist) {
+  if (cell::type(flags[i]) != cell::Fluid) return;
+  const double eps = samples > 0 ? sphere_fraction_sampled(dx, dy, dz, 0, 0, 0, R, samples)
+                                 : sphere_fraction_linear(dist, R, s.offset[p]);
+  if (eps > 0) add_cell_solid(c, i, p, eps);
+}
+
 struct MapSpheres {
   SolidArrays s;
   CellSolids c;
@@ -136,11 +147,7 @@ struct MapSpheres {
       return;
     cx -= g.ox, cy -= g.oy, cz -= g.oz;
     if (!g.interior(cx, cy, cz)) return;
-    const index_t i = g.index(cx, cy, cz);
-    if (cell::type(flags[i]) != cell::Fluid) return;
-    const double eps = samples > 0 ? sphere_fraction_sampled(dx, dy, dz, 0, 0, 0, R, samples)
-                                   : sphere_fraction_linear(dist, R, s.offset[p]);
-    if (eps > 0) add_cell_solid(c, i, p, eps);
+    map_sphere_cell(s, c, flags, samples, g.index(cx, cy, cz), p, R, dx, dy, dz, dist);
   }
 };
 
@@ -185,11 +192,7 @@ struct MapSphereRows {
       if (!wrap_cell(cx, s.nx, s.periodic[0])) continue;
       cx -= g.ox;
       if (cx < 0 || cx >= g.nx) continue;
-      const index_t i = g.index(cx, cy, cz);
-      if (cell::type(flags[i]) != cell::Fluid) continue;
-      const double eps = samples > 0 ? sphere_fraction_sampled(dx, dy, dz, 0, 0, 0, R, samples)
-                                     : sphere_fraction_linear(dist, R, s.offset[p]);
-      if (eps > 0) add_cell_solid(c, i, p, eps);
+      map_sphere_cell(s, c, flags, samples, g.index(cx, cy, cz), p, R, dx, dy, dz, dist);
     }
   }
   CAISSON_HD static int max_int(int a, int b) { return a > b ? a : b; }
