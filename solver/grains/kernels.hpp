@@ -181,166 +181,254 @@ struct ContactForces {
     return d;
   }
 
-  CAISSON_HD Vec3 old_spring(index_t i, int partner) const {
-    const int* hp = hist_partner_old + i * kHistorySlots;
+  // ---- The per-candidate work, shared by operator() (one particle per thread: CPU, and CUDA with
+  // CAISSON_DEM_WARP=0) and the CUDA group kernel (contact_groups.cuh: a group of lanes per particle). ----
+
+  // The particle whose contacts are evaluated.
+  struct Self {
+    Vec3 x, v, w;
+    double r, m;
+  };
+  CAISSON_HD Self self(index_t i) const { return Self{p.x[i], p.v[i], p.w[i], p.radius[i], p.mass[i]}; }
+
+  // The tangential spring of the contact with `partner` in the last evaluation: hp is particle i's row of
+  // hist_partner_old (in global memory, or a copy of it).
+  CAISSON_HD Vec3 old_spring(const int* hp, index_t i, int partner) const {
     for (int k = 0; k < kHistorySlots && hp[k] != kNoPartner; ++k)
       if (hp[k] == partner) return hist_xi_old[i * kHistorySlots + k];
     return Vec3{};
   }
+  CAISSON_HD Vec3 old_spring(index_t i, int partner) const {
+    return old_spring(hist_partner_old + i * kHistorySlots, i, partner);
+  }
 
-  CAISSON_HD void operator()(index_t i) const {
-    const Vec3 xi_ = p.x[i], vi = p.v[i], wi = p.w[i];
-    const double ri = p.radius[i], mi = p.mass[i];
-    Vec3 F{}, T{};
-    double fsum = 0, worst = 0;
-    int slot = 0, spheres = 0;
-
-    auto add = [&](int partner, const Vec3& n, double overlap, const Vec3& u, double m_eff, double lever,
-                   double dmin) {
-      Vec3 s = old_spring(i, partner);
-      ContactResult c = spring_dashpot(law, m_eff, n, overlap, u, lever, dt, s);
-      const Vec3 fc = c.fn + c.ft;
-      F += fc;
-      T += c.torque;
-      fsum += length(fc);
-      worst = worst > overlap / dmin ? worst : overlap / dmin;
-      if (slot < kHistorySlots) {
-        hist_partner_new[i * kHistorySlots + slot] = partner;
-        hist_xi_new[i * kHistorySlots + slot] = s;
-        if (record) {
-          ContactRecord& rec = record[i * kHistorySlots + slot];
-          rec.i = static_cast<int>(i);
-          rec.j = partner;
-          rec.point = xi_ + lever * n;
-          rec.normal_force = c.fn;
-          rec.tangential_force = c.ft;
-          rec.overlap = overlap;
-          rec.sliding = c.sliding;
-        }
-      } else {
-        *overflow = 1;  // every writer stores the same value
-      }
-      ++slot;
-      return fc;
-    };
-
-    // Spheres in the 27 neighbouring cells, visited in sorted order (same order on every backend).
-    // below[a] / above[a]: a lower bound of the squared distance along axis a from x_i to any particle of the
-    // cell below / above its own: the distance to the cell face, less 1e-6 of a cell for the rounding of the cell
-    // assignment (a particle clamped into a border cell lies beyond its far face, further away). A cell whose
-    // bound reaches (r_i + max radius)^2 (plus 1e-9) holds no contact: every one of its candidates would fail the
-    // d2 >= rs * rs test below, so skipping it changes nothing.
+  // Skipping neighbour cells that cannot hold a contact. below[a] / above[a]: a lower bound of the squared
+  // distance along axis a from x_i to any particle of the cell below / above its own: the distance to the cell
+  // face, less 1e-6 of a cell for the rounding of the cell assignment (a particle clamped into a border cell lies
+  // beyond its far face, further away). A cell whose bound reaches (r_i + max radius)^2 (plus 1e-9) holds no
+  // contact: every one of its candidates would fail the d2 >= rs * rs test, so skipping it changes nothing.
+  struct Neighbourhood {
     int c0[3];
     double below[3], above[3];
+    double far;
+  };
+  CAISSON_HD Neighbourhood neighbourhood(const Self& s) const {
+    Neighbourhood h;
     for (int a = 0; a < 3; ++a) {
-      c0[a] = g.coord(xi_, a);
-      below[a] = above[a] = 0;
+      h.c0[a] = g.coord(s.x, a);
+      h.below[a] = h.above[a] = 0;
       if (max_radius > 0 && (wrapped || !g.periodic[a])) {
-        const double h = 1.0 / g.inv_cell[a], u = (xi_[a] - g.lo[a]) * g.inv_cell[a] - c0[a];
-        const double lo_gap = (u - 1e-6) * h, hi_gap = (1 - u - 1e-6) * h;
-        below[a] = lo_gap > 0 ? lo_gap * lo_gap : 0;
-        above[a] = hi_gap > 0 ? hi_gap * hi_gap : 0;
+        const double cell = 1.0 / g.inv_cell[a], u = (s.x[a] - g.lo[a]) * g.inv_cell[a] - h.c0[a];
+        const double lo_gap = (u - 1e-6) * cell, hi_gap = (1 - u - 1e-6) * cell;
+        h.below[a] = lo_gap > 0 ? lo_gap * lo_gap : 0;
+        h.above[a] = hi_gap > 0 ? hi_gap * hi_gap : 0;
       }
     }
-    const double reach = ri + max_radius, far = max_radius > 0 ? reach * reach * (1 + 1e-9) : 1e300;
-    for (int oz = -1; oz <= 1; ++oz) {
-      int cz = c0[2] + oz;
-      if (g.periodic[2]) cz = cz < 0 ? cz + g.n[2] : (cz >= g.n[2] ? cz - g.n[2] : cz);
-      else if (cz < 0 || cz >= g.n[2]) continue;
-      const double bz = oz < 0 ? below[2] : (oz > 0 ? above[2] : 0.0);
-      for (int oy = -1; oy <= 1; ++oy) {
-        int cy = c0[1] + oy;
-        if (g.periodic[1]) cy = cy < 0 ? cy + g.n[1] : (cy >= g.n[1] ? cy - g.n[1] : cy);
-        else if (cy < 0 || cy >= g.n[1]) continue;
-        const double bzy = bz + (oy < 0 ? below[1] : (oy > 0 ? above[1] : 0.0));
-        if (bzy >= far) continue;
-        for (int ox = -1; ox <= 1; ++ox) {
-          int cx = c0[0] + ox;
-          if (g.periodic[0]) cx = cx < 0 ? cx + g.n[0] : (cx >= g.n[0] ? cx - g.n[0] : cx);
-          else if (cx < 0 || cx >= g.n[0]) continue;
-          if (bzy + (ox < 0 ? below[0] : (ox > 0 ? above[0] : 0.0)) >= far) continue;
-          const int cell = (cz * g.n[1] + cy) * g.n[0] + cx;
-          for (int q = cell_start[cell]; q < cell_start[cell + 1]; ++q) {
-            const int j = sorted_ids[q];
-            if (j == i) continue;
-            const Vec3 d = separation(xi_, p.x[j]);
-            const double rj = p.radius[j], rs = ri + rj, d2 = dot(d, d);
-            if (d2 >= rs * rs) continue;
-            const double dist = ::sqrt(d2);
-            const Vec3 n = (1.0 / dist) * d;
-            const double overlap = rs - dist;
-            const double li = ri - 0.5 * overlap, lj = rj - 0.5 * overlap;
-            const Vec3 u = (vi + cross(wi, li * n)) - (p.v[j] + cross(p.w[j], (-lj) * n));
-            const double dmin = 2 * (ri < rj ? ri : rj);
-            add(j, n, overlap, u, pair_mass(mi, p.mass[j]), li, dmin);
-            ++spheres;
-          }
-        }
-      }
-    }
-    // Planes.
-    for (int k = 0; k < walls.nplanes; ++k) {
-      const PlaneWall& pw = walls.plane[k];
-      const double sd = dot(xi_ - pw.point, pw.normal);
-      const double overlap = ri - sd;
-      if (overlap <= 0) continue;
-      const Vec3 n = -pw.normal;
-      const double li = ri - 0.5 * overlap;
-      add(plane_partner(k), n, overlap, vi + cross(wi, li * n), mi, li, 2 * ri);
-    }
-    // Boxes: the nearest point of the box; a centre inside the box is pushed out through the nearest face.
-    for (int k = 0; k < walls.nboxes; ++k) {
-      const BoxGeom& b = walls.box[k];
-      box_force[i * kMaxBoxes + k] = Vec3{};
-      Vec3 q;
-      bool inside = true;
-      for (int a = 0; a < 3; ++a) {
-        double c = xi_[a];
-        if (c < b.lo[a]) c = b.lo[a], inside = false;
-        else if (c > b.hi[a]) c = b.hi[a], inside = false;
-        q[a] = c;
-      }
-      Vec3 n;
-      double overlap;
-      if (!inside) {
-        const Vec3 d = q - xi_;
-        const double d2 = dot(d, d);
-        if (d2 >= ri * ri) continue;
-        const double dist = ::sqrt(d2);
-        n = (1.0 / dist) * d;
-        overlap = ri - dist;
-      } else {
-        double best = 1e300;
-        int axis = 0, side = 0;
-        for (int a = 0; a < 3; ++a) {
-          const double dl = xi_[a] - b.lo[a], dh = b.hi[a] - xi_[a];
-          if (dl < best) best = dl, axis = a, side = -1;
-          if (dh < best) best = dh, axis = a, side = 1;
-        }
-        n = Vec3{};
-        n[axis] = -side;  // from the centre towards the wall surface it is pushed through
-        overlap = ri + best;
-      }
-      const double li = ri - 0.5 * overlap;
-      const Vec3 fc = add(box_partner(k), n, overlap, vi + cross(wi, li * n) - b.velocity, mi, li, 2 * ri);
-      box_force[i * kMaxBoxes + k] = -fc;
-    }
-    for (int k = slot; k < kHistorySlots; ++k) hist_partner_new[i * kHistorySlots + k] = kNoPartner;
-    if (record)
-      for (int k = slot; k < kHistorySlots; ++k) record[i * kHistorySlots + k].i = -1;
-    for (int k = walls.nboxes; k < kMaxBoxes; ++k) box_force[i * kMaxBoxes + k] = Vec3{};
+    const double reach = s.r + max_radius;
+    h.far = max_radius > 0 ? reach * reach * (1 + 1e-9) : 1e300;
+    return h;
+  }
+  // The neighbour cell at offset (ox, oy, oz) in -1..1, or -1 where it lies outside a non-periodic grid or is
+  // skipped (the tests of the nested loops this replaced, with the same sums: bz + by, then + bx).
+  CAISSON_HD int neighbour_cell(const Neighbourhood& h, int oz, int oy, int ox) const {
+    int cz = h.c0[2] + oz;
+    if (g.periodic[2]) cz = cz < 0 ? cz + g.n[2] : (cz >= g.n[2] ? cz - g.n[2] : cz);
+    else if (cz < 0 || cz >= g.n[2]) return -1;
+    const double bz = oz < 0 ? h.below[2] : (oz > 0 ? h.above[2] : 0.0);
+    int cy = h.c0[1] + oy;
+    if (g.periodic[1]) cy = cy < 0 ? cy + g.n[1] : (cy >= g.n[1] ? cy - g.n[1] : cy);
+    else if (cy < 0 || cy >= g.n[1]) return -1;
+    const double bzy = bz + (oy < 0 ? h.below[1] : (oy > 0 ? h.above[1] : 0.0));
+    if (bzy >= h.far) return -1;
+    int cx = h.c0[0] + ox;
+    if (g.periodic[0]) cx = cx < 0 ? cx + g.n[0] : (cx >= g.n[0] ? cx - g.n[0] : cx);
+    else if (cx < 0 || cx >= g.n[0]) return -1;
+    if (bzy + (ox < 0 ? h.below[0] : (ox > 0 ? h.above[0] : 0.0)) >= h.far) return -1;
+    return (cz * g.n[1] + cy) * g.n[0] + cx;
+  }
 
+  // A touching candidate as the spring-dashpot sees it. n: unit normal from i towards the partner; u: velocity of
+  // i's contact point relative to the partner's; lever: from i's centre to the contact point; dmin: the smaller
+  // diameter (the overlap ratio's scale).
+  struct Touch {
+    int partner;
+    Vec3 n, u;
+    double overlap, m_eff, lever, dmin;
+  };
+  // Sphere j (j != i): a contact when the centres are closer than the sum of the radii.
+  CAISSON_HD bool sphere_touch(const Self& s, int j, Touch& t) const {
+    const Vec3 d = separation(s.x, p.x[j]);
+    const double rj = p.radius[j], rs = s.r + rj, d2 = dot(d, d);
+    if (d2 >= rs * rs) return false;
+    const double dist = ::sqrt(d2);
+    const Vec3 n = (1.0 / dist) * d;
+    const double overlap = rs - dist;
+    const double li = s.r - 0.5 * overlap, lj = rj - 0.5 * overlap;
+    t.partner = j;
+    t.n = n;
+    t.u = (s.v + cross(s.w, li * n)) - (p.v[j] + cross(p.w[j], (-lj) * n));
+    t.overlap = overlap;
+    t.m_eff = pair_mass(s.m, p.mass[j]);
+    t.lever = li;
+    t.dmin = 2 * (s.r < rj ? s.r : rj);
+    return true;
+  }
+  // Plane k.
+  CAISSON_HD bool plane_touch(const Self& s, int k, Touch& t) const {
+    const PlaneWall& pw = walls.plane[k];
+    const double sd = dot(s.x - pw.point, pw.normal);
+    const double overlap = s.r - sd;
+    if (overlap <= 0) return false;
+    const Vec3 n = -pw.normal;
+    const double li = s.r - 0.5 * overlap;
+    t.partner = plane_partner(k);
+    t.n = n;
+    t.u = s.v + cross(s.w, li * n);
+    t.overlap = overlap;
+    t.m_eff = s.m;
+    t.lever = li;
+    t.dmin = 2 * s.r;
+    return true;
+  }
+  // Box k: the nearest point of the box; a centre inside the box is pushed out through the nearest face.
+  CAISSON_HD bool box_touch(const Self& s, int k, Touch& t) const {
+    const BoxGeom& b = walls.box[k];
+    Vec3 q;
+    bool inside = true;
+    for (int a = 0; a < 3; ++a) {
+      double c = s.x[a];
+      if (c < b.lo[a]) c = b.lo[a], inside = false;
+      else if (c > b.hi[a]) c = b.hi[a], inside = false;
+      q[a] = c;
+    }
+    Vec3 n;
+    double overlap;
+    if (!inside) {
+      const Vec3 d = q - s.x;
+      const double d2 = dot(d, d);
+      if (d2 >= s.r * s.r) return false;
+      const double dist = ::sqrt(d2);
+      n = (1.0 / dist) * d;
+      overlap = s.r - dist;
+    } else {
+      double best = 1e300;
+      int axis = 0, side = 0;
+      for (int a = 0; a < 3; ++a) {
+        const double dl = s.x[a] - b.lo[a], dh = b.hi[a] - s.x[a];
+        if (dl < best) best = dl, axis = a, side = -1;
+        if (dh < best) best = dh, axis = a, side = 1;
+      }
+      n = Vec3{};
+      n[axis] = -side;  // from the centre towards the wall surface it is pushed through
+      overlap = s.r + best;
+    }
+    const double li = s.r - 0.5 * overlap;
+    t.partner = box_partner(k);
+    t.n = n;
+    t.u = s.v + cross(s.w, li * n) - b.velocity;
+    t.overlap = overlap;
+    t.m_eff = s.m;
+    t.lever = li;
+    t.dmin = 2 * s.r;
+    return true;
+  }
+
+  // The force of one contact; xi: the spring, from the last evaluation (hp: i's old partners), updated.
+  CAISSON_HD ContactResult contact(const int* hp, index_t i, const Touch& t, Vec3& xi) const {
+    xi = old_spring(hp, i, t.partner);
+    return spring_dashpot(law, t.m_eff, t.n, t.overlap, t.u, t.lever, dt, xi);
+  }
+  // The contact's history slot (and record), or the overflow flag past the last slot.
+  CAISSON_HD void store(index_t i, int slot, const Self& s, const Touch& t, const ContactResult& c,
+                        const Vec3& xi) const {
+    if (slot < kHistorySlots) {
+      hist_partner_new[i * kHistorySlots + slot] = t.partner;
+      hist_xi_new[i * kHistorySlots + slot] = xi;
+      if (record) {
+        ContactRecord& rec = record[i * kHistorySlots + slot];
+        rec.i = static_cast<int>(i);
+        rec.j = t.partner;
+        rec.point = s.x + t.lever * t.n;
+        rec.normal_force = c.fn;
+        rec.tangential_force = c.ft;
+        rec.overlap = t.overlap;
+        rec.sliding = c.sliding;
+      }
+    } else {
+      *overflow = 1;  // every writer stores the same value
+    }
+  }
+  // Slot k >= the number of contacts: empty.
+  CAISSON_HD void clear_slot(index_t i, int k) const {
+    hist_partner_new[i * kHistorySlots + k] = kNoPartner;
+    if (record) record[i * kHistorySlots + k].i = -1;
+  }
+  // The per-particle results, and the total force: contacts plus gravity less buoyancy (rho_f V g), external and
+  // hydrodynamic inputs.
+  CAISSON_HD void finish(index_t i, const Self& s, Vec3 F, Vec3 T, double fsum, double worst, int spheres) const {
     p.coordination[i] = spheres;
     p.contact_force[i] = fsum;
     p.max_overlap[i] = worst;
-    // Body forces: gravity less buoyancy (rho_f V g), external and hydrodynamic inputs.
-    const double volume = (4.0 / 3.0) * 3.14159265358979323846 * ri * ri * ri;
-    F += (mi - fluid_density * volume) * gravity;
+    const double volume = (4.0 / 3.0) * 3.14159265358979323846 * s.r * s.r * s.r;
+    F += (s.m - fluid_density * volume) * gravity;
     F += p.f_ext[i];
     F += p.f_hydro[i];
     T += p.t_hydro[i];
     p.f[i] = F;
     p.t[i] = T;
+  }
+
+  // All contacts of particle i, in the order: spheres of the 27 neighbouring cells (oz, oy, ox from -1 to 1, the
+  // cell's particles in sorted order; the same order on every backend), planes, boxes. The group kernel gives
+  // the same contacts in the same slots, and the same sums in the same order.
+  CAISSON_HD void operator()(index_t i) const {
+    const Self s = self(i);
+    const int* hp = hist_partner_old + i * kHistorySlots;
+    Vec3 F{}, T{};
+    double fsum = 0, worst = 0;
+    int slot = 0, spheres = 0;
+
+    auto add = [&](const Touch& t) {
+      Vec3 xi;
+      const ContactResult c = contact(hp, i, t, xi);
+      const Vec3 fc = c.fn + c.ft;
+      F += fc;
+      T += c.torque;
+      fsum += length(fc);
+      const double ratio = t.overlap / t.dmin;
+      worst = worst > ratio ? worst : ratio;
+      store(i, slot, s, t, c, xi);
+      ++slot;
+      return fc;
+    };
+
+    const Neighbourhood h = neighbourhood(s);
+    for (int oz = -1; oz <= 1; ++oz)
+      for (int oy = -1; oy <= 1; ++oy)
+        for (int ox = -1; ox <= 1; ++ox) {
+          const int cell = neighbour_cell(h, oz, oy, ox);
+          if (cell < 0) continue;
+          for (int q = cell_start[cell]; q < cell_start[cell + 1]; ++q) {
+            const int j = sorted_ids[q];
+            if (j == i) continue;
+            Touch t;
+            if (!sphere_touch(s, j, t)) continue;
+            add(t);
+            ++spheres;
+          }
+        }
+    for (int k = 0; k < walls.nplanes; ++k) {
+      Touch t;
+      if (plane_touch(s, k, t)) add(t);
+    }
+    for (int k = 0; k < walls.nboxes; ++k) {
+      Touch t;
+      box_force[i * kMaxBoxes + k] = Vec3{};
+      if (box_touch(s, k, t)) box_force[i * kMaxBoxes + k] = -add(t);
+    }
+    for (int k = slot; k < kHistorySlots; ++k) clear_slot(i, k);
+    for (int k = walls.nboxes; k < kMaxBoxes; ++k) box_force[i * kMaxBoxes + k] = Vec3{};
+    finish(i, s, F, T, fsum, worst, spheres);
   }
 };
 
