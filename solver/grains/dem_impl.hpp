@@ -7,6 +7,8 @@
 // sorted order and the same per-particle results as the generic path, for any number of threads.
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <string>
 #include <fmt/format.h>
 #include "backend/buffer.hpp"
 #include "core/error.hpp"
@@ -18,6 +20,8 @@ namespace caisson {
 template <class Exec>
 struct CellSort;  // void sort(const int* keys, const int* ids, int* keys_out, int* ids_out, int n, int bits)
                   // CPU: void sort_cells(const int* keys, int* ids_out, int* cell_start, int n, int cells)
+template <class Exec>
+struct ContactLaunch;  // CUDA only: void run(const ContactForces& k, index_t n, int lanes) (contact_groups.cuh)
 template <class Exec>
 struct BalancedLoop;  // CPU only: void session(const F& body); void for_each(index_t n, index_t grain, const F& f)
 
@@ -37,6 +41,7 @@ class DemSystemT final : public DemSystem {
       rmax = std::max(rmax, r);
     }
     rmax_ = rmax;
+    if constexpr (Exec::backend == Backend::Cuda) contact_lanes_ = contact_lanes_from_env();
     build_grid(std::max(c.cell_size, 2 * rmax));
     radius_.upload(s.radius);
     mass_.upload(m);
@@ -170,7 +175,7 @@ class DemSystemT final : public DemSystem {
       ContactForces k = kernel(p, 0.0);
       k.hist_partner_new = shp.data(), k.hist_xi_new = shx.data(), k.box_force = sb.data(), k.overflow = sov.data();
       k.record = rec.data();
-      launch(n_, k);
+      launch_contacts(k);
     }
     std::vector<ContactRecord> all = rec.download(), out;
     for (auto& c : all)
@@ -386,8 +391,32 @@ class DemSystemT final : public DemSystem {
   void forces(double dt) {
     if (n_ == 0) return;
     sort_by_cell();
-    launch(n_, kernel(arrays(), dt), 64);  // the bulk of a step, its cost varies with the neighbours: small chunks
+    launch_contacts(kernel(arrays(), dt));
     hist_ = 1 - hist_;
+  }
+  // The contact kernel, the bulk of a step. CPU: chunks of 64 particles (its cost varies with the neighbours).
+  // CUDA: contact_lanes_ lanes per particle (contact_groups.cuh), or 0: one thread per particle (the functor).
+  void launch_contacts(const ContactForces& k) const {
+    if constexpr (Exec::backend == Backend::Cuda) {
+      if (contact_lanes_ > 0) {
+        ContactLaunch<Exec>::run(k, n_, contact_lanes_);
+        return;
+      }
+    }
+    launch(n_, k, 64);
+  }
+  // CAISSON_DEM_WARP: unset or 1: 32 lanes (one warp) per particle; 8, 16 or 32: that many; 0: one thread per
+  // particle (the kernel before the groups, to compare both in one run).
+  static int contact_lanes_from_env() {
+    const char* e = std::getenv("CAISSON_DEM_WARP");
+    if (!e || !*e) return 32;
+    const std::string v(e);
+    if (v == "0") return 0;
+    if (v == "1" || v == "32") return 32;
+    if (v == "16") return 16;
+    if (v == "8") return 8;
+    throw InputError(fmt::format("CAISSON_DEM_WARP={}: expected 0 (one thread per particle), 1 or 32 (a warp per "
+                                 "particle), 16 or 8 (lanes per particle)", v));
   }
   // Forces again at the current positions without stretching the springs (after an input change).
   void forces_at_rest() {
@@ -462,6 +491,7 @@ class DemSystemT final : public DemSystem {
   long long steps_ = 0;
   double rmax_ = 0;   // largest radius
   int wrapped_ = 0;   // 1 once a step has wrapped the positions into the periodic range
+  int contact_lanes_ = 0;  // CUDA: lanes per particle of the contact kernel (0: one thread per particle)
 };
 
 }  // namespace caisson

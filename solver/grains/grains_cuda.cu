@@ -1,7 +1,9 @@
 // CUDA instantiation of the same DEM kernels; the cell sort is CUB's stable radix sort (pairs).
-// The only translation unit of the grains that includes CUB.
+// The only translation unit of the grains that includes CUB. The contact kernel: contact_groups.cuh (a group of
+// lanes per particle), or the functor one thread per particle with CAISSON_DEM_WARP=0.
 #include <cub/device/device_radix_sort.cuh>
 #include "backend/exec_cuda.cuh"
+#include "grains/contact_groups.cuh"
 #include "grains/dem_types.hpp"
 
 namespace caisson {
@@ -21,6 +23,12 @@ struct CellSort<CudaExec> {
     }
     CAISSON_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(temp, temp_bytes, keys, keys_out, ids, ids_out, n, 0, bits));
   }
+};
+template <class Exec>
+struct ContactLaunch;
+template <>
+struct ContactLaunch<CudaExec> {
+  static void run(const ContactForces& k, index_t n, int lanes) { launch_contact_groups(k, n, lanes); }
 };
 }  // namespace caisson
 
