@@ -411,29 +411,10 @@ class FluidSolverT final : public FluidSolver {
   }
   template <bool LES>
   void launch(int odd) {
-    if (has_force_) launch_parity<LES, true>(odd);
-    else launch_parity<LES, false>(odd);
-  }
-  // The plain step's kernel: on the GPU one kernel per parity (CAISSON_FLUID_PARITY=0: the run-time parity kernel)
-  // in blocks of CAISSON_FLUID_BLOCK threads (default CudaExec::block_size); on the CPU the run-time parity.
-  template <bool LES, bool FORCE>
-  void launch_parity(int odd) {
-    if constexpr (Exec::backend == Backend::Cuda) {
-      static const int block = env_int("CAISSON_FLUID_BLOCK", Exec::block_size);
-      static const bool split = env_int("CAISSON_FLUID_PARITY", 1) != 0;
-      if (split && odd)
-        Exec::for_each(n_, StreamCollide<L, T, LES, FORCE, 1>{f_.data(), flags_.data(), g_, n_, odd, params_, bt_}, block);
-      else if (split)
-        Exec::for_each(n_, StreamCollide<L, T, LES, FORCE, 0>{f_.data(), flags_.data(), g_, n_, odd, params_, bt_}, block);
-      else
-        Exec::for_each(n_, StreamCollide<L, T, LES, FORCE>{f_.data(), flags_.data(), g_, n_, odd, params_, bt_}, block);
-    } else {
-      Exec::for_each(n_, StreamCollide<L, T, LES, FORCE>{f_.data(), flags_.data(), g_, n_, odd, params_, bt_});
-    }
-  }
-  static int env_int(const char* name, int fallback) {
-    const char* v = std::getenv(name);
-    return v && *v ? std::atoi(v) : fallback;
+    if (has_force_)
+      Exec::for_each(n_, StreamCollide<L, T, LES, true>{f_.data(), flags_.data(), g_, n_, odd, params_, bt_});
+    else
+      Exec::for_each(n_, StreamCollide<L, T, LES, false>{f_.data(), flags_.data(), g_, n_, odd, params_, bt_});
   }
 #if !defined(__CUDACC__)
   template <bool LES>

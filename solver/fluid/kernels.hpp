@@ -256,9 +256,8 @@ CAISSON_UNROLL
   }
 }
 
-// One fused step for one cell: stream (read with boundaries), collide, write back in place. PARITY 0 or 1 fixes the
-// step's parity at compile time (one kernel per parity, no run-time choice per population); -1 reads it from `odd`.
-template <class L, class T, bool LES, bool FORCE, int PARITY = -1>
+// One fused step for one cell: stream (read with boundaries), collide, write back in place.
+template <class L, class T, bool LES, bool FORCE>
 struct StreamCollide {
   using R = typename Arith<T>::type;
   T* f;
@@ -271,11 +270,10 @@ struct StreamCollide {
   CAISSON_HD void operator()(index_t i) const {
     const std::uint8_t fl = flags[i];
     if (cell::type(fl) != cell::Fluid) return;
-    const int parity = PARITY < 0 ? odd : PARITY;
     R fq[L::Q];
-    load_populations<L, T, R>(f, flags, g, n, i, fl, parity, bt, fq);
+    load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
     collide_trt<L, R, LES, FORCE>(fq, p);
-    store_populations<L, T, R>(f, g, n, i, parity, fq);
+    store_populations<L, T, R>(f, g, n, i, odd, fq);
   }
 };
 
