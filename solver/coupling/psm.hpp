@@ -88,8 +88,10 @@ struct ClearCellSolids {
   CAISSON_HD void operator()(index_t i) const { count[i] = 0; }
 };
 
-CAISSON_HD inline void add_cell_solid(const CellSolids& c, index_t i, int id, double eps) {
-  const int k = atomic_increment(&c.count[i]);
+// OWNED: the caller's thread is the only one that writes cell i (the CPU's mapping by layers): no atomic.
+template <bool OWNED = false>
+CAISSON_HD CAISSON_FORCEINLINE void add_cell_solid(const CellSolids& c, index_t i, int id, double eps) {
+  const int k = OWNED ? c.count[i]++ : atomic_increment(&c.count[i]);
   if (k < kCellSolidSlots) {
     c.id[k * c.n + i] = id;
     c.eps[k * c.n + i] = float(eps);
@@ -108,13 +110,14 @@ CAISSON_HD inline bool wrap_cell(int& c, int n, int periodic) {
 
 // Cell i (a cell of the block within R + 1 of sphere p's centre, at offset d and distance dist from it): its covered
 // fraction appended to its slots when the cell is fluid and the fraction not zero. Both sphere mappings end here.
+template <bool OWNED = false>
 CAISSON_HD CAISSON_FORCEINLINE void map_sphere_cell(const SolidArrays& s, const CellSolids& c, const std::uint8_t* flags,
                                                     int samples, index_t i, int p, double R, double dx, double dy,
                                                     double dz, double dist) {
   if (cell::type(flags[i]) != cell::Fluid) return;
   const double eps = samples > 0 ? sphere_fraction_sampled(dx, dy, dz, 0, 0, 0, R, samples)
                                  : sphere_fraction_linear(dist, R, s.offset[p]);
-  if (eps > 0) add_cell_solid(c, i, p, eps);
+  if (eps > 0) add_cell_solid<OWNED>(c, i, p, eps);
 }
 
 struct MapSpheres {
@@ -166,13 +169,22 @@ struct MapSphereRows {
   CAISSON_HD void operator()(index_t k) const {
     const unsigned rows = unsigned(side) * unsigned(side);
     const int p = only ? only[unsigned(k) / rows] : int(unsigned(k) / rows);
-    const int l = int(unsigned(k) % rows);
+    row<false>(p, int(unsigned(k) % rows));
+  }
+  // Row l of sphere p's cube (y offset l % side, z offset l / side). OWNED: no other thread writes the row's cells.
+  template <bool OWNED>
+  CAISSON_HD CAISSON_FORCEINLINE void row(int p, int l) const {
     const Vec3 xp = s.x[p];
     const double R = s.r[p];
     int cy = int(::ceil(xp.y - R - 1.5)) + l % side;
     int cz = int(::ceil(xp.z - R - 1.5)) + l / side;
     const double dy = cy + 0.5 - xp.y, dz = cz + 0.5 - xp.z;
-    const double h2 = (R + 1.0) * (R + 1.0) - dy * dy - dz * dz;
+    // The cells that can take a fraction lie within R + reach of the centre: R + 1 (the cube's bound), and with the
+    // linear approximation, whose fraction is zero from |x - x_p| >= R + f_r on (f_r about 0.4 cells), within
+    // R + f_r + 1e-6 (the margin far above the rounding of the distance). Only cells whose fraction is zero are
+    // left out: the cells mapped, their fractions and their order are those of the whole R + 1.
+    const double reach = samples > 0 ? 1.0 : ::fmin(1.0, s.offset[p] + 1e-6);
+    const double h2 = (R + reach) * (R + reach) - dy * dy - dz * dz;
     if (h2 < 0) return;
     // Wrapped in the global grid, then this block's cells only (as MapSpheres).
     if (!wrap_cell(cy, s.ny, s.periodic[1]) || !wrap_cell(cz, s.nz, s.periodic[2])) return;
@@ -192,7 +204,7 @@ struct MapSphereRows {
       if (!wrap_cell(cx, s.nx, s.periodic[0])) continue;
       cx -= g.ox;
       if (cx < 0 || cx >= g.nx) continue;
-      map_sphere_cell(s, c, flags, samples, g.index(cx, cy, cz), p, R, dx, dy, dz, dist);
+      map_sphere_cell<OWNED>(s, c, flags, samples, g.index(cx, cy, cz), p, R, dx, dy, dz, dist);
     }
   }
   CAISSON_HD static int max_int(int a, int b) { return a > b ? a : b; }

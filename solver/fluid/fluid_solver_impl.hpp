@@ -12,6 +12,7 @@
 #include "fluid/fluid_solver.hpp"
 #if !defined(__CUDACC__)
 #include "fluid/cpu_rows.hpp"  // the CPU's row-vectorised fluid step (not seen by nvcc)
+#include "coupling/map_cpu.hpp"  // the CPU's sphere mapping by layers, without atomics
 #endif
 
 namespace caisson {
@@ -373,9 +374,14 @@ class FluidSolverT final : public FluidSolver {
       if (map_per_cell_)  // one thread per cell of the cube (the GPU's default)
         Exec::for_each(mapped * side * side * side,
                        MapSpheres{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples, only});
-      else
-        Exec::for_each(mapped * side * side,
-                       MapSphereRows{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples, only});
+      else {
+        const MapSphereRows rows{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples, only};
+#if !defined(__CUDACC__)
+        if constexpr (Exec::backend == Backend::Cpu) map_sphere_rows_by_layer(rows, mapped, layer_rows_);
+        else
+#endif
+          Exec::for_each(mapped * side * side, rows);
+      }
     }
     for (index_t b = 0; b < nb; ++b) {
       const SolidBox& B = boxes[b];
@@ -439,6 +445,7 @@ class FluidSolverT final : public FluidSolver {
 #if !defined(__CUDACC__)
   bool cpu_rows_ = false;  // CPU: the row-vectorised step (cpu_rows.hpp); off with CAISSON_CPU_SCALAR=1
   RowCopies row_fill_, row_give_back_;  // its halo copies, by row
+  LayerRows layer_rows_;  // the sphere mapping's rows by layer (map_cpu.hpp), kept to reuse its memory
 #endif
   // Coupling: per-cell solid slots and the solids (coupling/psm.hpp).
   index_t nsolids_ = 0;
