@@ -405,11 +405,13 @@ class DemSystemT final : public DemSystem {
     }
     launch(n_, k, 64);
   }
-  // CAISSON_DEM_WARP: unset or 1: 32 lanes (one warp) per particle; 8, 16 or 32: that many; 0: one thread per
-  // particle (the kernel before the groups, to compare both in one run).
+  // CAISSON_DEM_WARP: unset or 0: one thread per particle (the functor: the kernel every GPU test and figure so far
+  // ran); 1 or 32: a warp per particle; 16 or 8: that many lanes. The group kernel (contact_groups.cuh) is opt-in
+  // until it has run on a GPU: it compiles for sm_90 and keeps the functor's order by construction, but no device
+  // was available to test or time it in the session that wrote it.
   static int contact_lanes_from_env() {
     const char* e = std::getenv("CAISSON_DEM_WARP");
-    if (!e || !*e) return 32;
+    if (!e || !*e) return 0;
     const std::string v(e);
     if (v == "0") return 0;
     if (v == "1" || v == "32") return 32;

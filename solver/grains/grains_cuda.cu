@@ -1,6 +1,7 @@
 // CUDA instantiation of the same DEM kernels; the cell sort is CUB's stable radix sort (pairs).
 // The only translation unit of the grains that includes CUB. The contact kernel: contact_groups.cuh (a group of
-// lanes per particle), or the functor one thread per particle with CAISSON_DEM_WARP=0.
+// lanes per particle, opt-in with CAISSON_DEM_WARP=32|16|8 until it has run on a GPU), or by default the functor,
+// one thread per particle.
 #include <cub/device/device_radix_sort.cuh>
 #include "backend/exec_cuda.cuh"
 #include "grains/contact_groups.cuh"
