@@ -82,8 +82,15 @@ CAISSON_FORCEINLINE CollisionParams<W> broadcast(const CollisionParams<R>& p) {
   return w;
 }
 
+// Elements ahead that a chunk prefetches (4 chunks of 16 floats); CAISSON_CPU_PREFETCH=0 turns it off.
+constexpr index_t kRowPrefetch = 4 * kRowBytes / 4;
+inline bool cpu_prefetch_enabled() {
+  const char* e = std::getenv("CAISSON_CPU_PREFETCH");
+  return !(e && *e == '0');
+}
+
 // One chunk of V plain fluid cells starting at cell i0: load, collide_trt, store, as StreamCollide does per cell.
-template <int V, bool ODD, class L, class T, bool LES, bool FORCE>
+template <int V, bool ODD, bool PREFETCH, class L, class T, bool LES, bool FORCE>
 CAISSON_FORCEINLINE void stream_collide_chunk(const StreamCollide<L, T, LES, FORCE>& k,
                                               const CollisionParams<Lanes<typename Arith<T>::type, V>>& p,
                                               index_t i0) {
@@ -96,6 +103,9 @@ CAISSON_FORCEINLINE void stream_collide_chunk(const StreamCollide<L, T, LES, FOR
 CAISSON_UNROLL
   for (int q = 0; q < Q; ++q) {
     const T* src = ODD ? f + L::opposite(q) * n + i0 - k.g.offset(L::cx(q), L::cy(q), L::cz(q)) : f + q * n + i0;
+    // The same slot a few chunks on (the next rows follow in memory): Q streams in and out at once are more than
+    // the hardware prefetcher follows. Read for writing: the AA step writes back exactly the slots it reads.
+    if (PREFETCH) __builtin_prefetch(src + kRowPrefetch, 1, 3);
     if constexpr (std::is_same_v<T, R>) {
       std::memcpy(&fq[q].v, src, sizeof(fq[q].v));
     } else {
@@ -190,6 +200,7 @@ void stream_collide_rows_parity(const StreamCollide<L, T, LES, FORCE>& k, const 
   const CollisionParams<Lanes<R, V>> pv = broadcast<Lanes<R, V>>(k.p);
   const CollisionParams<Lanes<R, V / 2>> ph = broadcast<Lanes<R, V / 2>>(k.p);
   if (halo && halo->empty()) halo = nullptr;
+  static const bool prefetch = cpu_prefetch_enabled();
 #pragma omp parallel for schedule(static)
   for (index_t r = 0; r < rows; ++r) {
     const index_t end = (r + 1) * sx;
@@ -202,8 +213,11 @@ void stream_collide_rows_parity(const StreamCollide<L, T, LES, FORCE>& k, const 
       }
       index_t j = i + 1;
       while (j < end && plain_fluid(flags[j])) ++j;
-      for (; i + V <= j; i += V) stream_collide_chunk<V, ODD>(k, pv, i);
-      for (; i + V / 2 <= j; i += V / 2) stream_collide_chunk<V / 2, ODD>(k, ph, i);
+      if (prefetch)
+        for (; i + V <= j; i += V) stream_collide_chunk<V, ODD, true>(k, pv, i);
+      else
+        for (; i + V <= j; i += V) stream_collide_chunk<V, ODD, false>(k, pv, i);
+      for (; i + V / 2 <= j; i += V / 2) stream_collide_chunk<V / 2, ODD, false>(k, ph, i);
       for (; i < j; ++i) k(i);
     }
     if (halo) do_row_copies<L, T>(k.f, k.n, *halo, r);
