@@ -20,17 +20,20 @@ using namespace caisson;
 
 namespace {
 
-// The seed suction-bucket scene (CASES.md): 0.111 x 0.1305 m, bed top 0.100, wall x in [0.0505, 0.0605], tip 0.080.
-DarcyGeometry seed() {
+// Width and height of the domain, bed top, the wall's faces and its tip (m).
+DarcyGeometry geometry(double width, double height, double bed_top, double wall_x0, double wall_x1, double tip) {
   DarcyGeometry g;
-  g.width_m = 0.111;
-  g.height_m = 0.1305;
-  g.bed_top_m = 0.100;
-  g.wall_x0_m = 0.0505;
-  g.wall_x1_m = 0.0605;
-  g.wall_tip_m = 0.080;
+  g.width_m = width;
+  g.height_m = height;
+  g.bed_top_m = bed_top;
+  g.wall_x0_m = wall_x0;
+  g.wall_x1_m = wall_x1;
+  g.wall_tip_m = tip;
   return g;
 }
+
+// The seed suction-bucket scene (CASES.md): 0.111 x 0.1305 m, bed top 0.100, wall x in [0.0505, 0.0605], tip 0.080.
+DarcyGeometry seed() { return geometry(0.111, 0.1305, 0.100, 0.0505, 0.0605, 0.080); }
 
 DarcyOptions cells(double cell_m, double factor = 1e4) {
   DarcyOptions o;
@@ -59,12 +62,7 @@ std::string input_error_of(const DarcyGeometry& g, double k, double mu, double u
 // flow q = u_s; p(z) = -mu u_s z / k in the bed and continues with slope mu u_s / k_clear above. The bed top lies
 // on a grid face, where the two-point flux with harmonic transmissibility is exact for piecewise-linear p.
 TEST(Darcy, OneDimensionalColumnIsExact) {
-  DarcyGeometry g;
-  g.width_m = 0.02;
-  g.height_m = 0.1;
-  g.bed_top_m = 0.06;
-  g.wall_x0_m = g.wall_x1_m = 0.0;
-  g.wall_tip_m = g.height_m;
+  const DarcyGeometry g = geometry(0.02, 0.1, 0.06, 0.0, 0.0, 0.1);
   DarcyOptions o;
   o.nx = 5;
   o.nz = 50;   // dz = 2 mm, bed top at face 30
@@ -219,15 +217,7 @@ std::vector<double> homogeneous_field(const DarcyGeometry& g, const DarcyGrid& g
   return f;
 }
 
-DarcyGeometry open_column(double w, double h) {   // no wall cells: x0 = x1 = 0, tip = H
-  DarcyGeometry g;
-  g.width_m = w;
-  g.height_m = h;
-  g.bed_top_m = h;
-  g.wall_x0_m = g.wall_x1_m = 0.0;
-  g.wall_tip_m = h;
-  return g;
-}
+DarcyGeometry open_column(double w, double h) { return geometry(w, h, h, 0.0, 0.0, h); }  // no wall cells
 
 // A smooth heterogeneous bed in the seed geometry: a band of up to 4 times the permeability along the wall's faces
 // and the domain's sides (decaying over 2 mm), clear fluid (1e4 k) above the bed.
@@ -348,13 +338,7 @@ TEST(DarcyField, MassBalanceWithARoughField) {
 // geometry of bucket_small.toml (36 x 60 mm, wall x in [15, 21] mm from z = 12 mm, bed top 20 mm) on the aligned
 // grids of 0.5, 0.25 and 0.125 mm: monotone, about first order (the tip's corners), finest two within 3%.
 TEST(DarcyField, GridConvergenceWithABandAlongTheWalls) {
-  DarcyGeometry g;
-  g.width_m = 0.036;
-  g.height_m = 0.06;
-  g.bed_top_m = 0.020;
-  g.wall_x0_m = 0.015;
-  g.wall_x1_m = 0.021;
-  g.wall_tip_m = 0.012;
+  const DarcyGeometry g = geometry(0.036, 0.06, 0.020, 0.015, 0.021, 0.012);
   const double h[3] = {0.5e-3, 0.25e-3, 0.125e-3};
   double f[3];
   for (int m = 0; m < 3; ++m) {

@@ -67,6 +67,7 @@ std::string bench_coupled(const CoupledBenchOptions& o) {
     prof = cs->profile();
   }
   auto ms = [&](double s) { return prof.steps > 0 ? s / prof.steps * 1e3 : 0.0; };
+  const double rest_ms = prof_step_ms - ms(prof.map) - ms(prof.fluid) - ms(prof.forces) - ms(prof.dem);
   const double dev_bytes = double(sim.fluid().device_bytes());  // the run's memory (before the export's buffers)
   // in-situ output: the fields a Catalyst pipeline asks for most (velocity and pressure), exported to host memory
   double export_ms = 0;
@@ -81,6 +82,7 @@ std::string bench_coupled(const CoupledBenchOptions& o) {
     sim.fluid().synchronize();
     export_ms = seconds_since(te) / calls * 1e3;
   }
+  const double export_share = export_ms / (1000.0 * wall / steps * 1e3);  // at one call per 1000 steps
 
   // a plain fluid step of the same box, lattice, collision and precision (no solids, periodic): the floor
   FluidSetup fs = make_box_setup(L.nx, L.ny, L.nz, {true, true, true}, scene.fluid.lattice);
@@ -116,13 +118,12 @@ std::string bench_coupled(const CoupledBenchOptions& o) {
     fmt::print("  parts of a step ({} profiled steps, {:.3f} ms each with the synchronisations): mapping {:.3f} ms, "
                "fluid with the coupled collision and force sums {:.3f} ms, forces to the grains {:.3f} ms, DEM {:.3f} "
                "ms, the rest (monitors, watchdog) {:.3f} ms; grains and forces stay on the backend: {}\n",
-               prof.steps, prof_step_ms, ms(prof.map), ms(prof.fluid), ms(prof.forces), ms(prof.dem),
-               prof_step_ms - ms(prof.map) - ms(prof.fluid) - ms(prof.forces) - ms(prof.dem),
+               prof.steps, prof_step_ms, ms(prof.map), ms(prof.fluid), ms(prof.forces), ms(prof.dem), rest_ms,
                cs->on_backend() ? "yes" : "no");
   fmt::print("  in-situ export of velocity and pressure ({:.2f} GB{}): {:.2f} ms per call, {:.3f}% of the run at one "
              "call per 1000 steps (before the pipeline's own time)\n", 32.0 * cells / 1e9,
              o.backend == Backend::Cuda ? " into pinned host memory" : "", export_ms,
-             100.0 * export_ms / (1000.0 * wall / steps * 1e3));
+             100.0 * export_share);
   fmt::print("  fluid bytes {:.0f} per cell: {:.1f} GB/s, {:.3f} of the copy bandwidth ({:.1f} GB/s)\n", bpc, gbps, frac,
              copy / 1e9);
   fmt::print("  fluid memory {:.2f} GB; projected full C3 (740 x 140 x 870, 1.5e6 steps) at this rate: {:.1f} h\n",
@@ -161,12 +162,12 @@ std::string bench_coupled(const CoupledBenchOptions& o) {
     pt.insert("fluid_ms", ms(prof.fluid));
     pt.insert("forces_ms", ms(prof.forces));
     pt.insert("dem_ms", ms(prof.dem));
-    pt.insert("rest_ms", prof_step_ms - ms(prof.map) - ms(prof.fluid) - ms(prof.forces) - ms(prof.dem));
+    pt.insert("rest_ms", rest_ms);
     pt.insert("on_backend", cs->on_backend());
     r.insert("parts", pt);
   }
   r.insert("export_velocity_pressure_ms", export_ms);
-  r.insert("export_share_per_1000_steps", export_ms / (1000.0 * wall / steps * 1e3));
+  r.insert("export_share_per_1000_steps", export_share);
   return json_string(r);
 }
 

@@ -139,7 +139,7 @@ class FluidSolverT final : public FluidSolver {
     }
     if (ns > 0) {
       if (src.r != source_r_ || ns != source_n_ || src.length != source_length_) {  // radii: once per array
-        std::vector<double> r(static_cast<size_t>(ns) + 0);
+        std::vector<double> r(static_cast<size_t>(ns));
         Exec::to_host(r.data(), src.r, ns);
         for (double& v : r) v = src.length * v;
         prepare_spheres(r);

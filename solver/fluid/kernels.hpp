@@ -153,6 +153,16 @@ struct FluidView {
   R fx, fy, fz;
   CAISSON_HD bool is_fluid(index_t i) const { return cell::type(flags[i]) == cell::Fluid; }
   CAISSON_HD void load(index_t i, R* fq) const { load_populations<L, T, R>(f, flags, g, n, i, flags[i], odd, bt, fq); }
+  // Density and velocity of cell i (with the half-force shift); rho = 1, u = 0 where the cell is not fluid.
+  CAISSON_HD void macro(index_t i, R& rho, R& ux, R& uy, R& uz) const {
+    if (!is_fluid(i)) {
+      rho = R(1), ux = uy = uz = R(0);
+      return;
+    }
+    R fq[L::Q];
+    load(i, fq);
+    moments<L, R>(fq, fx, fy, fz, rho, ux, uy, uz);
+  }
   // post(x, q) of the previous step: the population q that left cell i
   CAISSON_HD double post(index_t i, int q) const {
     return odd ? double(f[L::opposite(q) * n + i]) : double(f[q * n + i + g.offset(L::cx(q), L::cy(q), L::cz(q))]);
@@ -302,17 +312,14 @@ struct Macroscopic {
   double* uy;
   double* uz;
   CAISSON_HD void operator()(index_t i) const {
-    if (!v.is_fluid(i)) { rho[i] = 1; ux[i] = uy[i] = uz[i] = 0; return; }
-    R fq[L::Q];
-    v.load(i, fq);
     R r, a, b, c;
-    moments<L, R>(fq, v.fx, v.fy, v.fz, r, a, b, c);
+    v.macro(i, r, a, b, c);
     rho[i] = r; ux[i] = a; uy[i] = b; uz[i] = c;
   }
 };
 
 // The fields an in-situ pipeline asked for, over the interior cells in VTK's image order (x fastest), scaled to SI:
-// velocity interleaved (3 per cell), density, pressure (rho - 1) ps; cells that are not fluid as Macroscopic gives
+// velocity interleaved (3 per cell), density, pressure (rho - 1) ps; cells that are not fluid as FluidView::macro gives
 // them (rho = 1, u = 0). A null pointer skips its field.
 template <class L, class T>
 struct ExportFields {
@@ -326,14 +333,9 @@ struct ExportFields {
     const BlockGeometry& g = v.g;
     const int x = int(k % g.nx), y = int((k / g.nx) % g.ny), z = int(k / (index_t(g.nx) * g.ny));
     const index_t i = g.index(x, y, z);
-    double r = 1, a = 0, b = 0, c = 0;
-    if (v.is_fluid(i)) {
-      R fq[L::Q];
-      v.load(i, fq);
-      R rr, aa, bb, cc;
-      moments<L, R>(fq, v.fx, v.fy, v.fz, rr, aa, bb, cc);
-      r = rr, a = aa, b = bb, c = cc;
-    }
+    R rr, aa, bb, cc;
+    v.macro(i, rr, aa, bb, cc);
+    const double r = rr, a = aa, b = bb, c = cc;
     if (vel) vel[3 * k] = a * us, vel[3 * k + 1] = b * us, vel[3 * k + 2] = c * us;
     if (rho) rho[k] = r * rs;
     if (p) p[k] = (r - 1.0) * ps;

@@ -198,9 +198,6 @@ struct ContactForces {
       if (hp[k] == partner) return hist_xi_old[i * kHistorySlots + k];
     return Vec3{};
   }
-  CAISSON_HD Vec3 old_spring(index_t i, int partner) const {
-    return old_spring(hist_partner_old + i * kHistorySlots, i, partner);
-  }
 
   // Skipping neighbour cells that cannot hold a contact. below[a] / above[a]: a lower bound of the squared
   // distance along axis a from x_i to any particle of the cell below / above its own: the distance to the cell
