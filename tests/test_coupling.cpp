@@ -122,6 +122,50 @@ TEST(Coupling, RowMappingIsThePerCellMapping) {
   EXPECT_EQ(a->populations(), c->populations());
 }
 
+// The coupled step split by tiles (the plain kernel on the tiles no solid touches, then the coupled kernel on the
+// others: the GPU's default) gives the one-pass step's numbers bit for bit, for each solid operator, with a body force
+// and with LES. The solids sit in the lower 17 of 40 layers, so the upper tiles (256 cells, under a layer of 23 x 15)
+// run the plain kernel.
+TEST(Coupling, TileSplitIsTheOnePass) {
+  for (int op = 0; op < 3; ++op) {
+    auto make = [op](const char* split) {
+      setenv("CAISSON_PSM_SPLIT", split, 1);
+      FluidSetup s = make_box_setup(21, 13, 40, {true, false, true}, LatticeKind::D3Q27);
+      s.tau = 0.6;
+      s.initial_velocity = {0.01, 0.0, -0.005};
+      s.body_force = {1e-6, 0, -2e-6};
+      s.solid_operator = SolidOperator(op);
+      s.les = op == 1;
+      s.smagorinsky_constant = 0.15;
+      auto f = FluidSolver::create(s, Backend::Cpu, Precision::Double);
+      unsetenv("CAISSON_PSM_SPLIT");
+      return f;
+    };
+    SolidSet set;
+    const double r[] = {0.8, 1.7, 2.5, 3.1, 4.3, 2.2};
+    for (int k = 0; k < 6; ++k)
+      set.add_sphere({0.37 + 3.71 * k, 0.9 + 2.03 * k, 12.6 - 1.93 * k}, r[k], {1e-3 * k, 0, -2e-4}, {0, 1e-4 * k, 0});
+    SolidBox b;
+    b.lo[0] = 9.3, b.hi[0] = 11.6, b.lo[1] = -1, b.hi[1] = 14, b.lo[2] = 5.2, b.hi[2] = 17;
+    set.boxes.push_back(b);
+    auto a = make("1"), c = make("0");
+    a->set_solids(set);
+    c->set_solids(set);
+    EXPECT_GT(a->mapping_stats().covered_cells, 500);
+    a->run(4);
+    c->run(4);
+    const SolidForces fa = a->solid_forces(), fc = c->solid_forces();
+    ASSERT_EQ(fa.force.size(), 7u);
+    for (size_t k = 0; k < fa.force.size(); ++k)
+      for (int d = 0; d < 3; ++d) {
+        EXPECT_NE(fa.force[k][d], 0.0) << "solid " << k;
+        EXPECT_EQ(fa.force[k][d], fc.force[k][d]) << "operator " << op << " solid " << k;
+        EXPECT_EQ(fa.torque[k][d], fc.torque[k][d]) << "operator " << op << " solid " << k;
+      }
+    EXPECT_EQ(a->populations(), c->populations()) << "operator " << op;
+  }
+}
+
 TEST(Coupling, SlotOverflowIsReported) {
   FluidSetup s = make_box_setup(8, 8, 8, {true, true, true}, LatticeKind::D3Q19);
   auto f = FluidSolver::create(s, Backend::Cpu, Precision::Double);

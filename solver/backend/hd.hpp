@@ -27,6 +27,13 @@ CAISSON_HD inline int atomic_increment(int* p) {
   return __atomic_fetch_add(p, 1, __ATOMIC_RELAXED);
 #endif
 }
+CAISSON_HD inline int atomic_add_int(int* p, int v) {  // returns the old value
+#if defined(__CUDA_ARCH__)
+  return atomicAdd(p, v);
+#else
+  return __atomic_fetch_add(p, v, __ATOMIC_RELAXED);
+#endif
+}
 CAISSON_HD CAISSON_FORCEINLINE void atomic_add(double* p, double v) {
 #if defined(__CUDA_ARCH__)
   atomicAdd(p, v);

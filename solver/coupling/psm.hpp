@@ -71,12 +71,29 @@ struct ScaleSolids {
   }
 };
 
+// Cells are grouped in tiles of kTileCells consecutive cell indices (a GPU launch block of 256 threads is one tile):
+// the mapping marks every tile that holds a covered cell, so that the fluid step can run the plain kernel on the
+// tiles no solid touches and the coupled kernel on the others only.
+constexpr int kTileShift = 8;
+constexpr index_t kTileCells = index_t(1) << kTileShift;
+CAISSON_HD inline index_t tile_count(index_t cells) { return (cells + kTileCells - 1) >> kTileShift; }
+
 struct CellSolids {  // slot k of cell i at [k * n + i]
   int* count = nullptr;
   int* id = nullptr;
   float* eps = nullptr;
   index_t n = 0;
+  std::uint8_t* tile = nullptr;  // 1 for a tile with a covered cell (cleared with the counts)
 };
+
+// Several threads may mark one tile; they all write 1 (relaxed atomic stores on the CPU: no data race).
+CAISSON_HD CAISSON_FORCEINLINE void mark_tile(std::uint8_t* t) {
+#if defined(__CUDA_ARCH__)
+  *t = 1;
+#else
+  __atomic_store_n(t, std::uint8_t(1), __ATOMIC_RELAXED);
+#endif
+}
 
 struct ZeroDoubles {
   double* p;
@@ -87,11 +104,16 @@ struct ClearCellSolids {
   int* count;
   CAISSON_HD void operator()(index_t i) const { count[i] = 0; }
 };
+struct ClearBytes {
+  std::uint8_t* p;
+  CAISSON_HD void operator()(index_t i) const { p[i] = 0; }
+};
 
 // OWNED: the caller's thread is the only one that writes cell i (the CPU's mapping by layers): no atomic.
 template <bool OWNED = false>
 CAISSON_HD CAISSON_FORCEINLINE void add_cell_solid(const CellSolids& c, index_t i, int id, double eps) {
   const int k = OWNED ? c.count[i]++ : atomic_increment(&c.count[i]);
+  if (k == 0 && c.tile) mark_tile(c.tile + (i >> kTileShift));
   if (k < kCellSolidSlots) {
     c.id[k * c.n + i] = id;
     c.eps[k * c.n + i] = float(eps);
@@ -260,8 +282,21 @@ CAISSON_HD CAISSON_FORCEINLINE void sort_slot_pair(int* id, R* e, int a, int b) 
   }
 }
 
-// The fluid step with the coupling: StreamCollide where no solid covers the cell.
+// The plain fluid step on the tiles that no solid touches (the coupled kernel below takes the others, only_tiles).
 template <class L, class T, bool LES, bool FORCE>
+struct StreamCollideFreeTiles : StreamCollide<L, T, LES, FORCE> {
+  using Base = StreamCollide<L, T, LES, FORCE>;
+  const std::uint8_t* tile;
+  CAISSON_HD void operator()(index_t i) const {
+    if (tile[i >> kTileShift]) return;
+    Base::operator()(i);
+  }
+};
+
+// The fluid step with the coupling: StreamCollide where no solid covers the cell.
+// OP: the solid operator fixed at compile time (a SolidOperator's value; the kernel then holds that operator's code
+// only, a third of the instructions: the GPU's instruction cache), or -1 for the run-time choice `op` (the CPU).
+template <class L, class T, bool LES, bool FORCE, int OP = -1>
 struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   using Base = StreamCollide<L, T, LES, FORCE>;
   using R = typename Base::R;
@@ -269,7 +304,9 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   CellSolids c;
   SolidArrays s;
   int weighting;  // PsmWeighting
-  int op;         // SolidOperator
+  int op_;        // SolidOperator, when OP is -1
+  const std::uint8_t* only_tiles = nullptr;  // when set: the cells of the marked tiles only (the others are left)
+  CAISSON_HD int op() const { return OP >= 0 ? OP : op_; }
 
   // The collision of a covered cell, pair of directions by pair: each pair's populations are collided, relaxed by the
   // fluid share and given every solid's term at once, so that no second copy of the populations is kept (the copy
@@ -278,6 +315,8 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   CAISSON_HD void operator()(index_t i) const {
     static_assert(kCellSolidSlots == 4, "the sorting network below is for four slots");
     constexpr int Q = L::Q;
+    if (only_tiles && !only_tiles[i >> kTileShift]) return;
+    const int op = this->op();
     const int nc = c.count[i];  // zero outside fluid cells (the mapping skips them)
     if (nc == 0) {
       Base::operator()(i);

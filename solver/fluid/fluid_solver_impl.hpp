@@ -258,7 +258,7 @@ class FluidSolverT final : public FluidSolver {
   double bytes_per_cell_step() const override { return 2.0 * L::Q * sizeof(T) + 1.0; }
   size_t device_bytes() const override {
     return sizeof(T) * f_.size() + flags_.size() + sizeof(HaloCopy) * (fill_.size() + give_back_.size()) +
-           sizeof(int) * (cell_count_.size() + cell_id_.size()) + sizeof(float) * cell_eps_.size() +
+           sizeof(int) * (cell_count_.size() + cell_id_.size()) + sizeof(float) * cell_eps_.size() + tile_.size() +
            sizeof(double) * (ex_vel_.size() + ex_rho_.size() + ex_p_.size());
   }
 
@@ -319,7 +319,7 @@ class FluidSolverT final : public FluidSolver {
   }
   CellSolids cells() const {
     return CellSolids{const_cast<int*>(cell_count_.data()), const_cast<int*>(cell_id_.data()),
-                      const_cast<float*>(cell_eps_.data()), n_};
+                      const_cast<float*>(cell_eps_.data()), n_, const_cast<std::uint8_t*>(tile_.data())};
   }
   // Radii (lattice units) of the spheres of the next mappings: checked, their linear-approximation offsets and the
   // largest (the mapping cube) kept.
@@ -346,6 +346,7 @@ class FluidSolverT final : public FluidSolver {
       cell_count_.resize(n_);
       cell_id_.resize(n_ * kCellSolidSlots);
       cell_eps_.resize(n_ * kCellSolidSlots);
+      tile_.resize(tile_count(n_));
     }
     solids_ = SolidArrays{};
     solids_.nspheres = int(ns);
@@ -363,6 +364,7 @@ class FluidSolverT final : public FluidSolver {
     Exec::for_each(solid_force_.size(), ZeroDoubles{solid_force_.data()});
     const CellSolids cs = cells();
     Exec::for_each(n_, ClearCellSolids{cs.count});
+    Exec::for_each(tile_.size(), ClearBytes{cs.tile});
     const bool some = d.split();  // a block of a split grid: only the spheres that reach it (map_only_)
     const index_t mapped = some ? map_only_count_ : ns;
     const int* only = some ? map_only_.data() : nullptr;
@@ -407,13 +409,31 @@ class FluidSolverT final : public FluidSolver {
   }
   template <bool LES>
   void launch_psm(int odd) {
+    if (has_force_) launch_psm_with<LES, true>(odd);
+    else launch_psm_with<LES, false>(odd);
+  }
+  // The coupled step: with psm_split_ the plain kernel on the tiles no solid touches, then the coupled kernel on the
+  // marked tiles (on the GPU with the solid operator compiled in); else the coupled kernel on every cell, the
+  // operator chosen at run time. Every cell gets the same arithmetic either way (the same numbers).
+  template <bool LES, bool FORCE>
+  void launch_psm_with(int odd) {
+    const StreamCollide<L, T, LES, FORCE> base{f_.data(), flags_.data(), g_, n_, odd, params_, bt_};
+    const std::uint8_t* only = nullptr;
+    if (psm_split_) {
+      Exec::for_each(n_, StreamCollideFreeTiles<L, T, LES, FORCE>{base, tile_.data()});
+      only = tile_.data();
+    }
     const int w = int(setup_.psm_weighting), op = int(setup_.solid_operator);
-    if (has_force_)
-      Exec::for_each(n_, StreamCollidePsm<L, T, LES, true>{{f_.data(), flags_.data(), g_, n_, odd, params_, bt_},
-                                                           cells(), solids_, w, op});
-    else
-      Exec::for_each(n_, StreamCollidePsm<L, T, LES, false>{{f_.data(), flags_.data(), g_, n_, odd, params_, bt_},
-                                                            cells(), solids_, w, op});
+    if constexpr (Exec::backend == Backend::Cuda) {
+      if (op == int(SolidOperator::Superposition))
+        Exec::for_each(n_, StreamCollidePsm<L, T, LES, FORCE, int(SolidOperator::Superposition)>{base, cells(), solids_, w, op, only});
+      else if (op == int(SolidOperator::NobleTorczynski))
+        Exec::for_each(n_, StreamCollidePsm<L, T, LES, FORCE, int(SolidOperator::NobleTorczynski)>{base, cells(), solids_, w, op, only});
+      else
+        Exec::for_each(n_, StreamCollidePsm<L, T, LES, FORCE, int(SolidOperator::BounceBack)>{base, cells(), solids_, w, op, only});
+    } else {
+      Exec::for_each(n_, StreamCollidePsm<L, T, LES, FORCE>{base, cells(), solids_, w, op, only});
+    }
   }
   template <bool LES>
   void launch(int odd) {
@@ -451,6 +471,13 @@ class FluidSolverT final : public FluidSolver {
   index_t nsolids_ = 0;
   Buffer<int, Exec> cell_count_, cell_id_;
   Buffer<float, Exec> cell_eps_;
+  Buffer<std::uint8_t, Exec> tile_;  // the tiles with a covered cell (coupling/psm.hpp)
+  // The coupled step split by tiles (launch_psm_with): the GPU's default; CAISSON_PSM_SPLIT=1 or 0 chooses on any
+  // backend, for comparisons (the CPU's one pass is its faster form: no second sweep over the flags).
+  bool psm_split_ = [] {
+    const char* e = std::getenv("CAISSON_PSM_SPLIT");
+    return e && e[0] ? e[0] == '1' : Exec::backend == Backend::Cuda;
+  }();
   Buffer<Vec3, Exec> sx_, sv_, sw_;
   Buffer<double, Exec> sr_, soff_, solid_force_;
   Buffer<int, Exec> map_only_;  // a split grid: the spheres this block maps

@@ -384,6 +384,15 @@ class DemSystemT final : public DemSystem {
     if constexpr (Exec::backend == Backend::Cpu) {
       CellSort<Exec>::sort_cells(keys_.data(), sids_.data(), cell_start_.data(), n_, grid_.cells());
     } else {
+      if (count_sort_) {
+        if (cell_count_.size() != grid_.cells() + 1) {
+          cell_count_.resize(grid_.cells() + 1);
+          launch(cell_count_.size(), ZeroInts{cell_count_.data()});
+        }
+        CellSort<Exec>::count_sort(keys_.data(), cell_count_.data(), skeys_.data(), sids_.data(), cell_start_.data(),
+                                   n_, int(grid_.cells()), kCudaBlock);
+        return;
+      }
       CellSort<Exec>::sort(keys_.data(), ids_.data(), skeys_.data(), sids_.data(), n_, key_bits());
       launch(grid_.cells() + 1, CellStart{skeys_.data(), n_, cell_start_.data()});
     }
@@ -494,6 +503,13 @@ class DemSystemT final : public DemSystem {
   double rmax_ = 0;   // largest radius
   int wrapped_ = 0;   // 1 once a step has wrapped the positions into the periodic range
   int contact_lanes_ = 0;  // CUDA: lanes per particle of the contact kernel (0: one thread per particle)
+  // CUDA: the sort by cell as a counting sort (CAISSON_DEM_SORT=count; kernels.hpp) instead of CUB's radix sort and
+  // CellStart (the default, radix, until the counting sort has been timed on a GPU); cell_count_: its counts.
+  bool count_sort_ = [] {
+    const char* e = std::getenv("CAISSON_DEM_SORT");
+    return e && std::string(e) == "count";
+  }();
+  Buffer<int, Exec> cell_count_;
 };
 
 }  // namespace caisson

@@ -3,6 +3,7 @@
 // lanes per particle, opt-in with CAISSON_DEM_WARP=32|16|8 until it has run on a GPU), or by default the functor,
 // one thread per particle.
 #include <cub/device/device_radix_sort.cuh>
+#include <cub/device/device_scan.cuh>
 #include "backend/exec_cuda.cuh"
 #include "grains/contact_groups.cuh"
 #include "grains/dem_types.hpp"
@@ -23,6 +24,24 @@ struct CellSort<CudaExec> {
       temp_bytes = need;
     }
     CAISSON_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(temp, temp_bytes, keys, keys_out, ids, ids_out, n, 0, bits));
+  }
+  // The counting sort (kernels.hpp: CountCells, ScatterByCell, SortCellIds): count holds cells + 1 zeros on entry
+  // and on return; cell_start gets cells + 1 entries, keys_out the sorted keys, ids_out the ids sorted stably.
+  static void count_sort(const int* keys, int* count, int* keys_out, int* ids_out, int* cell_start, int n, int cells,
+                         int block) {
+    static void* temp = nullptr;
+    static size_t temp_bytes = 0;
+    size_t need = 0;
+    CAISSON_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(nullptr, need, count, cell_start, cells + 1));
+    if (need > temp_bytes) {
+      if (temp) cudaFree(temp);
+      CAISSON_CUDA_CHECK(cudaMalloc(&temp, need));
+      temp_bytes = need;
+    }
+    CudaExec::for_each(n, CountCells{keys, count}, block);
+    CAISSON_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(temp, temp_bytes, count, cell_start, cells + 1));
+    CudaExec::for_each(n, ScatterByCell{keys, cell_start, count, ids_out}, block);
+    CudaExec::for_each(cells, SortCellIds{cell_start, ids_out, keys_out}, block);
   }
 };
 template <class Exec>

@@ -83,6 +83,47 @@ struct CellKeys {  // keys without moving (initial force evaluation)
   }
 };
 
+// The sort by cell as a counting sort with atomics (the GPU's CAISSON_DEM_SORT=count): the particles of each cell
+// counted, the counts' exclusive sum is cell_start, the ids scattered into their cells in any order (taking the
+// counts back to zero for the next sort), then each cell's ids put in ascending order: the stable sort's result.
+struct ZeroInts {
+  int* p;
+  CAISSON_HD void operator()(index_t i) const { p[i] = 0; }
+};
+struct CountCells {
+  const int* key;
+  int* count;
+  CAISSON_HD void operator()(index_t i) const { atomic_increment(&count[key[i]]); }
+};
+struct ScatterByCell {
+  const int* key;
+  const int* cell_start;
+  int* count;
+  int* ids_out;
+  CAISSON_HD void operator()(index_t i) const {
+    const int c = key[i];
+    ids_out[cell_start[c] + atomic_add_int(&count[c], -1) - 1] = int(i);
+  }
+};
+struct SortCellIds {
+  const int* cell_start;
+  int* ids;
+  int* sorted_keys;
+  CAISSON_HD void operator()(index_t c) const {
+    const int a = cell_start[c], b = cell_start[c + 1];
+    for (int j = a + 1; j < b; ++j) {  // a cell holds a few particles: insertion sort
+      const int v = ids[j];
+      int k = j - 1;
+      while (k >= a && ids[k] > v) {
+        ids[k + 1] = ids[k];
+        --k;
+      }
+      ids[k + 1] = v;
+    }
+    for (int j = a; j < b; ++j) sorted_keys[j] = int(c);
+  }
+};
+
 // cell_start[c] = first position in the sorted keys with key >= c, for c = 0..cells (inclusive),
 // so the particles of cell c are sorted[cell_start[c] .. cell_start[c+1]).
 struct CellStart {
