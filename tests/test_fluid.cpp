@@ -3,10 +3,12 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <random>
 #include <gtest/gtest.h>
 #include "bench/bench.hpp"
 #include "core/error.hpp"
 #include "fluid/fluid_solver.hpp"
+#include "fluid/half.hpp"
 #include "validate/cases.hpp"
 
 using namespace caisson;
@@ -41,8 +43,69 @@ INSTANTIATE_TEST_SUITE_P(All, FluidCombos,
                          ::testing::Values(Combo{LatticeKind::D3Q19, Precision::Double},
                                            Combo{LatticeKind::D3Q27, Precision::Double},
                                            Combo{LatticeKind::D3Q19, Precision::Float},
-                                           Combo{LatticeKind::D3Q27, Precision::Float}),
+                                           Combo{LatticeKind::D3Q27, Precision::Float},
+                                           Combo{LatticeKind::D3Q19, Precision::Half},
+                                           Combo{LatticeKind::D3Q27, Precision::Half}),
                          combo_name);
+
+// Half storage: the CPU's conversion to binary16 (fluid/half.hpp) rounds as IEEE 754 does, to nearest with ties to
+// even, like the GPU's hardware conversion: every binary16 value decodes as GCC's _Float16 decodes it and encodes back
+// to itself, every midpoint between two neighbours rounds to the even one, and 2e6 random floats over the whole range
+// (subnormals, overflow, infinities) round as _Float16 rounds them.
+TEST(Half, ConversionIsIeeeRoundToNearestEven) {
+  auto bits_of = [](float v) { std::uint32_t b; std::memcpy(&b, &v, 4); return b; };
+  auto gcc_half = [](float v) { const _Float16 h = static_cast<_Float16>(v); std::uint16_t b; std::memcpy(&b, &h, 2); return b; };
+  int checked = 0;
+  for (std::uint32_t b = 0; b < 65536; ++b) {
+    const std::uint16_t h = std::uint16_t(b);
+    _Float16 g;
+    std::memcpy(&g, &h, 2);
+    const float v = half_bits_to_float(h);
+    if (std::isnan(v)) {  // a NaN decodes to a NaN (quiet)
+      ASSERT_TRUE(std::isnan(static_cast<float>(g))) << "decode of " << b;
+      continue;
+    }
+    ASSERT_EQ(bits_of(v), bits_of(static_cast<float>(g))) << "decode of " << b;
+    ASSERT_EQ(float_to_half_bits(v), h) << "encode of " << b;
+    if ((b & 0x7fffu) < 0x7bffu) {  // the midpoint to the next value away from zero (exact in float): ties to even
+      const float mid = 0.5f * (v + half_bits_to_float(std::uint16_t(b + 1)));
+      ASSERT_EQ(float_to_half_bits(mid), gcc_half(mid)) << "midpoint after " << b;
+      ASSERT_EQ(float_to_half_bits(mid) & 1u, 0u) << "midpoint after " << b;
+    }
+    ++checked;
+  }
+  EXPECT_EQ(checked, 65536 - 2 * 1023);  // every value but the NaNs (two infinities included)
+  std::mt19937 rng(7);
+  for (int k = 0; k < 2000000; ++k) {
+    std::uint32_t b = rng();
+    if (k % 2) b = (b & 0x87ffffffu) | 0x30000000u;  // half of them near the binary16 range (2^-31 .. 2^+32)
+    float v;
+    std::memcpy(&v, &b, 4);
+    if (std::isnan(v)) continue;
+    ASSERT_EQ(float_to_half_bits(v), gcc_half(v)) << "float bits " << b;
+  }
+  // Stochastic rounding (what the collision writes): one of the two neighbours of v, up with the probability of v's
+  // distance from the lower one, so that the mean over many keys is v (within 4 standard errors); the same key gives
+  // the same result.
+  for (float v : {0.33371f, -5.0567f, 1234.567f, 7.1e-4f}) {
+    const std::uint16_t nearest = float_to_half_bits(v);
+    const float a = half_bits_to_float(nearest);
+    const float other = half_bits_to_float(std::uint16_t(std::abs(a) < std::abs(v) ? nearest + 1 : nearest - 1));
+    const float lo = std::min(std::abs(a), std::abs(other)), hi = std::max(std::abs(a), std::abs(other));
+    const int N = 1 << 16;
+    double sum = 0;
+    for (int k = 0; k < N; ++k) {
+      const float r = half_bits_to_float(float_to_half_bits_stochastic(v, mix32(std::uint32_t(k))));
+      ASSERT_TRUE(std::abs(r) == lo || std::abs(r) == hi) << v << " -> " << r;
+      sum += r;
+    }
+    const double p = (std::abs(v) - lo) / (hi - lo), se = (hi - lo) * std::sqrt(p * (1 - p) / N);
+    EXPECT_NEAR(sum / N, v, 4 * se + 1e-12) << v;
+    EXPECT_EQ(float_to_half_bits_stochastic(v, 12345u), float_to_half_bits_stochastic(v, 12345u));
+  }
+  // The storage's scale: a population's value survives a store and a load to the binary16 rounding (2^-11 relative)
+  for (double x : {1e-7, -3.3e-5, 2.5e-3, -0.11, 7.9}) EXPECT_NEAR(double(float(Half(x))), x, std::abs(x) * 4.9e-4);
+}
 
 TEST(Fluid, PoiseuilleSRTSecondOrderD3Q19) {
   auto r = validate_poiseuille(opts(LatticeKind::D3Q19, Precision::Double, CollisionKind::SRT));

@@ -67,6 +67,9 @@ TEST(Gpu, DeviceIsPresent) { ASSERT_TRUE(cuda_device_available()) << "gpu tests 
 TEST(Gpu, MatchesCpuFloatD3Q27) { compare(mixed_box(LatticeKind::D3Q27, false), Precision::Float, 1e-5); }
 TEST(Gpu, MatchesCpuFloatD3Q19) { compare(mixed_box(LatticeKind::D3Q19, false), Precision::Float, 1e-5); }
 TEST(Gpu, MatchesCpuFloatLesD3Q27) { compare(mixed_box(LatticeKind::D3Q27, true), Precision::Float, 1e-5); }
+// Half storage: float arithmetic rounds apart between the backends (fused multiply-adds), and a stochastic rounding
+// decision flips where a value moved across its threshold, so the fields agree to a few binary16 units, not to float's.
+TEST(Gpu, MatchesCpuHalfD3Q27) { compare(mixed_box(LatticeKind::D3Q27, false), Precision::Half, 5e-3); }
 TEST(Gpu, MatchesCpuDoubleD3Q27) { compare(mixed_box(LatticeKind::D3Q27, true), Precision::Double, 1e-10); }
 TEST(Gpu, MatchesCpuPeriodicD3Q27) {
   FluidSetup s = make_box_setup(24, 16, 12, {true, true, true}, LatticeKind::D3Q27);

@@ -447,7 +447,7 @@ int caisson_main(int argc, char** argv, const Communicator& comm) {
   run->add_option("--steps", ra.steps, "end at this total step");
   run->add_option("--time", ra.time, "end at this simulated time [s]");
   run->add_option("--backend", ra.backend, "cpu or cuda");
-  run->add_option("--precision", ra.precision, "double or float");
+  run->add_option("--precision", ra.precision, "double, float or half (binary16 storage, float arithmetic)");
   run->add_option("--set", ra.sets, "override a scene key: section.key=value")->take_all();
   run->add_option("--out", ra.out, "run directory (default runs/<scene>-<timestamp>)");
   run->add_flag("--force", ra.force, "replace an existing run directory");
@@ -523,7 +523,7 @@ int caisson_main(int argc, char** argv, const Communicator& comm) {
   auto* replay = app.add_subcommand("replay", "re-run a recorded run with its steering.csv and compare the monitors");
   replay->add_option("run_dir", rdir, "run directory (scene.toml, monitors.csv, steering.csv)")->required();
   replay->add_option("--backend", rbackend, "cpu or cuda (default: run_info.toml, else cpu)");
-  replay->add_option("--precision", rprecision, "double or float (default: run_info.toml, else double)");
+  replay->add_option("--precision", rprecision, "double, float or half (default: run_info.toml, else double)");
 
   try {
     try {

@@ -12,7 +12,9 @@ std::string cuda_device_name();  // backend_cuda.cu
 #endif
 
 std::string to_string(Backend b) { return b == Backend::Cpu ? "cpu" : "cuda"; }
-std::string to_string(Precision p) { return p == Precision::Double ? "double" : "float"; }
+std::string to_string(Precision p) {
+  return p == Precision::Double ? "double" : p == Precision::Float ? "float" : "half";
+}
 
 Backend parse_backend(const std::string& s) {
   if (s == "cpu") return Backend::Cpu;
@@ -22,9 +24,8 @@ Backend parse_backend(const std::string& s) {
 Precision parse_precision(const std::string& s) {
   if (s == "double") return Precision::Double;
   if (s == "float") return Precision::Float;
-  if (s == "half")
-    throw CapabilityError("--precision half: half-precision storage is not in this build yet (double or float)");
-  throw InputError(fmt::format("--precision {}: expected double or float", s));
+  if (s == "half") return Precision::Half;
+  throw InputError(fmt::format("--precision {}: expected double, float or half", s));
 }
 
 bool cuda_compiled() {

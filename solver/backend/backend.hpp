@@ -4,7 +4,7 @@
 namespace caisson {
 
 enum class Backend { Cpu, Cuda };
-enum class Precision { Double, Float };
+enum class Precision { Double, Float, Half };  // Half: binary16 storage, float arithmetic (fluid/half.hpp)
 
 std::string to_string(Backend b);
 std::string to_string(Precision p);

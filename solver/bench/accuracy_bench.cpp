@@ -25,7 +25,7 @@ std::string bench_accuracy(const AccuracyBenchOptions& o) {
   if (res.empty()) res = o.backend == Backend::Cuda ? std::vector<double>{8, 12, 16, 24} : std::vector<double>{8, 12, 16};
   for (double d : res)
     if (!(d >= 4 && d <= 64)) throw InputError(fmt::format("bench accuracy: diameter {} cells outside 4..64", d));
-  const std::vector<Precision> precs = o.precisions.empty() ? std::vector<Precision>{Precision::Double, Precision::Float}
+  const std::vector<Precision> precs = o.precisions.empty() ? std::vector<Precision>{Precision::Double, Precision::Float, Precision::Half}
                                                             : o.precisions;
   const std::vector<LatticeKind> lats = o.lattices.empty() ? std::vector<LatticeKind>{LatticeKind::D3Q27, LatticeKind::D3Q19}
                                                            : o.lattices;

@@ -54,7 +54,7 @@ struct AccuracyBenchOptions {
   Backend backend = Backend::Cpu;
   std::vector<std::string> cases;         // stokes-array, settling-sphere (empty: both)
   std::vector<double> resolutions;        // particle diameters in cells (empty: 8 12 16 [24 on the GPU])
-  std::vector<Precision> precisions;      // empty: double, float
+  std::vector<Precision> precisions;      // empty: double, float, half
   std::vector<LatticeKind> lattices;      // empty: D3Q27, D3Q19
   std::vector<CollisionKind> collisions;  // empty: TRT, SRT
   double target_error = 0.05;             // the recommendation: the fastest run within this relative error

@@ -18,7 +18,7 @@ std::string bench_lbm(const BenchOptions& o) {
   std::vector<LatticeKind> lats = o.lattice_given ? std::vector<LatticeKind>{o.lattice}
                                                   : std::vector<LatticeKind>{LatticeKind::D3Q27, LatticeKind::D3Q19};
   std::vector<Precision> precs = o.precision_given ? std::vector<Precision>{o.precision}
-                                                   : std::vector<Precision>{Precision::Float, Precision::Double};
+                                                   : std::vector<Precision>{Precision::Float, Precision::Double, Precision::Half};
   fmt::print("device {}  copy bandwidth {:.1f} GB/s (read + write), cube {}^3, periodic, TRT\n", device, copy / 1e9, N);
   fmt::print("{:<7} {:<7} {:>10} {:>10} {:>10} {:>10} {:>9}\n", "lattice", "prec", "MLUPS", "B/cell", "GB/s",
              "fraction", "dev MB");

@@ -33,7 +33,7 @@ MpiRun run_box(const MpiBenchOptions& o, const Communicator& comm, const std::st
   double bytes = 0;  // sent per step pair (a fill and a return), per rank
   for (const PeerHalo& p : s.send_fill) bytes += double(p.values(q));
   for (const PeerHalo& p : s.send_return) bytes += double(p.values(q));
-  bytes *= o.precision == Precision::Double ? 8.0 : 4.0;
+  bytes *= o.precision == Precision::Double ? 8.0 : o.precision == Precision::Half ? 2.0 : 4.0;
   solver->run(4);
   solver->synchronize();
   long long steps = o.steps;

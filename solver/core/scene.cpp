@@ -477,9 +477,14 @@ std::string scene_to_toml(const Scene& s) {
 std::string describe_scene(const Scene& s, const std::string& backend, const std::string& precision) {
   const LatticeScene& L = s.lattice;
   int q = s.fluid.lattice == LatticeKind::D3Q27 ? 27 : 19;
-  int bytes = precision == "double" ? 8 : 4;
+  int bytes = precision == "double" ? 8 : precision == "half" ? 2 : 4;
   double cells_with_halo = double(L.nx + 2) * (L.ny + 2) * (L.nz + 2);
   double per_cell = q * bytes + 1;  // one in-place population array (AA pattern) + one flag byte
+  // The coupling's per-cell slots (coupling/psm.hpp: a count, and 4 slots of solid id and fraction, 4 bytes each; a
+  // byte per 256-cell tile) where grains or a moving wall are mapped onto the cells.
+  const bool coupled = s.particles.present || (s.wall.present && s.wall.free);
+  const double slots = coupled ? 4 + 4 * (4 + 4) + 1.0 / 256 : 0;
+  per_cell += slots;
   std::string o;
   o += fmt::format("scene        {}  ({})\n", s.name, s.file);
   if (!s.description.empty()) o += fmt::format("             {}\n", s.description);
@@ -543,8 +548,9 @@ std::string describe_scene(const Scene& s, const std::string& backend, const std
                    to_string(s.fluid.lattice), to_string(s.fluid.collision), s.fluid.les ? " +LES" : "",
                    norm(L.body_force) > 0 ? " +force" : "",
                    (s.periodic[0] || s.periodic[1] || s.periodic[2]) ? " (periodic)" : " (none needed)");
-  o += fmt::format("memory       {} bytes/cell ({} {} populations + flags), {:.4g} MB on the {} backend ({})\n",
-                   per_cell, q, precision, per_cell * cells_with_halo / 1e6, backend, precision);
+  o += fmt::format("memory       {:.4g} bytes/cell ({} {} populations + flags{}), {:.4g} MB on the {} backend ({})\n",
+                   per_cell, q, precision, coupled ? " + the coupling's slots" : "", per_cell * cells_with_halo / 1e6,
+                   backend, precision);
   return o;
 }
 

@@ -434,7 +434,7 @@ CAISSON_UNROLL
       fq[q] = oq;
       fq[qb] = ob;
     }
-    store_populations<L, T, R>(f, g, n, i, odd, fq);
+    store_populations<L, T, R>(f, g, n, i, odd, fq, p.step);
 
 CAISSON_UNROLL
     for (int k = 0; k < kCellSolidSlots; ++k) {

@@ -79,6 +79,7 @@ CAISSON_FORCEINLINE CollisionParams<W> broadcast(const CollisionParams<R>& p) {
   w.trt = p.trt;
   w.smag_c2 = W(p.smag_c2);
   w.fx = W(p.fx); w.fy = W(p.fy); w.fz = W(p.fz);
+  w.step = p.step;
   return w;
 }
 
@@ -119,7 +120,7 @@ CAISSON_UNROLL
     if constexpr (std::is_same_v<T, R>) {
       std::memcpy(dst, &fq[q].v, sizeof(fq[q].v));
     } else {
-      for (int l = 0; l < V; ++l) dst[l] = T(fq[q].v[l]);
+      for (int l = 0; l < V; ++l) dst[l] = StoreAs<T>::make(fq[q].v[l], i0 + l, q, k.p.step);
     }
   }
 }

@@ -58,6 +58,7 @@ class FluidSolverT final : public FluidSolver {
 
   void step() override {
     const int odd = int(t_ & 1);
+    params_.step = std::uint32_t(t_);
     if (coupled()) {
       size_force_slices();
       Exec::for_each(solid_force_.size(), ZeroDoubles{solid_force_.data()});
@@ -253,7 +254,9 @@ class FluidSolverT final : public FluidSolver {
   const BlockGeometry& geometry() const override { return g_; }
   const FluidSetup& setup() const override { return setup_; }
   Backend backend() const override { return Exec::backend; }
-  Precision precision() const override { return sizeof(T) == 8 ? Precision::Double : Precision::Float; }
+  Precision precision() const override {
+    return sizeof(T) == 8 ? Precision::Double : sizeof(T) == 4 ? Precision::Float : Precision::Half;
+  }
   int q() const override { return L::Q; }
   double bytes_per_cell_step() const override { return 2.0 * L::Q * sizeof(T) + 1.0; }
   size_t device_bytes() const override {
@@ -473,7 +476,7 @@ class FluidSolverT final : public FluidSolver {
   Buffer<float, Exec> cell_eps_;
   Buffer<std::uint8_t, Exec> tile_;  // the tiles with a covered cell (coupling/psm.hpp)
   // The coupled step split by tiles (launch_psm_with): the GPU's default; CAISSON_PSM_SPLIT=1 or 0 chooses on any
-  // backend, for comparisons (the CPU's one pass is its faster form: no second sweep over the flags).
+  // backend, for comparisons (the CPU keeps the one pass it was tuned with; the split has not been timed there).
   bool psm_split_ = [] {
     const char* e = std::getenv("CAISSON_PSM_SPLIT");
     return e && e[0] ? e[0] == '1' : Exec::backend == Backend::Cuda;
@@ -507,6 +510,10 @@ std::unique_ptr<FluidSolver> make_fluid_solver_for(const FluidSetup& s, Precisio
   if (p == Precision::Double) {
     if (q27) return std::make_unique<FluidSolverT<D3Q27, double, Exec>>(s);
     return std::make_unique<FluidSolverT<D3Q19, double, Exec>>(s);
+  }
+  if (p == Precision::Half) {
+    if (q27) return std::make_unique<FluidSolverT<D3Q27, Half, Exec>>(s);
+    return std::make_unique<FluidSolverT<D3Q19, Half, Exec>>(s);
   }
   if (q27) return std::make_unique<FluidSolverT<D3Q27, float, Exec>>(s);
   return std::make_unique<FluidSolverT<D3Q19, float, Exec>>(s);

@@ -14,11 +14,12 @@
 #include <cstdint>
 #include "backend/hd.hpp"
 #include "domain/block.hpp"
+#include "fluid/half.hpp"
 #include "fluid/lattice.hpp"
 
 namespace caisson {
 
-template <class T> struct Arith { using type = float; };
+template <class T> struct Arith { using type = float; };  // float, and Half (binary16 storage)
 template <> struct Arith<double> { using type = double; };
 
 template <class R>
@@ -30,6 +31,7 @@ struct CollisionParams {
   bool trt = true;
   R smag_c2 = 0;         // (C_S Delta)^2 for LES
   R fx = 0, fy = 0, fz = 0;  // body force density
+  std::uint32_t step = 0;    // the step about to run (the random bits of half storage's rounding, fluid/half.hpp)
 };
 
 struct FluidState {  // what the kernels need to find the populations
@@ -258,11 +260,12 @@ CAISSON_UNROLL
 
 template <class L, class T, class R>
 CAISSON_HD CAISSON_FORCEINLINE void store_populations(T* __restrict__ f, const BlockGeometry& g, index_t n, index_t i,
-                                                      int odd, const R* fq) {
+                                                      int odd, const R* fq, std::uint32_t step) {
 CAISSON_UNROLL
   for (int q = 0; q < L::Q; ++q) {
-    if (odd) f[q * n + i + g.offset(L::cx(q), L::cy(q), L::cz(q))] = T(fq[q]);
-    else f[L::opposite(q) * n + i] = T(fq[q]);
+    const T v = StoreAs<T>::make(fq[q], i, q, step);
+    if (odd) f[q * n + i + g.offset(L::cx(q), L::cy(q), L::cz(q))] = v;
+    else f[L::opposite(q) * n + i] = v;
   }
 }
 
@@ -283,7 +286,7 @@ struct StreamCollide {
     R fq[L::Q];
     load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
     collide_trt<L, R, LES, FORCE>(fq, p);
-    store_populations<L, T, R>(f, g, n, i, odd, fq);
+    store_populations<L, T, R>(f, g, n, i, odd, fq, p.step);
   }
 };
 

@@ -344,7 +344,8 @@ void write_checkpoint(const std::string& path, const Checkpoint& c) {
       write_str(f, "steering_csv", c.steering_csv);
       write_bucket_state(f, s);
       Hid g(H5Gcreate2(f, "fluid", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
-      if (c.precision == "float") write_populations<float>(f, s.populations, H5T_NATIVE_FLOAT);
+      // half: its values are floats exactly (binary16 times 2^-12), so float keeps them bit for bit
+      if (c.precision == "float" || c.precision == "half") write_populations<float>(f, s.populations, H5T_NATIVE_FLOAT);
       else write_populations<double>(f, s.populations, H5T_NATIVE_DOUBLE);
       check(H5Fflush(f, H5F_SCOPE_GLOBAL), "flush");
     }
@@ -413,7 +414,7 @@ Checkpoint read_checkpoint(const std::string& path) {
     c.monitors_csv = r.str("monitors_csv");
     c.steering_csv = r.str("steering_csv");
     read_bucket_state(r, s);
-    if (c.precision == "float") {
+    if (c.precision == "float" || c.precision == "half") {
       auto p = r.read<float>("fluid/populations", H5T_NATIVE_FLOAT);
       s.populations.assign(p.begin(), p.end());
     } else {

@@ -14,6 +14,11 @@ struct Timer {
   double seconds() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); }
 };
 
+// A figure that depends on the storage precision (steady-state criteria, tolerances): double, float, half.
+inline double by_precision(Precision p, double d, double f, double h) {
+  return p == Precision::Double ? d : p == Precision::Float ? f : h;
+}
+
 inline ValidationResult begin_result(const std::string& name, const ValidateOptions& o) {
   ValidationResult r;
   r.case_name = name;

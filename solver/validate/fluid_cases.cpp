@@ -68,7 +68,7 @@ double poiseuille_error(const ValidateOptions& o, int H, double tau, double umax
   s.body_force = {F, 0, 0};
   auto solver = FluidSolver::create(s, o.backend, o.precision);
   Timer t;
-  double tol = o.precision == Precision::Double ? 1e-13 : 1e-8;
+  double tol = by_precision(o.precision, 1e-13, 1e-8, 1e-5);
   run_to_steady(*solver, 200, tol, (long long)(60.0 * H * H / nu));  // 60 diffusion times at most
   solver->synchronize();
   if (wall) *wall = t.seconds();
@@ -96,7 +96,7 @@ ValidationResult validate_poiseuille(const ValidateOptions& o) {
     r.metrics["profile_rel_l2"] = err;
     r.reference["profile_rel_l2"] = 0;
     r.rel_error = err;
-    r.tolerance = o.precision == Precision::Double ? 1e-6 : 1e-4;
+    r.tolerance = by_precision(o.precision, 1e-6, 1e-4, 1.5e-3);
     r.series.push_back(sr);
     r.steps = double(steps);
     r.cells = H;
@@ -144,7 +144,7 @@ ValidationResult validate_couette(const ValidateOptions& o) {
   finalize_setup(s);
   auto solver = FluidSolver::create(s, o.backend, o.precision);
   Timer t;
-  run_to_steady(*solver, 200, o.precision == Precision::Double ? 1e-13 : 1e-8,
+  run_to_steady(*solver, 200, by_precision(o.precision, 1e-13, 1e-8, 1e-5),
                 (long long)(60.0 * H * H * 3 / (tau - 0.5)));
   solver->synchronize();
   double wall = t.seconds();
@@ -156,7 +156,7 @@ ValidationResult validate_couette(const ValidateOptions& o) {
   r.metrics["profile_rel_l2"] = err;
   r.reference["profile_rel_l2"] = 0;
   r.rel_error = err;
-  r.tolerance = o.precision == Precision::Double ? 1e-6 : 1e-4;
+  r.tolerance = by_precision(o.precision, 1e-6, 1e-4, 1.5e-3);
   r.series.push_back(sr);
   finish(r, *solver, wall);
   return r;
@@ -292,7 +292,7 @@ ValidationResult validate_pressure_channel(const ValidateOptions& o) {
   Timer t;
   // a 1% check: 1e-9 relative change per 500 steps is converged far enough (the slowest acoustic modes of a
   // long channel would need ~1e5 steps to reach 1e-11)
-  run_to_steady(*solver, 500, o.precision == Precision::Double ? 1e-9 : 3e-6, (long long)(15.0 * H * H / nu));
+  run_to_steady(*solver, 500, by_precision(o.precision, 1e-9, 3e-6, 1e-4), (long long)(15.0 * H * H / nu));
   solver->synchronize();
   double wall = t.seconds();
   const double rho_in = s.boundaries.slot[1].rho, rho_out = s.boundaries.slot[2].rho;
@@ -351,7 +351,7 @@ ValidationResult validate_mass_conservation(const ValidateOptions& o) {
   r.metrics["mass_initial"] = m0;
   r.metrics["mass_final"] = m1;
   r.rel_error = std::abs(m1 - m0) / m0;
-  r.tolerance = o.precision == Precision::Double ? 1e-12 : 1e-6;
+  r.tolerance = by_precision(o.precision, 1e-12, 1e-6, 1e-6);
   finish(r, *solver, wall);
   return r;
 }
@@ -374,7 +374,7 @@ ValidationResult validate_les_shear(const ValidateOptions& o) {
   finalize_setup(s);
   auto solver = FluidSolver::create(s, o.backend, o.precision);
   Timer t;
-  run_to_steady(*solver, 200, o.precision == Precision::Double ? 1e-12 : 1e-7, (long long)(60.0 * H * H / nu));
+  run_to_steady(*solver, 200, by_precision(o.precision, 1e-12, 1e-7, 1e-5), (long long)(60.0 * H * H / nu));
   solver->synchronize();
   double wall = t.seconds();
   Force3 F = solver->boundary_force(1);   // force of the fluid on the moving wall (area 1 x 1 cells)
