@@ -6,6 +6,7 @@ add_library(caisson_solver
   core/scene_particles.cpp
   grains/dem_system.cpp
   grains/grains_cpu.cpp
+  grains/dem_distributed.cpp
   grains/bed.cpp
   grains/bed_command.cpp
   domain/setup.cpp

@@ -5,9 +5,10 @@
 //          nothing), after odd and after even step counts;
 //   monitors: equal within 1e-12 relative (sums over the cells are added per rank, then over the ranks: another
 //          order of the same terms than the single block's; bit for bit with one rank);
-//   grains (replicated on every rank): the hydrodynamic force on each grain is each rank's partial sum, added over
-//          the ranks, so the forces, hence the grains, agree within round-off of the single run; between the ranks
-//          the DEM state is identical bit for bit (the all-reduce gives every rank the same sum).
+//   grains (owned by the rank of their slab, ghosts near the faces, migrating with their state: DistributedDem):
+//          without a fluid the distributed DEM equals the single DemSystem bit for bit (the same contacts in the same
+//          order); coupled, the hydrodynamic force on each grain is the ranks' partial sums added at its owner, so
+//          the forces, hence the grains, agree within round-off of the single run.
 #include <gtest/gtest.h>
 #include <algorithm>
 #include <cmath>
@@ -18,6 +19,7 @@
 #include "core/scene.hpp"
 #include "domain/decomposition.hpp"
 #include "domain/setup.hpp"
+#include "grains/dem_distributed.hpp"
 #include "parallel/communicator.hpp"
 #include "sim/simulation.hpp"
 
@@ -264,38 +266,205 @@ TEST(MpiCoupled, SpheresOnTheFacesAndAcrossThePeriodicWrap) {
                "{:.3g}\n", world().size(), worst);
 }
 
-// Grains replicated on every rank (bucket_small: 24 x 8 x 40 cells, ~350 grains, the wall fixed mid-x).
+// bucket_small (24 x 8 x 40 cells, 345 grains, the wall fixed mid-x), grains distributed by slab: the monitors and
+// the grains against the single run over 30 steps, and at every step the ownership: every grain owned by exactly
+// one rank, the one whose slab holds its centre, and each rank's ghosts exactly the other ranks' grains within the
+// halo distance of its slab.
 TEST(MpiCoupled, BucketSmallMonitorsAgree) {
   Scene s = load_scene(kScenes + "bucket_small.toml", {"suction.ramp_s=0.001"});
   Simulation dist(s, Backend::Cpu, Precision::Double, world());
   Simulation alone(s, Backend::Cpu, Precision::Double, serial_communicator());
+  const auto* dd = dynamic_cast<const DistributedDem*>(dist.grains());
+  ASSERT_EQ(dd != nullptr, world().size() > 1) << "the CPU backend distributes the grains on several ranks";
+  const LatticeScene& L = s.lattice;
+  const Decomposition d = decompose({{L.nx, L.ny, L.nz}}, world().size(), world().rank());
   double worst = 0, worst_x = 0;
-  for (int k = 0; k < 6; ++k) {
-    dist.run(5), alone.run(5);
-    worst = std::max(worst, world().max(monitor_difference(dist.monitors(), alone.monitors())));
+  long long checked = 0, ghosts = 0;
+  for (int k = 0; k < 30; ++k) {
+    dist.step(), alone.step();
+    if (k % 5 == 4) worst = std::max(worst, world().max(monitor_difference(dist.monitors(), alone.monitors())));
     const Spheres a = dist.grains()->state(), b = alone.grains()->state();
     for (size_t i = 0; i < a.size(); ++i)
       for (int c = 0; c < 3; ++c) worst_x = std::max(worst_x, std::abs(a.position[i][c] - b.position[i][c]));
+    if (!dd) continue;
+    // Ownership, recomputed here from the gathered positions and the decomposition.
+    const double lo = d.start[size_t(world().rank())] * L.dx_m, hi = d.start[size_t(world().rank()) + 1] * L.dx_m;
+    const double x_end = s.size_m.x;
+    std::vector<int> own, near;
+    for (size_t i = 0; i < a.size(); ++i) {
+      const double x = a.position[i].x;
+      int owner = 0;
+      for (int r = 1; r < world().size(); ++r)
+        if (x >= d.start[size_t(r)] * L.dx_m) owner = r;
+      if (owner == world().rank()) own.push_back(int(i));
+      else if (std::max({0.0, lo - x, x - (world().rank() + 1 == world().size() ? x_end : hi)}) < dd->halo())
+        near.push_back(int(i));
+    }
+    EXPECT_EQ(world().sum(double(dd->owned_ids().size())), double(a.size())) << "grains owned over the ranks, step " << k;
+    EXPECT_EQ(dd->owned_ids(), own) << "rank " << world().rank() << " owns other grains than its slab holds, step " << k;
+    EXPECT_EQ(dd->ghost_ids(), near) << "rank " << world().rank() << ": ghosts other than the grains within the halo";
+    ghosts += (long long)near.size();
+    ++checked;
   }
   worst_x = world().max(worst_x);
   EXPECT_LE(worst, 1e-12) << "monitors, relative";
   EXPECT_LE(worst_x, 1e-15) << "grain positions, m";
   if (world().size() == 1) EXPECT_EQ(worst, 0.0);
-  // Every rank holds the same grains bit for bit.
-  const DemState st = dist.grains()->export_state();
-  std::string bytes(reinterpret_cast<const char*>(st.position.data()), st.position.size() * sizeof(Vec3));
-  bytes.append(reinterpret_cast<const char*>(st.history_spring.data()), st.history_spring.size() * sizeof(Vec3));
-  std::string root = bytes;
-  world().broadcast(root, 0);
-  EXPECT_TRUE(world().sum(bytes == root ? 0.0 : 1.0) == 0.0) << "a rank's grains differ from rank 0's";
+  const double all_ghosts = world().sum(double(ghosts));
+  if (dd) EXPECT_GT(all_ghosts, 0.0) << "no ghosts at all";
   if (world().root())
-    fmt::print("  bucket_small on {} ranks, 30 steps: monitors within {:.3g}, positions within {:.3g} m\n",
-               world().size(), worst, worst_x);
+    fmt::print("  bucket_small on {} ranks, 30 steps: monitors within {:.3g}, positions within {:.3g} m; ownership and "
+               "ghosts checked at {} steps ({:.0f} ghosts a step over the ranks)\n", world().size(), worst, worst_x,
+               checked, checked ? all_ghosts / double(checked) : 0.0);
+}
+
+// The distributed DEM alone against the single DemSystem: grains thrown sideways in a box periodic in x (the split
+// axis: they migrate across the faces between slabs and across the wrap from the last rank to the first) and y,
+// a fixed block on the floor and a free lid falling on them. Every 10 steps the whole state gathered in global id
+// order equals the single system's bit for bit (positions, velocities, forces, the live history slots: partner
+// and spring), and so do the contacts, the sums, the watchdog's reduction and the boxes; at every step the
+// ownership and the ghosts are those of the slabs. Half-way, each rank's part is exported and imported into a new
+// system, which continues bit for bit.
+namespace {
+Spheres thrown_grains(DemConfig& c) {
+  c.collision_time = 1e-3, c.restitution = 0.5, c.friction = 0.5, c.poisson = 0.25;
+  c.dt = 1e-4;
+  c.gravity = {0, 0, -9.81};
+  c.lo = {0, 0, 0}, c.hi = {0.024, 0.008, 0.03};
+  c.periodic = {true, true, false};
+  add_domain_planes(c);
+  c.boxes.push_back(BoxWall{{0.010, 0.0, 0.0}, {0.0125, 0.008, 0.005}});
+  BoxWall lid{{0.002, 0.0, 0.019}, {0.009, 0.008, 0.021}};
+  lid.free_z = true, lid.mass = 1e-3, lid.applied_force_z = -0.02;
+  c.boxes.push_back(lid);
+  Spheres s;
+  int k = 0;
+  for (int iz = 0; iz < 6; ++iz)
+    for (int iy = 0; iy < 3; ++iy)
+      for (int ix = 0; ix < 9; ++ix, ++k) {
+        const Vec3 x{(ix + 0.5) * 0.024 / 9, (iy + 0.5) * 0.008 / 3, 0.0015 + 0.0026 * iz};
+        if (x.x > 0.0085 && x.x < 0.014 && x.z < 0.0065) continue;  // the block
+        const double r = 0.0009 + 0.0003 * std::abs(std::sin(1.7 * k));
+        s.add(x, r, 2650, {0.3 * std::sin(7.0 * k), 0.05 * std::cos(3.0 * k), -0.02}, {0, 10 * std::sin(5.0 * k), 0});
+      }
+  return s;
+}
+void same_vec3s(const Vec3& a, const Vec3& b, long long& bad) { bad += std::memcmp(&a, &b, sizeof(Vec3)) != 0; }
+// Bitwise equality of the states that matter (the live history slots only: the springs left in empty slots are
+// never read).
+long long state_differences(const DemState& a, const DemState& b) {
+  long long bad = 0;
+  auto same = [&](const void* p, const void* q, size_t n) { bad += std::memcmp(p, q, n) != 0; };
+  auto vec = [&](const std::vector<Vec3>& p, const std::vector<Vec3>& q) {
+    if (p.size() != q.size()) ++bad;
+    else same(p.data(), q.data(), p.size() * sizeof(Vec3));
+  };
+  for (auto m : {&DemState::position, &DemState::velocity, &DemState::angular_velocity, &DemState::force,
+                 &DemState::torque, &DemState::displacement, &DemState::box_force})
+    vec(a.*m, b.*m);
+  bad += a.coordination != b.coordination;
+  bad += a.contact_force_sum != b.contact_force_sum || a.max_overlap != b.max_overlap;
+  bad += a.history_partner != b.history_partner;
+  for (size_t h = 0; h < a.history_partner.size() && h < b.history_partner.size(); ++h)
+    if (a.history_partner[h] != kNoPartner) same(&a.history_spring[h], &b.history_spring[h], sizeof(Vec3));
+  bad += a.boxes.size() != b.boxes.size();
+  for (size_t k = 0; k < a.boxes.size() && k < b.boxes.size(); ++k) {
+    same(&a.boxes[k].lo, &b.boxes[k].lo, sizeof(Vec3));
+    same(&a.boxes[k].velocity_z, &b.boxes[k].velocity_z, sizeof(double));
+  }
+  same(a.box_force_z.data(), b.box_force_z.data(), sizeof(double) * kMaxBoxes);
+  bad += a.steps != b.steps || a.wrapped != b.wrapped;
+  return bad;
+}
+}  // namespace
+
+TEST(MpiGrains, DistributedDemEqualsTheSingleSystemBitForBit) {
+  DemConfig c;
+  const Spheres s = thrown_grains(c);
+  const int R = world().size(), me = world().rank();
+  std::vector<double> edges;
+  for (int r = 0; r <= R; ++r) edges.push_back(c.lo.x + (c.hi.x - c.lo.x) * r / R);
+  edges.back() = c.hi.x;
+  auto dist = std::make_unique<DistributedDem>(c, s, world(), edges, 0.0);
+  auto alone = make_dem_cpu(c, s);
+  long long bad = 0, ownership = 0, ghost_sets = 0, ghosts = 0, contacts = 0;
+  const double L = c.hi.x - c.lo.x;
+  auto check_ownership = [&](const DemState& g) {
+    std::vector<int> own, near;
+    for (size_t i = 0; i < g.position.size(); ++i) {
+      const double x = g.position[i].x - L * std::floor(g.position[i].x / L);
+      int owner = 0;
+      for (int r = 1; r < R; ++r)
+        if (x >= edges[size_t(r)]) owner = r;
+      double dmin = 1e300;
+      for (double img : {x - L, x, x + L}) dmin = std::min(dmin, std::max({0.0, edges[size_t(me)] - img, img - edges[size_t(me) + 1]}));
+      if (owner == me) own.push_back(int(i));
+      else if (dmin < dist->halo()) near.push_back(int(i));
+    }
+    ownership += dist->owned_ids() != own;
+    ownership += world().sum(double(dist->owned_ids().size())) != double(g.position.size());
+    ghost_sets += dist->ghost_ids() != near;
+    ghosts += (long long)near.size();
+  };
+  std::unique_ptr<DistributedDem> resumed;
+  for (int step = 1; step <= 300; ++step) {
+    const int sub = step % 3 == 0 ? 3 : 1;  // one advance() of several DEM steps too
+    dist->advance(sub), alone->advance(sub);
+    if (resumed) resumed->advance(sub);
+    const DemState a = dist->export_state(), b = alone->export_state();
+    check_ownership(a);
+    if (step % 10 == 0 || step == 1) {
+      bad += state_differences(a, b);
+      if (resumed) bad += state_differences(resumed->export_state(), b);
+      const std::vector<ContactRecord> ca = dist->contacts(), cb = alone->contacts();
+      contacts += (long long)cb.size();
+      bad += ca.size() != cb.size();
+      for (size_t q = 0; q < ca.size() && q < cb.size(); ++q) {
+        const ContactRecord &x = ca[q], &y = cb[q];
+        bad += x.i != y.i || x.j != y.j || x.sliding != y.sliding || std::memcmp(&x.overlap, &y.overlap, sizeof(double));
+        same_vec3s(x.point, y.point, bad), same_vec3s(x.normal_force, y.normal_force, bad);
+        same_vec3s(x.tangential_force, y.tangential_force, bad);
+      }
+      const DemSums sa = dist->sums(), sb = alone->sums();
+      bad += std::memcmp(&sa, &sb, sizeof(DemSums)) != 0;
+      const DemWatch wa = dist->watch(), wb = alone->watch();
+      bad += wa.max_overlap != wb.max_overlap || wa.max_overlap_id != wb.max_overlap_id;
+      for (int k = 0; k < 2; ++k) {
+        const Vec3 fa = dist->box_force(k), fb = alone->box_force(k);
+        bad += std::memcmp(&fa, &fb, sizeof(Vec3)) != 0;
+      }
+      const Spheres pa = dist->state(), pb = alone->state();
+      bad += pa.density != pb.density || pa.radius != pb.radius;
+    }
+    if (step == 150) {  // a per-rank checkpoint: each rank's part into a new system
+      resumed = std::make_unique<DistributedDem>(c, s, world(), edges, 0.0);
+      resumed->import_part(dist->export_part());
+    }
+  }
+  const double migrated = world().sum(double(dist->traffic().migrated));
+  EXPECT_EQ(world().sum(double(bad)), 0.0) << "differences from the single system";
+  EXPECT_EQ(world().sum(double(ownership)), 0.0) << "steps where a rank owned other grains than its slab holds";
+  EXPECT_EQ(world().sum(double(ghost_sets)), 0.0) << "steps where a rank's ghosts were not the grains within the halo";
+  EXPECT_GT(contacts, 1000) << "the grains hardly touch";
+  const double all_ghosts = world().sum(double(ghosts));
+  if (R > 1) {
+    EXPECT_GT(migrated, 20.0) << "the test is meant to move grains between ranks";
+    EXPECT_GT(all_ghosts, 0.0);
+  }
+  const DemState end = alone->export_state();
+  EXPECT_LT(end.boxes[1].lo.z, 0.0185) << "the lid did not come down";
+  if (world().root())
+    fmt::print("  {} grains thrown sideways, {} ranks, 300 DEM steps: identical to the single system (checked every 10 "
+               "steps, {} contacts), {:.0f} migrations, {:.1f} ghosts a step over the ranks, resumed from the parts at "
+               "step 150 identical\n", s.size(), R, contacts, migrated, all_ghosts / 300.0);
 }
 
 // A grain that crosses a face between two blocks while in contact keeps its contact history: it is driven at a
 // constant speed across the face of rank 0's block (x = the start of block 1) and its tangential springs are
-// followed through the crossing, against the single run's.
+// followed through the crossing, against the single run's. On several ranks its owner changes during a step (the
+// migration inside the DEM step moves the grain with its history to the rank of its new slab), and the springs of
+// the contacts it keeps through the crossing still match the single run's: the history went with it (a lost history
+// restarts a spring from zero, off by far more than the tolerance).
 TEST(MpiCoupled, GrainCrossingAFaceKeepsItsContactHistory) {
   Scene s = load_scene(kScenes + "bucket_small.toml", {"suction.ramp_s=0.001"});
   const LatticeScene& L = s.lattice;
@@ -303,6 +472,7 @@ TEST(MpiCoupled, GrainCrossingAFaceKeepsItsContactHistory) {
   const double face = d.start[1] * L.dx_m;  // (with one rank: where two ranks would meet)
   Simulation dist(s, Backend::Cpu, Precision::Double, world());
   Simulation alone(s, Backend::Cpu, Precision::Double, serial_communicator());
+  const auto* dd = dynamic_cast<const DistributedDem*>(dist.grains());
   const int steps = 40;
   // The grain nearest the face among those with a contact, sent across it in `steps` steps.
   DemState st = dist.grains()->export_state();
@@ -326,18 +496,32 @@ TEST(MpiCoupled, GrainCrossingAFaceKeepsItsContactHistory) {
         o.push_back(a.history_partner[p * kHistorySlots + size_t(k)]);
     return o;
   };
+  // The rank owning the grain (every rank gets the answer).
+  auto owner = [&]() -> int {
+    if (!dd) return 0;
+    const std::vector<int>& own = dd->owned_ids();
+    const bool mine = std::binary_search(own.begin(), own.end(), pick);
+    const double count = world().sum(mine ? 1.0 : 0.0), who = world().sum(mine ? double(world().rank()) : 0.0);
+    return count == 1 ? int(who) : -1;
+  };
   const std::vector<int> before = partners(st);
   // A partner whose spring the grain keeps through the crossing, and how it compares with the single run.
   std::vector<int> kept = before;
   double spring_diff = 0;
   bool crossed = false;
+  int owner_changes = 0, owner0 = owner(), owner1 = owner0;
   for (int k = 0; k < steps; ++k) {
     for (Simulation* sim : {&dist, &alone}) {  // driven at v (its contacts would stop it)
       DemState now = sim->grains()->export_state();
       now.velocity[p].x = v;
       sim->grains()->import_state(now);
     }
+    const int was = owner();
+    ASSERT_GE(was, 0) << "the grain is owned by no rank or by several";
     dist.step(), alone.step();
+    const int is = owner();  // the step's DEM steps moved it, if it changed (import_state above moved nothing)
+    ASSERT_GE(is, 0) << "the grain is owned by no rank or by several";
+    if (is != was) ++owner_changes, owner1 = is;
     const DemState a = dist.grains()->export_state(), b = alone.grains()->export_state();
     const std::vector<int> now = partners(a);
     std::vector<int> still;
@@ -347,6 +531,7 @@ TEST(MpiCoupled, GrainCrossingAFaceKeepsItsContactHistory) {
     EXPECT_EQ(now, partners(b)) << "step " << k << ": the partners differ from the single run";
     for (int slot = 0; slot < kHistorySlots; ++slot) {
       const size_t h = p * kHistorySlots + size_t(slot);
+      if (b.history_partner[h] == kNoPartner) continue;  // an empty slot (its spring is never read)
       for (int c = 0; c < 3; ++c) {
         const double sa = a.history_spring[h][c], sb = b.history_spring[h][c];
         spring_diff = std::max(spring_diff, std::abs(sa - sb) / std::max(1e-30, std::abs(sb)) * (sb != 0 || sa != 0));
@@ -356,12 +541,17 @@ TEST(MpiCoupled, GrainCrossingAFaceKeepsItsContactHistory) {
   }
   EXPECT_TRUE(crossed) << "the grain did not cross the face (x0 " << x0 << ", face " << face << ")";
   EXPECT_FALSE(kept.empty()) << "no contact lasted through the crossing";
+  if (world().size() > 1) {
+    EXPECT_EQ(owner_changes, 1) << "the grain should have moved from one rank to the next once";
+    EXPECT_EQ(owner0, face > x0 ? 0 : 1);
+    EXPECT_EQ(owner1, face > x0 ? 1 : 0);
+  }
   spring_diff = world().max(spring_diff);
   EXPECT_LE(spring_diff, 1e-9) << "tangential springs against the single run, relative";
   if (world().root())
-    fmt::print("  grain {} from x = {:.5g} m across the face at {:.5g} m ({:.3g} m/s): {} of {} contacts kept, "
-               "springs within {:.3g} of the single run\n", pick, x0, face, v, kept.size(), before.size(),
-               spring_diff);
+    fmt::print("  grain {} from x = {:.5g} m across the face at {:.5g} m ({:.3g} m/s): owner rank {} -> {}, {} of {} "
+               "contacts kept, springs within {:.3g} of the single run\n", pick, x0, face, v, owner0, owner1,
+               kept.size(), before.size(), spring_diff);
 }
 
 int main(int argc, char** argv) {

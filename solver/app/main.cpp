@@ -107,8 +107,10 @@ void write_file(const fs::path& p, const std::string& text) {
 // Collective (the wall's force is a sum over the ranks); rank 0 writes.
 void write_bucket_outputs(const Simulation& sim, const fs::path& dir) {
   const Simulation::WallNow w = sim.wall();
+  const bool grains = sim.grains() && sim.grains()->size() > 0;
+  const std::string particles = grains ? sim.particles_csv() : std::string();  // collective (gathered)
   if (!sim.communicator().root()) return;
-  if (sim.grains() && sim.grains()->size() > 0) write_file(dir / "particles.csv", sim.particles_csv());
+  if (grains) write_file(dir / "particles.csv", particles);
   if (!sim.scene().wall.present) return;
   std::string o = fmt::format("# end of the run (written by caisson run)\n[run]\nstep = {}\ntime_s = {:.17g}\n\n"
                               "[wall]\ntip_m = {:.17g}\nembedment_m = {:.17g}\nvelocity_m_s = {:.17g}\n\n",

@@ -3,6 +3,7 @@
 #include <stdexcept>
 #include <fmt/format.h>
 #include "core/error.hpp"
+#include "grains/dem_distributed.hpp"
 
 namespace caisson {
 
@@ -17,6 +18,7 @@ CoupledSystem::CoupledSystem(FluidSolver& fluid, DemSystem& dem, const CouplingS
   // spheres each block reaches, chosen on the host, and adds the ranks' force sums on the host).
   direct_ = dem_.backend() == fluid_.backend() && !fluid_.setup().decomposition.split() &&
             fluid_.communicator().size() == 1;
+  dist_ = dynamic_cast<DistributedDem*>(&dem_);
 }
 
 namespace {
@@ -34,7 +36,8 @@ std::vector<SolidBox> lattice_boxes(const DemSystem& dem, const std::vector<int>
 }  // namespace
 
 SolidSet CoupledSystem::solids() const {
-  const Spheres s = dem_.state();
+  std::vector<int> ids;
+  const Spheres s = dist_ ? dist_->local_spheres(ids) : dem_.state();
   SolidSet set;
   const double L = 1.0 / sc_.length, V = 1.0 / sc_.velocity(), W = sc_.time;
   set.x.reserve(s.size()), set.v.reserve(s.size()), set.w.reserve(s.size()), set.r.reserve(s.size());
@@ -60,15 +63,29 @@ bool CoupledSystem::any_free_box() const {
   return false;
 }
 
+CoupledSystem::State CoupledSystem::export_state() const {
+  if (!dist_) {
+    refresh();
+    return State{force_, torque_, box_applied_z_};
+  }
+  refresh_boxes();
+  const long np = long(dem_.size());
+  return State{std::vector<Vec3>(force_.begin() + np, force_.end()), std::vector<Vec3>(torque_.begin() + np, torque_.end()),
+               box_applied_z_};
+}
+
 void CoupledSystem::import_state(const State& s) {
-  if (s.force.size() != force_.size() || s.torque.size() != torque_.size() ||
+  const size_t first = dist_ ? dem_.size() : 0;  // distributed: the boxes' entries only
+  if (s.force.size() != force_.size() - first || s.torque.size() != torque_.size() - first ||
       s.box_applied_z.size() != box_applied_z_.size())
     throw InputError(fmt::format("coupling state: {} forces, {} torques and {} box forces, this system has {} "
-                                 "solids and {} coupled boxes", s.force.size(), s.torque.size(),
-                                 s.box_applied_z.size(), force_.size(), box_applied_z_.size()));
-  force_ = s.force;
-  torque_ = s.torque;
+                                 "solids and {} coupled boxes{}", s.force.size(), s.torque.size(),
+                                 s.box_applied_z.size(), force_.size() - first, box_applied_z_.size(),
+                                 dist_ ? " (distributed grains: the boxes' only)" : ""));
+  std::copy(s.force.begin(), s.force.end(), force_.begin() + long(first));
+  std::copy(s.torque.begin(), s.torque.end(), torque_.begin() + long(first));
   stale_ = false;
+  spheres_stale_ = dist_ != nullptr;
   box_applied_z_ = s.box_applied_z;
   mapped_ = false;  // the fluid of a restart has no mapping yet
 }
@@ -85,7 +102,11 @@ void CoupledSystem::step() {
   };
   if (!frozen_ || !mapped_) {
     if (direct_) fluid_.set_solids(solid_source());
-    else fluid_.set_solids(solids());
+    else if (dist_) {
+      SolidSet set = solids();  // owned and ghost grains, global id order
+      dist_->local_spheres(local_ids_);  // their ids (the ghosts are fresh: the same list)
+      fluid_.set_solids(set);
+    } else fluid_.set_solids(solids());
   }
   mapped_ = true;
   lap(profile_.map);
@@ -98,6 +119,23 @@ void CoupledSystem::step() {
     if (np > 0) dem_.set_hydrodynamic_from(fluid_.solid_force_sums(), F, T);
     stale_ = true;
     if (!frozen_ && any_free_box()) keep(fluid_.solid_forces(np, boxes_.size()), np);
+  } else if (dist_) {
+    // The boxes' partial sums over all ranks; each grain's to its owner (DistributedDem::set_hydrodynamic_partials).
+    const SolidForces f = fluid_.solid_forces();
+    const size_t nl = local_ids_.size(), nb = boxes_.size();
+    if (f.force.size() != nl + nb) throw std::logic_error("coupling: the fluid's solids are not the ones mapped");
+    std::vector<double> sums(6 * nb);
+    for (size_t k = 0; k < nb; ++k)
+      for (int a = 0; a < 3; ++a)
+        sums[6 * k + size_t(a)] = f.force[nl + k][a], sums[6 * k + 3 + size_t(a)] = f.torque[nl + k][a];
+    fluid_.communicator().sum(sums.data(), sums.size());
+    for (size_t k = 0; k < nb; ++k)
+      for (int a = 0; a < 3; ++a)
+        force_[np + k][a] = F * sums[6 * k + size_t(a)], torque_[np + k][a] = T * sums[6 * k + 3 + size_t(a)];
+    if (np > 0)
+      dist_->set_hydrodynamic_partials(local_ids_, std::vector<Vec3>(f.force.begin(), f.force.begin() + long(nl)),
+                                       std::vector<Vec3>(f.torque.begin(), f.torque.begin() + long(nl)), F, T);
+    spheres_stale_ = true;
   } else {
     SolidForces f = fluid_.solid_forces();
     const Communicator& comm = fluid_.communicator();

@@ -235,6 +235,9 @@ class DemSystemT final : public DemSystem {
         throw InputError(fmt::format("dem state: {} values of {}, this system of {} particles needs {}", got, what,
                                      n_, want));
     };
+    for (size_t k = 0; k < s.id.size(); ++k)
+      if (s.id[k] != int(k))
+        throw InputError("dem state: a part of a distributed run's grains (one rank's), not a whole system");
     need(s.radius.size(), n, "radius");
     need(s.position.size(), n, "position");
     need(s.velocity.size(), n, "velocity");

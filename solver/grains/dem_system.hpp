@@ -67,6 +67,9 @@ struct DemState {
   std::array<double, kMaxBoxes> box_force_z{};  // the spheres' vertical force on each free box (last step)
   Vec3 gravity;
   std::vector<PlaneWall> planes;
+  // A part of the grains (a rank's own, grains/dem_distributed.hpp): their global ids, ascending; empty: the whole
+  // system, entry k is grain k.
+  std::vector<int> id;
 };
 
 // Adds the domain faces of the non-periodic axes as planes (optionally without the top face z+).

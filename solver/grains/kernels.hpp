@@ -158,6 +158,9 @@ struct ContactForces {
   // (true once a step has wrapped them), needed to skip across a periodic axis.
   double max_radius = 0;
   int wrapped = 0;
+  // The id a sphere partner is known by in the history and the records: partner_id[j] (a distributed DEM's global
+  // ids, grains/dem_distributed.hpp), or j itself when null.
+  const int* partner_id = nullptr;
 
   // GridGeom::separation, bit for bit, without its division. Positions wrapped into the period differ by less
   // than a period, so rint(d / period) is k = +1 for d > period / 2, -1 for d < -period / 2, else 0 (a quotient
@@ -261,7 +264,7 @@ struct ContactForces {
     const Vec3 n = (1.0 / dist) * d;
     const double overlap = rs - dist;
     const double li = s.r - 0.5 * overlap, lj = rj - 0.5 * overlap;
-    t.partner = j;
+    t.partner = partner_id ? partner_id[j] : j;
     t.n = n;
     t.u = (s.v + cross(s.w, li * n)) - (p.v[j] + cross(p.w[j], (-lj) * n));
     t.overlap = overlap;

@@ -6,6 +6,7 @@
 #include "core/error.hpp"
 #include "domain/decomposition.hpp"
 #include "grains/bed.hpp"
+#include "grains/dem_distributed.hpp"
 
 namespace caisson {
 
@@ -89,7 +90,17 @@ void Simulation::setup_grains(Backend backend) {
     c.boxes.push_back(w);
   }
   check_dem_config(c, s, scene_.file + ": dem");
-  dem_ = DemSystem::create(c, s, backend);
+  if (comm_->size() > 1 && backend == Backend::Cpu && s.size() > 0) {
+    // Distributed: each rank owns the grains of its x-slab (grains/dem_distributed.hpp). The CUDA backend keeps
+    // every grain on every rank (the coupling adds the per-grain sums over all ranks).
+    const Decomposition d = decompose({{L.nx, L.ny, L.nz}}, comm_->size(), comm_->rank());
+    std::vector<double> edges;
+    for (int r = 0; r <= comm_->size(); ++r) edges.push_back(d.start[size_t(r)] * L.dx_m);
+    edges.front() = c.lo.x, edges.back() = c.hi.x;
+    dem_ = make_dem_distributed(c, s, *comm_, edges, L.dx_m);
+  } else {
+    dem_ = DemSystem::create(c, s, backend);
+  }
   CouplingScales sc;
   sc.length = L.dx_m, sc.time = L.dt_s, sc.mass = L.rho_kg_m3 * L.dx_m * L.dx_m * L.dx_m;
   coupled_ = std::make_unique<CoupledSystem>(*fluid_, *dem_, sc, p.present ? p.dem.substeps : 1, coupled_boxes);
@@ -385,7 +396,8 @@ SimState Simulation::export_state() const {
   s.applied = applied_;
   if (dem_) {
     s.has_grains = true;
-    s.dem = dem_->export_state();
+    const auto* dist = dynamic_cast<const DistributedDem*>(dem_.get());
+    s.dem = dist ? dist->export_part() : dem_->export_state();  // distributed: this rank's grains
     s.coupling = coupled_->export_state();
   }
   s.piping = piping_.export_state();
@@ -404,7 +416,8 @@ void Simulation::import_state(const SimState& s) {
     throw InputError(fmt::format("checkpoint: {} grains or free wall, but scene '{}' {}",
                                  s.has_grains ? "holds" : "holds no", scene_.name, dem_ ? "has them" : "has none"));
   if (dem_) {  // first: these check sizes and radii against the scene's bed before anything changes
-    dem_->import_state(s.dem);
+    if (auto* dist = dynamic_cast<DistributedDem*>(dem_.get())) dist->import_part(s.dem);
+    else dem_->import_state(s.dem);
     coupled_->import_state(s.coupling);
   }
   piping_.import_state(s.piping);

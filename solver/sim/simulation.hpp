@@ -57,8 +57,9 @@ struct SimState {
 
 class Simulation {
  public:
-  // Distributed over the ranks of comm: each holds one x-slab of the grid (domain/decomposition.hpp) and all of
-  // the grains; every method below is then collective (all ranks call it, all get the same answer).
+  // Distributed over the ranks of comm: each holds one x-slab of the grid (domain/decomposition.hpp) and, on the
+  // CPU backend, the grains whose centre lies in it (grains/dem_distributed.hpp; on CUDA all of the grains); every
+  // method below is then collective (all ranks call it, all get the same answer).
   Simulation(const Scene& scene, Backend backend, Precision precision,
              const Communicator& comm = serial_communicator());
 
@@ -78,7 +79,7 @@ class Simulation {
   // The bucket application (scenes with [particles] and/or [wall]). Grains: the DEM in SI units, coupled to the
   // fluid; null without [particles] (and without a free wall, which lives in the DEM as a box).
   const DemSystem* grains() const { return dem_.get(); }
-  DemSystem* grains() { return dem_.get(); }  // e.g. to set a grain's state (every rank the same)
+  DemSystem* grains() { return dem_.get(); }  // e.g. to set a grain's state (every rank the same; collective)
   const CoupledSystem* coupling() const { return coupled_.get(); }
   CoupledSystem* coupling() { return coupled_.get(); }  // benchmarks: profiling of the step's parts
   bool has_particles() const { return dem_ && dem_->size() > 0; }
@@ -91,7 +92,7 @@ class Simulation {
   WallNow wall() const;          // the [wall] now (its start position when the scene has none)
   double bed_surface_m() const { return bed_surface_m_; }  // of the bed at the start (NaN without grains)
   // Per-particle state (SI): id, centre, radius, accumulated displacement, speed, coordination number and the sum
-  // of contact-force magnitudes; CSV with a header row.
+  // of contact-force magnitudes; CSV with a header row. Collective (distributed grains are gathered).
   std::string particles_csv() const;
   // Piping (sim/piping.hpp): fed at every output step with the monitors' dP and the grains.
   const PipingDetector& piping() const { return piping_; }
