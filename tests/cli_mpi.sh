@@ -40,12 +40,16 @@ done
 # With one rank the run is the plain run: bit for bit.
 cmp "$tmp/plain/monitors.csv" "$tmp/np1/monitors.csv" || fail "np 1 monitors.csv differs from the plain run's"
 
-# The grains replicated on every rank.
+# The grains distributed by slab (each rank owns those of its slab), gathered for the outputs in global id order:
+# monitors.csv within 1e-12, particles.csv (9 significant digits) the same text as the plain run's.
 "$caisson" run "$small" --steps 20 --set output.every_s=0.0005 --out "$tmp/small" > /dev/null 2>&1
-$mpirun -np 2 "$caisson" run "$small" --steps 20 --set output.every_s=0.0005 --out "$tmp/small2" > "$tmp/s2.txt" 2>&1 \
-  || { cat "$tmp/s2.txt"; fail "bucket_small on 2 ranks"; }
-same_monitors "$tmp/small/monitors.csv" "$tmp/small2/monitors.csv"
-test -s "$tmp/small2/particles.csv" && test -s "$tmp/small2/summary.toml"
+for np in 2 4; do
+  $mpirun -np $np "$caisson" run "$small" --steps 20 --set output.every_s=0.0005 --out "$tmp/small$np" > "$tmp/s$np.txt" 2>&1 \
+    || { cat "$tmp/s$np.txt"; fail "bucket_small on $np ranks"; }
+  same_monitors "$tmp/small/monitors.csv" "$tmp/small$np/monitors.csv"
+  test -s "$tmp/small$np/particles.csv" && test -s "$tmp/small$np/summary.toml"
+  cmp "$tmp/small/particles.csv" "$tmp/small$np/particles.csv" || fail "bucket_small on $np ranks: particles.csv differs"
+done
 
 # Checkpoints: one file per rank, the last two steps kept; a restart on 2 ranks continues byte for byte.
 if "$caisson" run "$fluid" --steps 1 --checkpoint-every 1 --out "$tmp/probe" > /dev/null 2>&1; then
@@ -64,6 +68,16 @@ if "$caisson" run "$fluid" --steps 1 --checkpoint-every 1 --out "$tmp/probe" > /
   set -e
   [ "$rc" -eq 2 ] && grep -q "rank 0 of 2 ranks; this run has 1 rank" "$tmp/bad.txt" || { cat "$tmp/bad.txt"; fail "restart on 1 rank: exit $rc"; }
   [ ! -e "$tmp/bad" ] || fail "a refused restart left a run directory"
+  # With grains: each rank's checkpoint holds the grains it owns (with their global ids and contact history); the
+  # 2-rank restart continues byte for byte (monitors.csv and particles.csv).
+  $mpirun -np 2 "$caisson" run "$small" --steps 24 --set output.every_s=0.0005 --out "$tmp/gstraight" > /dev/null 2>&1
+  $mpirun -np 2 "$caisson" run "$small" --steps 12 --set output.every_s=0.0005 --checkpoint-every 6 --out "$tmp/gfirst" \
+    > /dev/null 2>&1
+  $mpirun -np 2 "$caisson" run "$small" --steps 24 --set output.every_s=0.0005 \
+    --restart "$tmp/gfirst/checkpoints/step_12.h5" --out "$tmp/gsecond" > "$tmp/g2.txt" 2>&1 || { cat "$tmp/g2.txt"; fail "grain restart"; }
+  cmp "$tmp/gstraight/monitors.csv" "$tmp/gsecond/monitors.csv" || fail "bucket_small: monitors.csv differs after the 2-rank restart"
+  cmp "$tmp/gstraight/particles.csv" "$tmp/gsecond/particles.csv" || fail "bucket_small: particles.csv differs after the 2-rank restart"
+  test -s "$tmp/gfirst/checkpoints/step_12.rank1.h5" || fail "no rank 1 checkpoint with grains"
 else
   echo "built without HDF5: the checkpoint part skipped"
 fi

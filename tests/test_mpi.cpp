@@ -312,6 +312,13 @@ TEST(MpiCoupled, BucketSmallMonitorsAgree) {
   if (world().size() == 1) EXPECT_EQ(worst, 0.0);
   const double all_ghosts = world().sum(double(ghosts));
   if (dd) EXPECT_GT(all_ghosts, 0.0) << "no ghosts at all";
+  if (dd) {  // a per-rank checkpoint holds this rank's grains, with their global ids
+    const SimState cp = dist.export_state();
+    EXPECT_EQ(cp.dem.id, dd->owned_ids());
+    EXPECT_EQ(cp.dem.position.size(), cp.dem.id.size());
+    EXPECT_EQ(world().sum(double(cp.dem.id.size())), double(dist.grains()->size()));
+    EXPECT_EQ(cp.coupling.force.size(), 0u) << "bucket_small's wall is fixed: no coupled box";
+  }
   if (world().root())
     fmt::print("  bucket_small on {} ranks, 30 steps: monitors within {:.3g}, positions within {:.3g} m; ownership and "
                "ghosts checked at {} steps ({:.0f} ghosts a step over the ranks)\n", world().size(), worst, worst_x,
