@@ -498,7 +498,9 @@ int caisson_main(int argc, char** argv, const Communicator& comm) {
   bench->add_option("--json", bjson);
   std::string bscene = "data/scenes/c3.toml";
   std::vector<std::string> bsets;
-  bench->add_option("--scene", bscene, "coupled: the bucket scene (default data/scenes/c3.toml)");
+  CLI::Option* bscene_given =
+      bench->add_option("--scene", bscene, "coupled: the bucket scene (default data/scenes/c3.toml); mpi: a scene with "
+                        "grains instead of the periodic box");
   bench->add_option("--set", bsets, "coupled: KEY=VALUE scene override (several allowed)");
   std::string bcsv, bplot, bcollision;
   bench->add_option("--csv", bcsv, "stability, accuracy: one row per run");
@@ -555,7 +557,8 @@ int caisson_main(int argc, char** argv, const Communicator& comm) {
         fmt::print("coupled  the whole coupled step of a bucket scene (--scene, --set): GLUPS, share of the coupling, "
                    "projected full C3\n");
         fmt::print("mpi   under mpirun -np N: weak and strong scaling of the fluid in x-slabs, the halo's time and "
-                   "bytes per step\n");
+                   "bytes per step; with --scene, the coupled step of a scene with grains and the grains' ghost "
+                   "exchange, migration and force return per step\n");
         return blist ? 0 : 2;
       }
       std::string text;  // the benchmark's JSON
@@ -605,6 +608,7 @@ int caisson_main(int argc, char** argv, const Communicator& comm) {
         if (!blattice.empty()) o.lattice = parse_lattice_option(blattice);
         o.size = bsize;
         o.steps = bsteps;
+        if (bscene_given->count() > 0) o.scene = bscene, o.sets = bsets;
         text = bench_mpi(o, comm);
         if (!comm.root()) return 0;
       } else {

@@ -74,10 +74,14 @@ struct MpiBenchOptions {
   Precision precision = Precision::Double;
   LatticeKind lattice = LatticeKind::D3Q27;
   int size = 0;         // n: weak scaling n^3 cells per rank, strong scaling 4n x n x n (0: 48 on the CPU)
-  long long steps = 0;  // 0: about two seconds each
+  long long steps = 0;  // 0: about two seconds each (with a scene: 40 steps)
+  // A coupled scene with grains instead of the periodic box: the whole step, the fluid's halo, and the grains' ghost
+  // exchange, migration and return of the partial force sums per step (the CPU backend distributes the grains).
+  std::string scene;
+  std::vector<std::string> sets;
 };
 // Weak and strong scaling of the fluid over the ranks of comm, and the halo's cost per step (bench/mpi_bench.cpp);
-// collective; JSON text and a table on rank 0.
+// or, with a scene, the coupled step and the grains' exchanges; collective; JSON text and a table on rank 0.
 std::string bench_mpi(const MpiBenchOptions& o, const Communicator& comm);
 
 StabilityOutcome stability_run(const StabilityBenchOptions& o, int n, double tau, double lid, bool les, long long steps);

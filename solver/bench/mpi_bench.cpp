@@ -2,14 +2,20 @@
 // ranks, weak scaling (a cube of n^3 cells per rank) and strong scaling (one box of 4n x n x n cells whatever the
 // rank count), with the halo's share: the time each rank spends in the exchange with the other ranks (packing,
 // the messages, unpacking, and waiting for the slowest neighbour) and the bytes it sends per step.
+// With --scene, a coupled scene with grains instead: the whole step, the fluid's halo, and the grains' own exchanges
+// (grains/dem_distributed.hpp): the ghost copies before every DEM step and before the mapping, the migration after
+// every drift, the return of the coupling's partial force sums to the owners.
 #include <algorithm>
 #include <chrono>
 #include <fmt/format.h>
 #include <toml++/toml.h>
 #include "bench/bench.hpp"
+#include "core/scene.hpp"
 #include "domain/decomposition.hpp"
 #include "domain/setup.hpp"
 #include "fluid/fluid_solver.hpp"
+#include "grains/dem_distributed.hpp"
+#include "sim/simulation.hpp"
 #include "io/json.hpp"
 
 namespace caisson {
@@ -66,10 +72,77 @@ MpiRun run_box(const MpiBenchOptions& o, const Communicator& comm, const std::st
   return r;
 }
 
+// The coupled step of a scene with grains over the ranks: per step the whole step (slowest rank), the fluid's halo,
+// and the grains' exchanges (each rank's time, the slowest; bytes sent, the largest), the ghosts a rank holds and
+// the grains that change rank.
+std::string bench_grains(const MpiBenchOptions& o, const Communicator& comm) {
+  const Scene scene = load_scene(o.scene, o.sets);
+  Simulation sim(scene, o.backend, o.precision, comm);
+  const auto* dd = dynamic_cast<const DistributedDem*>(sim.grains());
+  sim.run(2);  // the first steps (allocation, the first mapping)
+  const long long steps = o.steps > 0 ? o.steps : 40;
+  const DistributedDem::Traffic t0 = dd ? dd->traffic() : DistributedDem::Traffic{};
+  const double h0 = sim.fluid().halo_seconds();
+  comm.barrier();
+  const auto c0 = std::chrono::steady_clock::now();
+  sim.run(steps);
+  sim.fluid().synchronize();
+  comm.barrier();
+  const double wall = comm.max(std::chrono::duration<double>(std::chrono::steady_clock::now() - c0).count());
+  const DistributedDem::Traffic t1 = dd ? dd->traffic() : DistributedDem::Traffic{};
+  const double S = double(steps);
+  const double fluid_halo = comm.max((sim.fluid().halo_seconds() - h0) / S);
+  const double ghost = comm.max((t1.ghost_s - t0.ghost_s) / S), migrate = comm.max((t1.migrate_s - t0.migrate_s) / S);
+  const double partials = comm.max((t1.partials_s - t0.partials_s) / S);
+  const double ghost_b = comm.max((t1.ghost_bytes - t0.ghost_bytes) / S);
+  const double migrate_b = comm.max((t1.migrate_bytes - t0.migrate_bytes) / S);
+  const double partials_b = comm.max((t1.partials_bytes - t0.partials_bytes) / S);
+  const double exchanges = double(t1.ghost_exchanges - t0.ghost_exchanges);
+  const double ghosts = comm.sum(exchanges > 0 ? double(t1.ghosts_sum - t0.ghosts_sum) / exchanges : 0.0) / comm.size();
+  const double migrated = comm.sum(double(t1.migrated - t0.migrated)) / S;
+  const double owned_min = comm.max(dd ? -double(dd->owned_ids().size()) : 0.0) * -1;
+  const double owned_max = comm.max(dd ? double(dd->owned_ids().size()) : 0.0);
+  toml::table t;
+  if (!comm.root()) return json_string(t);
+  const int R = comm.size();
+  fmt::print("{}: {} ranks ({}), {} x {} x {} cells, {} grains ({}), {} steps of {} DEM steps\n", scene.name, R,
+             comm.describe(), scene.lattice.nx, scene.lattice.ny, scene.lattice.nz, sim.grains() ? sim.grains()->size() : 0,
+             dd ? fmt::format("owned by slab, {:.0f}..{:.0f} a rank", owned_min, owned_max) : "on every rank", steps,
+             scene.particles.present ? scene.particles.dem.substeps : 0);
+  fmt::print("{:>8} {:>11} {:>10} {:>10} {:>10} {:>10} {:>9} {:>11}\n", "ms/step", "fluid halo", "ghosts", "migration",
+             "force ret.", "grain KB", "ghosts", "migrations");
+  fmt::print("{:>8} {:>11} {:>10} {:>10} {:>10} {:>10} {:>9} {:>11}\n", "", "ms/step", "ms/step", "ms/step", "ms/step",
+             "sent/step", "a rank", "/step");
+  fmt::print("{:>8.2f} {:>11.3f} {:>10.3f} {:>10.3f} {:>10.3f} {:>10.1f} {:>9.1f} {:>11.2f}\n", 1e3 * wall / S,
+             1e3 * fluid_halo, 1e3 * ghost, 1e3 * migrate, 1e3 * partials, (ghost_b + migrate_b + partials_b) / 1e3,
+             ghosts, migrated);
+  t.insert("case", "mpi-grains");
+  t.insert("scene", scene.name);
+  t.insert("backend", to_string(o.backend));
+  t.insert("precision", to_string(o.precision));
+  t.insert("ranks", R);
+  t.insert("grains", double(sim.grains() ? sim.grains()->size() : 0));
+  t.insert("distributed", dd != nullptr);
+  t.insert("steps", steps);
+  t.insert("wall_seconds", wall);
+  t.insert("seconds_per_step", wall / S);
+  t.insert("fluid_halo_seconds_per_step_max", fluid_halo);
+  t.insert("ghost_seconds_per_step_max", ghost);
+  t.insert("migration_seconds_per_step_max", migrate);
+  t.insert("force_return_seconds_per_step_max", partials);
+  t.insert("ghost_bytes_per_step_max", ghost_b);
+  t.insert("migration_bytes_per_step_max", migrate_b);
+  t.insert("force_return_bytes_per_step_max", partials_b);
+  t.insert("ghosts_per_rank_mean", ghosts);
+  t.insert("migrations_per_step", migrated);
+  return json_string(t);
+}
+
 }  // namespace
 
 std::string bench_mpi(const MpiBenchOptions& o, const Communicator& comm) {
   require_backend(o.backend);
+  if (!o.scene.empty()) return bench_grains(o, comm);
   const int n = o.size > 0 ? o.size : (o.backend == Backend::Cuda ? 256 : 48);
   const std::string device = device_name(o.backend);
   const int R = comm.size();
