@@ -449,7 +449,8 @@ TEST(MpiGrains, DistributedDemEqualsTheSingleSystemBitForBit) {
     }
   }
   const double migrated = world().sum(double(dist->traffic().migrated));
-  EXPECT_EQ(world().sum(double(bad)), 0.0) << "differences from the single system";
+  const double all_bad = world().sum(double(bad));
+  EXPECT_EQ(all_bad, 0.0) << "differences from the single system";
   EXPECT_EQ(world().sum(double(ownership)), 0.0) << "steps where a rank owned other grains than its slab holds";
   EXPECT_EQ(world().sum(double(ghost_sets)), 0.0) << "steps where a rank's ghosts were not the grains within the halo";
   EXPECT_GT(contacts, 1000) << "the grains hardly touch";
@@ -461,9 +462,9 @@ TEST(MpiGrains, DistributedDemEqualsTheSingleSystemBitForBit) {
   const DemState end = alone->export_state();
   EXPECT_LT(end.boxes[1].lo.z, 0.0185) << "the lid did not come down";
   if (world().root())
-    fmt::print("  {} grains thrown sideways, {} ranks, 300 DEM steps: identical to the single system (checked every 10 "
-               "steps, {} contacts), {:.0f} migrations, {:.1f} ghosts a step over the ranks, resumed from the parts at "
-               "step 150 identical\n", s.size(), R, contacts, migrated, all_ghosts / 300.0);
+    fmt::print("  {} grains thrown sideways, {} ranks, 300 DEM steps: {:.0f} differences from the single system "
+               "(checked every 10 steps, {} contacts; the part resumed at step 150 included), {:.0f} migrations, {:.1f} "
+               "ghosts a step over the ranks\n", s.size(), R, all_bad, contacts, migrated, all_ghosts / 300.0);
 }
 
 // A grain that crosses a face between two blocks while in contact keeps its contact history: it is driven at a

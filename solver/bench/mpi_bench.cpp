@@ -94,6 +94,7 @@ std::string bench_grains(const MpiBenchOptions& o, const Communicator& comm) {
   const double fluid_halo = comm.max((sim.fluid().halo_seconds() - h0) / S);
   const double ghost = comm.max((t1.ghost_s - t0.ghost_s) / S), migrate = comm.max((t1.migrate_s - t0.migrate_s) / S);
   const double partials = comm.max((t1.partials_s - t0.partials_s) / S);
+  const double waiting = comm.max((t1.exchange_s - t0.exchange_s) / S);
   const double ghost_b = comm.max((t1.ghost_bytes - t0.ghost_bytes) / S);
   const double migrate_b = comm.max((t1.migrate_bytes - t0.migrate_bytes) / S);
   const double partials_b = comm.max((t1.partials_bytes - t0.partials_bytes) / S);
@@ -109,13 +110,13 @@ std::string bench_grains(const MpiBenchOptions& o, const Communicator& comm) {
              comm.describe(), scene.lattice.nx, scene.lattice.ny, scene.lattice.nz, sim.grains() ? sim.grains()->size() : 0,
              dd ? fmt::format("owned by slab, {:.0f}..{:.0f} a rank", owned_min, owned_max) : "on every rank", steps,
              scene.particles.present ? scene.particles.dem.substeps : 0);
-  fmt::print("{:>8} {:>11} {:>10} {:>10} {:>10} {:>10} {:>9} {:>11}\n", "ms/step", "fluid halo", "ghosts", "migration",
-             "force ret.", "grain KB", "ghosts", "migrations");
-  fmt::print("{:>8} {:>11} {:>10} {:>10} {:>10} {:>10} {:>9} {:>11}\n", "", "ms/step", "ms/step", "ms/step", "ms/step",
-             "sent/step", "a rank", "/step");
-  fmt::print("{:>8.2f} {:>11.3f} {:>10.3f} {:>10.3f} {:>10.3f} {:>10.1f} {:>9.1f} {:>11.2f}\n", 1e3 * wall / S,
-             1e3 * fluid_halo, 1e3 * ghost, 1e3 * migrate, 1e3 * partials, (ghost_b + migrate_b + partials_b) / 1e3,
-             ghosts, migrated);
+  fmt::print("{:>8} {:>11} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9} {:>11}\n", "ms/step", "fluid halo", "ghosts",
+             "migration", "force ret.", "of which", "grain KB", "ghosts", "migrations");
+  fmt::print("{:>8} {:>11} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9} {:>11}\n", "", "ms/step", "ms/step", "ms/step",
+             "ms/step", "messages", "sent/step", "a rank", "/step");
+  fmt::print("{:>8.2f} {:>11.3f} {:>10.3f} {:>10.3f} {:>10.3f} {:>10.3f} {:>10.1f} {:>9.1f} {:>11.2f}\n", 1e3 * wall / S,
+             1e3 * fluid_halo, 1e3 * ghost, 1e3 * migrate, 1e3 * partials, 1e3 * waiting,
+             (ghost_b + migrate_b + partials_b) / 1e3, ghosts, migrated);
   t.insert("case", "mpi-grains");
   t.insert("scene", scene.name);
   t.insert("backend", to_string(o.backend));
@@ -130,6 +131,7 @@ std::string bench_grains(const MpiBenchOptions& o, const Communicator& comm) {
   t.insert("ghost_seconds_per_step_max", ghost);
   t.insert("migration_seconds_per_step_max", migrate);
   t.insert("force_return_seconds_per_step_max", partials);
+  t.insert("grain_exchange_messages_seconds_per_step_max", waiting);
   t.insert("ghost_bytes_per_step_max", ghost_b);
   t.insert("migration_bytes_per_step_max", migrate_b);
   t.insert("force_return_bytes_per_step_max", partials_b);

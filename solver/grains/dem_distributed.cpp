@@ -291,6 +291,7 @@ struct DistributedDem::Impl {
   // out[p] to peers[p], in[p] from peers[p]: the counts first, then the rows (an empty list sends nothing).
   void exchange_rows(const std::vector<std::vector<double>>& out, std::vector<std::vector<double>>& in,
                      double& bytes) const {
+    const Clock::time_point t0 = Clock::now();
     const size_t P = peers.size();
     std::vector<long long> send_n(P), recv_n(P, 0);
     std::vector<Communicator::Send> s;
@@ -310,6 +311,7 @@ struct DistributedDem::Impl {
       bytes += double(out[p].size() * sizeof(double) + sizeof(long long));
     }
     comm.exchange(s, r);
+    const_cast<Traffic&>(traffic).exchange_s += since(t0);
   }
   // Every rank's rows at every rank, in rank order.
   std::vector<double> allgather(const std::vector<double>& mine) const {

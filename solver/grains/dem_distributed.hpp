@@ -91,6 +91,7 @@ class DistributedDem final : public DemSystem {
   // messages), the migration, the return of the coupling's partial sums to the owners, the gathers of the outputs.
   struct Traffic {
     double ghost_s = 0, migrate_s = 0, partials_s = 0, gather_s = 0;
+    double exchange_s = 0;  // of the first three, the time in Communicator::exchange (messages, waiting for peers)
     double ghost_bytes = 0, migrate_bytes = 0, partials_bytes = 0;  // sent
     long long ghost_exchanges = 0, migrated = 0, ghosts_sum = 0;    // ghosts_sum: ghosts received, summed
   };

@@ -1,6 +1,8 @@
 #include "sim/simulation.hpp"
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <string>
 #include <limits>
 #include <fmt/format.h>
 #include "core/error.hpp"
@@ -90,7 +92,9 @@ void Simulation::setup_grains(Backend backend) {
     c.boxes.push_back(w);
   }
   check_dem_config(c, s, scene_.file + ": dem");
-  if (comm_->size() > 1 && backend == Backend::Cpu && s.size() > 0) {
+  // CAISSON_MPI_REPLICATED_GRAINS=1: the CPU too keeps every grain on every rank (for comparisons: bench mpi).
+  const char* replicated = std::getenv("CAISSON_MPI_REPLICATED_GRAINS");
+  if (comm_->size() > 1 && backend == Backend::Cpu && s.size() > 0 && !(replicated && std::string(replicated) == "1")) {
     // Distributed: each rank owns the grains of its x-slab (grains/dem_distributed.hpp). The CUDA backend keeps
     // every grain on every rank (the coupling adds the per-grain sums over all ranks).
     const Decomposition d = decompose({{L.nx, L.ny, L.nz}}, comm_->size(), comm_->rank());
