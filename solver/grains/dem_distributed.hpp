@@ -63,6 +63,7 @@ class DistributedDem final : public DemSystem {
   const DemConfig& config() const override;
   size_t size() const override;
   Backend backend() const override { return Backend::Cpu; }
+  const std::vector<int>* owned_grain_ids() const override { return &owned_ids(); }
 
   // ---- Distributed ----
   // This rank's grains only, with their global ids (DemState::id): a per-rank checkpoint. import_part takes a

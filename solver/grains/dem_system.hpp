@@ -134,6 +134,10 @@ class DemSystem {
   virtual const DemConfig& config() const = 0;
   virtual size_t size() const = 0;
   virtual Backend backend() const = 0;
+  // Distributed over ranks (DistributedDem): the global ids of the grains this rank owns, ascending; null when
+  // this system holds every grain (one process, or the replicated scheme under mpirun). Virtual so that a
+  // library without the solver's symbols (the Catalyst adaptor) can ask.
+  virtual const std::vector<int>* owned_grain_ids() const { return nullptr; }
 };
 
 std::unique_ptr<DemSystem> make_dem_cpu(const DemConfig& c, const Spheres& s);
