@@ -32,7 +32,8 @@ else()
 endif()
 target_link_libraries(caisson_catalyst
   PUBLIC ${_caisson_fmt}
-  PRIVATE ParaView::Catalyst ParaView::PythonCatalyst VTK::CommonDataModel VTK::CommonCore Python3::Python)
+  PRIVATE ParaView::Catalyst ParaView::PythonCatalyst VTK::CommonDataModel VTK::CommonCore VTK::ParallelCore
+          Python3::Python)
 target_link_options(caisson_catalyst PRIVATE -Wl,--no-undefined)  # self-contained: loadable by dlopen
 target_compile_options(caisson_catalyst PRIVATE -Wall -Wextra)
 

@@ -1,11 +1,15 @@
 // The Catalyst adaptor: one vtkCPProcessor, one vtkCPPythonScriptV2Pipeline per script, one data
-// description with an input per channel. Each call asks the pipelines what they need at this step
+// description with an input per channel. Under mpirun every rank makes one (the calls are collective): Catalyst
+// runs on MPI_COMM_WORLD (ParaView's vtkMPIController, which finds MPI initialised by caisson), every rank runs the
+// scripts on its own piece of each channel (channels.hpp), and the writers and views gather or composite the pieces
+// (rank 0 writes the images and the .pvti/.pvtp files). Each call asks the pipelines what they need at this step
 // (their triggers and RequestDataDescription), prepares only those channels and fields, and runs them.
 #include "catalyst/adaptor.hpp"
 #include <vtkCPDataDescription.h>
 #include <vtkCPInputDataDescription.h>
 #include <vtkCPProcessor.h>
 #include <vtkCPPythonScriptV2Pipeline.h>
+#include <vtkMultiProcessController.h>
 #include <vtkNew.h>
 #include <vtkObjectFactory.h>
 #include <vtkOutputWindow.h>
@@ -17,6 +21,7 @@
 #include <iostream>
 #include <fmt/format.h>
 #include "catalyst/channels.hpp"
+#include "parallel/communicator.hpp"
 #include "sim/simulation.hpp"
 
 namespace caisson::catalyst {
@@ -76,7 +81,15 @@ Adaptor::Adaptor(const AdaptorOptions& o, const Simulation& sim) : impl_(std::ma
     if (!std::filesystem::is_regular_file(s)) throw InputError(fmt::format("--catalyst {}: no such file", s));
   // The scripts find the run directory here (they write images/ and extracts/ under it).
   setenv("CAISSON_RUN_DIR", std::filesystem::absolute(o.run_dir).c_str(), 1);
+  // Catalyst's default communicator is MPI_COMM_WORLD, the solver's too (parallel/communicator.hpp): checked.
   m.processor->Initialize(o.run_dir.c_str());
+  const Communicator& comm = sim.communicator();
+  vtkMultiProcessController* pc = vtkMultiProcessController::GetGlobalController();
+  const int pv_ranks = pc ? pc->GetNumberOfProcesses() : 1, pv_rank = pc ? pc->GetLocalProcessId() : 0;
+  if (pv_ranks != comm.size() || pv_rank != comm.rank())
+    throw CapabilityError(fmt::format("--catalyst: this run has {} ranks but ParaView's Catalyst sees {} (rank {} as {}): "
+                                      "ParaView was built without MPI or on another MPI", comm.size(), pv_ranks,
+                                      comm.rank(), pv_rank));
   m.window = vtkSmartPointer<ErrorTrackingWindow>::New();  // after ParaView installed its own
   m.window->SetDisplayMode(vtkOutputWindow::GetInstance()->GetDisplayMode());
   vtkOutputWindow::SetInstance(m.window);

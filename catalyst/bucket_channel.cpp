@@ -7,6 +7,8 @@
 //   embedment_m [m]: how deep the wall tip reaches below the bed surface (Simulation::bed_surface_m(), as the
 //     monitors' embedment), or below the top of the domain in a scene without grains.
 // Cell data (part of the mesh, always there): box_id, which box a face belongs to (the wall is the last).
+// Under mpirun the mesh is rank 0's piece (the other ranks' pieces have no points); the field data, the same
+// global figures (force_N summed over the ranks' slabs), is on every rank.
 #include <vtkCellArray.h>
 #include <vtkCellData.h>
 #include <vtkDataObject.h>
@@ -41,9 +43,11 @@ class BucketChannel : public Channel {
     vtkFieldData* fd = poly_->GetFieldData();
     fd->Initialize();
     if (want("force_N")) {
-      const Force3 F = sim.fluid().boundary_force(kObstacleSlot);
+      const Force3 F = sim.fluid().boundary_force(kObstacleSlot);  // this rank's slab
+      double v[3] = {F.x, F.y, F.z};
+      sim.communicator().sum(v, 3);  // collective
       const double fs = sim.scene().lattice.force_scale();
-      Vec3 f{F.x * fs, F.y * fs, F.z * fs};
+      Vec3 f{v[0] * fs, v[1] * fs, v[2] * fs};
       if (sim.scene().wall.free && sim.coupling()) f += sim.coupling()->box_hydro_force(0);
       vtkNew<vtkDoubleArray> a;
       a->SetName("force_N");
@@ -82,8 +86,11 @@ class BucketChannel : public Channel {
     // Corner k of a box: bit 0 -> x max, bit 1 -> y max, bit 2 -> z max. Faces wound outwards.
     static const int face[6][4] = {{0, 4, 6, 2}, {1, 3, 7, 5}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 2, 3, 1}, {4, 5, 7, 6}};
     double tip = std::numeric_limits<double>::infinity();
+    const bool mesh = sim.communicator().root();  // one piece holds the wall
     for (size_t b = 0; b < boxes.size(); ++b) {
       const ObstacleBox& o = boxes[b];
+      tip = std::min(tip, o.min_m.z);
+      if (!mesh) continue;
       const vtkIdType base = pts->GetNumberOfPoints();
       for (int k = 0; k < 8; ++k)
         pts->InsertNextPoint(k & 1 ? o.max_m.x : o.min_m.x, k & 2 ? o.max_m.y : o.min_m.y, k & 4 ? o.max_m.z : o.min_m.z);
@@ -92,7 +99,6 @@ class BucketChannel : public Channel {
         quads->InsertNextCell(4, ids);
         id->InsertNextValue(int(b));
       }
-      tip = std::min(tip, o.min_m.z);
     }
     poly_->SetPoints(pts);
     poly_->SetPolys(quads);

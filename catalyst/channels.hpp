@@ -36,6 +36,12 @@ using ChannelFactory = std::function<std::unique_ptr<Channel>(const Simulation&)
 // Every channel the adaptor offers, in a fixed order.
 const std::vector<ChannelFactory>& channel_registry();
 
+// Under mpirun every rank hands Catalyst its own piece of each channel, and nothing is in two pieces. The grains
+// of this rank's piece, as global ids (ascending): with the DEM distributed by slab (the CPU backend) the grains it
+// owns (centre in its slab); with every grain on every rank (the CUDA backend, or CAISSON_MPI_REPLICATED_GRAINS)
+// all of them on rank 0 and none elsewhere; in one process all of them. n: the DEM's global grain count.
+std::vector<int> grain_piece(const Simulation& sim, size_t n);
+
 // The channels (one file each).
 std::unique_ptr<Channel> make_fluid_channel(const Simulation& sim);   // fluid_channel.cpp
 std::unique_ptr<Channel> make_bucket_channel(const Simulation& sim);  // bucket_channel.cpp

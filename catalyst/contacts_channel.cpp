@@ -10,7 +10,9 @@
 // Each line has its own two points (no point is shared). Cell fields, SI units, each built only when asked for:
 //   normal_force [N] (|F_n| on grain i), tangential_force [N] (|F_t|), sliding [-] (1 when the tangential force
 //   is at the Coulomb limit), wall [-] (1 for a grain-wall contact, 0 for grain-grain).
-// Without grains the channel is empty. The mesh and the fields come from one host copy of the contact list
+// Under mpirun each rank's piece holds the contacts of the grains in its grain_piece() (a contact (i, j) goes with
+// grain i, the one with the smaller id, so each is in one piece only); the contact list and the state are the
+// DEM's gathered copies (collective). Without grains the channel is empty. The mesh and the fields come from one host copy of the contact list
 // (the DEM re-evaluates its contacts for it), made once per active call that needs this channel.
 #include <vtkCellArray.h>
 #include <vtkCellData.h>
@@ -56,9 +58,18 @@ class ContactsChannel : public Channel {
       if (!want(f) && cd->HasArray(f)) cd->RemoveArray(f);
 
     const DemSystem* dem = sim.grains();
-    const std::vector<ContactRecord> c = dem && dem->size() ? dem->contacts() : std::vector<ContactRecord>{};
+    const size_t total = dem ? dem->size() : 0;
+    std::vector<ContactRecord> c = total ? dem->contacts() : std::vector<ContactRecord>{};
+    const Spheres s = total ? dem->state() : Spheres{};  // collective: every rank asks, whatever its piece
+    {  // this rank's piece: the contacts of its grains
+      std::vector<char> mine(total, 0);
+      for (int i : grain_piece(sim, total)) mine[size_t(i)] = 1;
+      std::vector<ContactRecord> kept;
+      for (const ContactRecord& r : c)
+        if (r.i >= 0 && size_t(r.i) < total && mine[size_t(r.i)]) kept.push_back(r);
+      c.swap(kept);
+    }
     const size_t n = c.size();
-    const Spheres s = n ? dem->state() : Spheres{};
     double period[3] = {0, 0, 0};
     if (dem)
       for (int a = 0; a < 3; ++a)

@@ -1,5 +1,7 @@
 // Channel `fluid`: the lattice as vtkImageData, one point per cell centre (spacing dx, origin at the
-// centre of cell (0,0,0), in metres), point fields in SI units:
+// centre of cell (0,0,0), in metres), point fields in SI units. Under mpirun each rank's piece is its x-slab: the
+// image's extent is the slab in global cell indices and the whole extent the global grid (the pieces do not overlap,
+// so there is one cell spacing between the last points of one slab and the first of the next). Fields:
 //   velocity [m/s] (3 components), density [kg/m^3], pressure [Pa, gauge: (rho - 1)/3 * pressure scale],
 //   solid_fraction [-] (1 in obstacle cells, 0 in fluid; the grains add to it when the DEM lands).
 // The arrays wrap the solver's own export (FluidSolver::export_fields: only the fields asked for, computed on its
@@ -27,12 +29,14 @@ class FluidChannel : public Channel {
     const BlockGeometry& g = sim.fluid().geometry();
     const double dx = sim.scene().lattice.dx_m;
     n_ = size_t(g.interior_cells());
-    image_->SetDimensions(g.nx, g.ny, g.nz);
+    const LatticeScene& L = sim.scene().lattice;
+    int piece[6] = {g.ox, g.ox + g.nx - 1, g.oy, g.oy + g.ny - 1, g.oz, g.oz + g.nz - 1};
+    image_->SetExtent(piece);  // point (i, j, k) of the global grid is at origin + (i, j, k) dx
     image_->SetSpacing(dx, dx, dx);
-    image_->SetOrigin((g.ox + 0.5) * dx, (g.oy + 0.5) * dx, (g.oz + 0.5) * dx);
-    extent_[0] = g.ox, extent_[1] = g.ox + g.nx - 1;
-    extent_[2] = g.oy, extent_[3] = g.oy + g.ny - 1;
-    extent_[4] = g.oz, extent_[5] = g.oz + g.nz - 1;
+    image_->SetOrigin(0.5 * dx, 0.5 * dx, 0.5 * dx);
+    whole_[0] = 0, whole_[1] = L.nx - 1;
+    whole_[2] = 0, whole_[3] = L.ny - 1;
+    whole_[4] = 0, whole_[5] = L.nz - 1;
   }
   std::string name() const override { return "fluid"; }
   std::vector<FieldSpec> fields() const override {
@@ -41,7 +45,7 @@ class FluidChannel : public Channel {
             {"pressure", vtkDataObject::POINT},
             {"solid_fraction", vtkDataObject::POINT}};
   }
-  const int* whole_extent() const override { return extent_; }
+  const int* whole_extent() const override { return whole_; }
 
   vtkDataObject* prepare(const Simulation& sim, const std::vector<std::string>& wanted) override {
     auto want = [&](const char* f) { return std::find(wanted.begin(), wanted.end(), f) != wanted.end(); };
@@ -92,7 +96,7 @@ class FluidChannel : public Channel {
   }
 
   size_t n_ = 0;
-  int extent_[6];
+  int whole_[6];  // the global grid
   vtkNew<vtkImageData> image_;
   std::vector<double> solid_;
   vtkSmartPointer<vtkDoubleArray> velocity_, density_, pressure_, solid_fraction_;

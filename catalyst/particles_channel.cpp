@@ -7,6 +7,9 @@
 //   (grain-grain contacts); id [-]; mobilised [-] (1 when |displacement| >= the piping criterion's
 //   mobilised_fraction x the diameter, the grains the piping detector counts; else 0).
 // Without grains (a fluid-only scene, or a free wall alone) the channel is empty: no points.
+// Under mpirun each rank's piece holds the grains of grain_piece() (those it owns), in ascending global id, and
+// `id` is the global id; the host copies are the DEM's (gathered from every rank: collective, so every rank makes
+// the same ones).
 // The arrays wrap buffers owned here (SetArray, no VTK copy); vectors are interleaved (see fluid_channel.cpp).
 // Each field costs one host copy from the DEM (state, displacements, coordination, contact sums): only the
 // copies the asked-for fields need are made.
@@ -57,50 +60,55 @@ class ParticlesChannel : public Channel {
       if (!want(f) && pd->HasArray(f)) pd->RemoveArray(f);
 
     const DemSystem* dem = sim.grains();
-    const size_t n = dem ? dem->size() : 0;
+    const size_t total = dem ? dem->size() : 0;  // every rank's grains
+    // This rank's piece: point i is grain ids[i] (global id). Every copy below is indexed by global id.
+    const std::vector<int> ids = grain_piece(sim, total);
+    const size_t n = ids.size();
+    auto g = [&](size_t i) { return size_t(ids[i]); };
     // The state (positions) is needed for the mesh on every call; the other copies only for their fields.
-    const Spheres s = n ? dem->state() : Spheres{};
+    const Spheres s = total ? dem->state() : Spheres{};
     x_.resize(3 * n);
     for (size_t i = 0; i < n; ++i)
-      x_[3 * i] = s.position[i].x, x_[3 * i + 1] = s.position[i].y, x_[3 * i + 2] = s.position[i].z;
+      x_[3 * i] = s.position[g(i)].x, x_[3 * i + 1] = s.position[g(i)].y, x_[3 * i + 2] = s.position[g(i)].z;
     xyz_->SetArray(x_.data(), vtkIdType(x_.size()), 1);
     xyz_->Modified();
     poly_->GetPoints()->Modified();
     if (vtkIdType(n) != verts_n_) set_vertices(vtkIdType(n));
 
-    if (want("radius")) attach(pd, radius_, "radius", fill(r_, n, 1, [&](size_t i, double* o) { o[0] = s.radius[i]; }), 1);
+    if (want("radius")) attach(pd, radius_, "radius", fill(r_, n, 1, [&](size_t i, double* o) { o[0] = s.radius[g(i)]; }), 1);
     if (want("velocity"))
-      attach(pd, velocity_, "velocity", fill(v_, n, 3, [&](size_t i, double* o) { put(o, s.velocity[i]); }), 3);
+      attach(pd, velocity_, "velocity", fill(v_, n, 3, [&](size_t i, double* o) { put(o, s.velocity[g(i)]); }), 3);
     if (want("displacement") || want("mobilised")) {
-      const std::vector<Vec3> d = n ? dem->displacements() : std::vector<Vec3>{};
+      const std::vector<Vec3> d = total ? dem->displacements() : std::vector<Vec3>{};
       if (want("displacement"))
-        attach(pd, displacement_, "displacement", fill(d_, n, 3, [&](size_t i, double* o) { put(o, d[i]); }), 3);
+        attach(pd, displacement_, "displacement", fill(d_, n, 3, [&](size_t i, double* o) { put(o, d[g(i)]); }), 3);
       if (want("mobilised")) {
         const double f = sim.piping().criterion().mobilised_fraction;
         attach(pd, mobilised_, "mobilised",
-               fill(mob_, n, 1, [&](size_t i, double* o) { o[0] = norm(d[i]) >= f * 2.0 * s.radius[i] ? 1.0 : 0.0; }), 1);
+               fill(mob_, n, 1, [&](size_t i, double* o) { o[0] = norm(d[g(i)]) >= f * 2.0 * s.radius[g(i)] ? 1.0 : 0.0; }), 1);
       }
     }
     if (want("contact_force_sum")) {
-      const std::vector<double> c = n ? dem->contact_force_sums() : std::vector<double>{};
-      attach(pd, contact_force_sum_, "contact_force_sum", fill(c_, n, 1, [&](size_t i, double* o) { o[0] = c[i]; }), 1);
+      const std::vector<double> c = total ? dem->contact_force_sums() : std::vector<double>{};
+      attach(pd, contact_force_sum_, "contact_force_sum", fill(c_, n, 1, [&](size_t i, double* o) { o[0] = c[g(i)]; }), 1);
     }
     if (want("hydro_force")) {
       const CoupledSystem* cp = sim.coupling();
-      if (n && (!cp || cp->hydro_force().size() < n))
-        throw std::logic_error(fmt::format("catalyst particles: {} grains but {} hydrodynamic forces", n,
+      if (total && (!cp || cp->hydro_force().size() < total))
+        throw std::logic_error(fmt::format("catalyst particles: {} grains but {} hydrodynamic forces", total,
                                            cp ? cp->hydro_force().size() : 0));
       attach(pd, hydro_force_, "hydro_force",
-             fill(h_, n, 3, [&](size_t i, double* o) { put(o, cp->hydro_force()[i]); }), 3);
+             fill(h_, n, 3, [&](size_t i, double* o) { put(o, cp->hydro_force()[g(i)]); }), 3);
     }
     if (want("coordination")) {
-      const std::vector<int> z = n ? dem->coordination() : std::vector<int>{};
-      coordination_buf_.assign(z.begin(), z.end());
+      const std::vector<int> z = total ? dem->coordination() : std::vector<int>{};
+      coordination_buf_.resize(n);
+      for (size_t i = 0; i < n; ++i) coordination_buf_[i] = z[g(i)];
       attach_int(pd, coordination_, "coordination", coordination_buf_);
     }
     if (want("id")) {
       id_buf_.resize(n);
-      for (size_t i = 0; i < n; ++i) id_buf_[i] = int(i);
+      for (size_t i = 0; i < n; ++i) id_buf_[i] = ids[i];
       attach_int(pd, id_, "id", id_buf_);
     }
     poly_->Modified();
@@ -158,6 +166,17 @@ class ParticlesChannel : public Channel {
 };
 
 }  // namespace
+
+std::vector<int> grain_piece(const Simulation& sim, size_t n) {
+  std::vector<int> ids;
+  const DemSystem* dem = sim.grains();
+  if (!dem || n == 0) return ids;
+  if (const std::vector<int>* owned = dem->owned_grain_ids()) return *owned;  // distributed by slab
+  if (!sim.communicator().root()) return ids;  // replicated on every rank: rank 0 gives them
+  ids.resize(n);
+  for (size_t i = 0; i < n; ++i) ids[i] = int(i);
+  return ids;
+}
 
 std::unique_ptr<Channel> make_particles_channel(const Simulation& sim) {
   return std::make_unique<ParticlesChannel>(sim);
