@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
@@ -184,10 +185,6 @@ int cmd_run(const RunArgs& a, const Communicator& comm) {
   Precision precision = parse_precision(a.precision);
   require_backend(backend);
   if (a.checkpoint_every < 0) throw InputError("--checkpoint-every: must be 0 (never) or more");
-  if (!a.catalyst.empty() && comm.size() > 1)
-    throw CapabilityError(fmt::format("--catalyst: in-situ pipelines see one block; under mpirun ({} ranks) each rank "
-                                      "holds one x-slab and feeding Catalyst one piece per rank is not done yet",
-                                      comm.size()));
   if ((a.checkpoint_every > 0 || !a.restart.empty()) && !checkpoint_available())
     throw CapabilityError("--checkpoint-every/--restart: this caisson was built without HDF5 (install libhdf5-dev "
                           "and reconfigure)");
@@ -255,6 +252,9 @@ int cmd_run(const RunArgs& a, const Communicator& comm) {
         } catch (const catalyst::PipelineError& e) {
           insitu_error = e.what();
         }
+        // Under mpirun a pipeline may fail on some ranks only: every rank stops at the same step.
+        if (comm.size() > 1 && comm.any(!insitu_error.empty()) && insitu_error.empty())
+          insitu_error = "catalyst: a pipeline failed on another rank (its error is shown above)";
       });
     }
     auto finish_insitu = [&] {
@@ -264,7 +264,7 @@ int cmd_run(const RunArgs& a, const Communicator& comm) {
       } catch (const catalyst::PipelineError& e) {
         if (insitu_error.empty()) insitu_error = e.what();
       }
-      fmt::print(stderr, "{}", insitu->summary());
+      if (root) fmt::print(stderr, "{}", insitu->summary());  // rank 0's calls (every rank makes the same ones)
       insitu.reset();
     };
 #else
@@ -318,6 +318,8 @@ int cmd_run(const RunArgs& a, const Communicator& comm) {
     if (!insitu_error.empty()) {  // keep what the run wrote up to here (monitors, images), exit 2
       mon.close();
       steer.close();
+      comm.barrier();
+      if (!root) return 2;
       if (fs::exists(out)) fs::remove_all(out);
       fs::rename(tmp, out);
       fmt::print(stderr, "caisson: {}\ncaisson: the run stopped at step {}; its outputs so far are in {}\n",
@@ -357,13 +359,19 @@ int cmd_run(const RunArgs& a, const Communicator& comm) {
 }
 
 // --catalyst needs a build with the adaptor and, to render, an X display or xvfb-run (catalyst/README.md).
-void check_catalyst(const RunArgs& a, int argc, char** argv) {
+void check_catalyst(const RunArgs& a, int argc, char** argv, const Communicator& comm) {
   if (a.catalyst.empty()) return;
   if (a.catalyst_every < 0) throw InputError("--catalyst-every: must be 0 (output.every_steps) or more");
 #ifdef CAISSON_HAVE_CATALYST
+  // A rank of mpirun cannot start itself again under xvfb-run (MPI is initialised): the ranks need a display given.
+  const char* display = std::getenv("DISPLAY");
+  if (comm.size() > 1 && comm.any(!display || !*display))
+    throw InputError(fmt::format("--catalyst under mpirun ({} ranks): rendering needs an X display on every rank and "
+                                 "DISPLAY is not set; run the ranks under one virtual server: xvfb-run -a mpirun "
+                                 "-np {} caisson run ...", comm.size(), comm.size()));
   catalyst::ensure_display(argc, argv);  // may re-execute this program under xvfb-run
 #else
-  (void)argc, (void)argv;
+  (void)argc, (void)argv, (void)comm;
   throw CapabilityError("--catalyst: this caisson was built without the Catalyst adaptor "
                         "(ParaView was not found when it was configured)");
 #endif
@@ -536,7 +544,7 @@ int caisson_main(int argc, char** argv, const Communicator& comm) {
       int rc = app.exit(e);
       return rc == 0 ? 0 : 2;
     }
-    if (*run) return check_catalyst(ra, argc, argv), cmd_run(ra, comm);
+    if (*run) return check_catalyst(ra, argc, argv, comm), cmd_run(ra, comm);
     if (*replay) return cmd_replay(rdir, rbackend, rprecision);
     if (*info) {
       Scene s = load_scene(info_scene, info_sets);
