@@ -72,6 +72,17 @@ if(CAISSON_HAVE_GUI)
   add_subdirectory(gui)
 endif()
 
+# The launcher of the tests under mpirun (here and in catalyst/), when MPI is built.
+if(CAISSON_HAVE_MPI)
+  # Shared-memory messages by copy: the single-copy mechanism (CMA, process_vm_readv) is refused in many
+  # containers, where Open MPI 4 then fails the run instead of falling back.
+  set(CAISSON_MPIRUN ${CAISSON_MPIEXEC} --oversubscribe --mca btl_vader_single_copy_mechanism none)
+  execute_process(COMMAND id -u OUTPUT_VARIABLE _caisson_uid OUTPUT_STRIP_TRAILING_WHITESPACE)
+  if(_caisson_uid STREQUAL "0")
+    list(APPEND CAISSON_MPIRUN --allow-run-as-root)  # Open MPI refuses root without it (containers, CI)
+  endif()
+endif()
+
 # In-situ visualisation (ParaView Catalyst), when the adaptor is built.
 add_subdirectory(catalyst)
 
@@ -85,13 +96,6 @@ if(CAISSON_HAVE_MPI)
   add_executable(test_mpi test_mpi.cpp)
   target_link_libraries(test_mpi PRIVATE caisson_solver GTest::gtest)
   target_compile_definitions(test_mpi PRIVATE CAISSON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  # Shared-memory messages by copy: the single-copy mechanism (CMA, process_vm_readv) is refused in many
-  # containers, where Open MPI 4 then fails the run instead of falling back.
-  set(CAISSON_MPIRUN ${CAISSON_MPIEXEC} --oversubscribe --mca btl_vader_single_copy_mechanism none)
-  execute_process(COMMAND id -u OUTPUT_VARIABLE _caisson_uid OUTPUT_STRIP_TRAILING_WHITESPACE)
-  if(_caisson_uid STREQUAL "0")
-    list(APPEND CAISSON_MPIRUN --allow-run-as-root)  # Open MPI refuses root without it (containers, CI)
-  endif()
   foreach(np 1 2 4)
     add_test(NAME mpi_agreement_np${np} COMMAND ${CAISSON_MPIRUN} -np ${np} $<TARGET_FILE:test_mpi>)
     set_tests_properties(mpi_agreement_np${np} PROPERTIES LABELS validation PROCESSORS 2

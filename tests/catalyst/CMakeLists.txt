@@ -27,3 +27,13 @@ add_test(NAME catalyst_errors COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/errors_te
          $<TARGET_FILE:caisson> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/errors)
 set_tests_properties(catalyst_pipelines catalyst_grain_pipelines catalyst_grain_pipelines_offline catalyst_errors
                      PROPERTIES LABELS unit TIMEOUT 300 RESOURCE_LOCK xvfb)
+# Under mpirun (2 ranks, oversubscribed): one piece per rank, checked by the pipeline on every rank and against the
+# single run (fluid points, grains, contacts, the wall), and rank 0's composited image; a failing check and mpirun
+# without a display exit 2. Registered when MPI is built (CAISSON_MPIRUN: tests/CMakeLists.txt).
+if(CAISSON_HAVE_MPI)
+  string(REPLACE ";" " " _caisson_mpirun_line "${CAISSON_MPIRUN}")
+  add_test(NAME catalyst_mpi_pieces COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/mpi_pieces_test.sh
+           $<TARGET_FILE:caisson> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/mpi_pieces "${_caisson_mpirun_line}")
+  set_tests_properties(catalyst_mpi_pieces PROPERTIES LABELS "unit;validation" PROCESSORS 2 TIMEOUT 300
+                       RESOURCE_LOCK xvfb ENVIRONMENT "OMP_NUM_THREADS=1;OMP_WAIT_POLICY=PASSIVE")
+endif()
