@@ -7,8 +7,9 @@ Checked on every call (a failure on any rank raises on every rank, so that all o
     nx / ranks cells each, the first nx % ranks ranks one more; y and z whole), and the whole extent the producer
     reports is the global grid (CAISSON_TEST_GRID="nx ny nz");
   - the fluid points summed over the ranks equal the single run's (CAISSON_TEST_POINTS, when set);
-  - every grain of this rank's particles piece has its centre in the rank's slab, and the grains summed over
-    the ranks equal the DEM's count (CAISSON_TEST_GRAINS, when set); the ids over all ranks are distinct;
+  - every grain of this rank's particles piece has its centre in the rank's slab (with
+    CAISSON_MPI_REPLICATED_GRAINS=1, every grain on every rank: rank 0's piece has them all, the others none), and
+    the grains summed over the ranks equal the DEM's count (CAISSON_TEST_GRAINS, when set); each id in one piece;
   - the bucket wall's mesh is on rank 0 only.
 The same script runs in one process (no mpirun): one piece, the whole grid.
 """
@@ -105,7 +106,11 @@ def catalyst_execute(info):
     if p.GetNumberOfPoints():
         x = vtk_to_numpy(p.GetPoints().GetData())[:, 0]
         outside = int(((x < x_lo - 1e-12) | (x >= x_hi + 1e-12)).sum())
-    if outside:
+    if os.environ.get("CAISSON_MPI_REPLICATED_GRAINS") == "1" and ranks > 1:
+        # Every rank holds every grain (as with --backend cuda): rank 0's piece has them all, the others none.
+        if rank > 0 and p.GetNumberOfPoints():
+            problems.append("replicated grains: rank %d gives %d grains (rank 0 gives them)" % (rank, p.GetNumberOfPoints()))
+    elif outside:
         problems.append("%d of this rank's %d grains have their centre outside its slab [%g, %g) m"
                         % (outside, p.GetNumberOfPoints(), x_lo, x_hi))
     b = bucket.GetClientSideObject().GetOutputDataObject(0)

@@ -95,6 +95,22 @@ print("image at step 20: %.1f%% of the pixels are the slice (single run %.1f%%);
 sys.exit(0 if changed < 0.05 and content(b) > 0.2 and content(b) > 0.9 * content(a) else 1)
 PY
 
+# 3b. Every grain on every rank (the scheme of --backend cuda, here on the CPU): rank 0 gives them all, with their
+#     contacts; the fluid pieces as before.
+run_logged "$WORK/mpi_repl.log" xvfb env CAISSON_TEST_POINTS=$POINTS CAISSON_TEST_GRAINS=$GRAINS \
+  CAISSON_MPI_REPLICATED_GRAINS=1 $MPIRUN -np 2 "$CAISSON" run "$SCENE" --steps 10 --out "$WORK/mpi_repl" --force \
+  --catalyst "$PIPE" --catalyst-every 10
+[ $rc -eq 0 ] || { grep -v WARN "$WORK/mpi_repl.log" | tail -30; fail "replicated grains: mpirun -np 2 exited $rc"; }
+/usr/bin/python3 - "$WORK/single/pieces/rank0.jsonl" "$WORK/mpi_repl/pieces" <<'PY' || fail "replicated grains: the pieces are wrong"
+import json, sys
+single = {r["step"]: r for r in map(json.loads, open(sys.argv[1]))}
+rows = [json.loads(open("%s/rank%d.jsonl" % (sys.argv[2], k)).readlines()[0]) for k in (0, 1)]
+s = single[rows[0]["step"]]
+g, c = [r["grains"] for r in rows], [r["contacts"] for r in rows]
+print("replicated grains, step %d: grains %s, contacts %s (single %d, %d)" % (rows[0]["step"], g, c, s["grains"], s["contacts"]))
+sys.exit(0 if g == [s["grains"], 0] and c == [s["contacts"], 0] and not any(r["problems"] for r in rows) else 1)
+PY
+
 # 4. The check can fail: told the DEM has 344 grains, the pipeline raises on both ranks and the run exits 2.
 run_logged "$WORK/mpi_wrong.log" xvfb env CAISSON_TEST_POINTS=$POINTS CAISSON_TEST_GRAINS=344 \
   $MPIRUN -np 2 "$CAISSON" run "$SCENE" --steps 10 --out "$WORK/mpi_wrong" --force --catalyst "$PIPE" --catalyst-every 10
