@@ -6,7 +6,8 @@
 # stops the run (exit 2) when not. Here: the same figures again from what each rank wrote, the contacts and the wall
 # against the single run, rank 0's composited image (not blank, Viridis over the slice) against the single run's;
 # then a pipeline whose check must fail (a wrong grain count: exit 2 on both ranks), and mpirun without a display
-# (exit 2, one line from caisson; Open MPI adds its MPI_Abort notice).
+# (exit 2, one line from caisson; Open MPI adds its MPI_Abort notice). Also on 2 ranks with every grain on every
+# rank (CAISSON_MPI_REPLICATED_GRAINS=1, the scheme of --backend cuda): rank 0 gives them all.
 set -u
 CAISSON=$1 SRC=$2 WORK=$3 MPIRUN=$4
 CHECK="/usr/bin/python3 $SRC/tests/catalyst/check_png.py"
