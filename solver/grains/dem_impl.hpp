@@ -41,7 +41,7 @@ class DemSystemT final : public DemSystem {
       rmax = std::max(rmax, r);
     }
     rmax_ = rmax;
-    if constexpr (Exec::backend == Backend::Cuda) contact_lanes_ = contact_lanes_from_env();
+    if constexpr (Exec::backend == Backend::Cuda) contact_lanes_ = contact_lanes_from_env(n_);
     build_grid(std::max(c.cell_size, 2 * rmax));
     radius_.upload(s.radius);
     mass_.upload(m);
@@ -417,13 +417,14 @@ class DemSystemT final : public DemSystem {
     }
     launch(n_, k, 64);
   }
-  // CAISSON_DEM_WARP: unset or 0: one thread per particle (the functor: the kernel every GPU test and figure so far
-  // ran); 1 or 32: a warp per particle; 16 or 8: that many lanes. The group kernel (contact_groups.cuh) is opt-in
-  // until it has run on a GPU: it compiles for sm_90 and keeps the functor's order by construction, but no device
-  // was available to test or time it in the session that wrote it.
-  static int contact_lanes_from_env() {
+  // CAISSON_DEM_WARP: 0: one thread per particle (the functor); 1 or 32: a warp per particle; 16 or 8: that many
+  // lanes (contact_groups.cuh). Unset: 16 lanes below 2e5 particles, the functor from there on, as measured on an H100
+  // (session 7, `caisson bench dem`, counting sort: 16 lanes 52.4 us a step at 1e4 against the functor's 153.5 us,
+  // 343 against 359 us at 1e5; the functor 2905 us at 1e6 against 3262 us with 16 lanes). Both give the same contacts,
+  // history slots and sums (test_grains_gpu with each).
+  static int contact_lanes_from_env(int n) {
     const char* e = std::getenv("CAISSON_DEM_WARP");
-    if (!e || !*e) return 0;
+    if (!e || !*e) return n < 200000 ? 16 : 0;
     const std::string v(e);
     if (v == "0") return 0;
     if (v == "1" || v == "32") return 32;
@@ -506,11 +507,12 @@ class DemSystemT final : public DemSystem {
   double rmax_ = 0;   // largest radius
   int wrapped_ = 0;   // 1 once a step has wrapped the positions into the periodic range
   int contact_lanes_ = 0;  // CUDA: lanes per particle of the contact kernel (0: one thread per particle)
-  // CUDA: the sort by cell as a counting sort (CAISSON_DEM_SORT=count; kernels.hpp) instead of CUB's radix sort and
-  // CellStart (the default, radix, until the counting sort has been timed on a GPU); cell_count_: its counts.
+  // CUDA: the sort by cell as a counting sort (kernels.hpp; the default: at 1e4 particles 153.5 us a step against
+  // 177.3 with CUB's radix sort and CellStart, H100, session 7) or CUB's (CAISSON_DEM_SORT=radix); cell_count_: its
+  // counts.
   bool count_sort_ = [] {
     const char* e = std::getenv("CAISSON_DEM_SORT");
-    return e && std::string(e) == "count";
+    return !(e && std::string(e) == "radix");
   }();
   Buffer<int, Exec> cell_count_;
 };

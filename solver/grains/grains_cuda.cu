@@ -1,7 +1,7 @@
-// CUDA instantiation of the same DEM kernels; the cell sort is CUB's stable radix sort (pairs).
-// The only translation unit of the grains that includes CUB. The contact kernel: contact_groups.cuh (a group of
-// lanes per particle, opt-in with CAISSON_DEM_WARP=32|16|8 until it has run on a GPU), or by default the functor,
-// one thread per particle.
+// CUDA instantiation of the same DEM kernels; the cell sort is a counting sort (kernels.hpp, CUB's scan) or CUB's
+// stable radix sort (pairs, CAISSON_DEM_SORT=radix). The only translation unit of the grains that includes CUB. The
+// contact kernel: contact_groups.cuh (a group of lanes per particle: 16 by default below 2e5 particles) or the
+// functor, one thread per particle (dem_impl.hpp: contact_lanes_from_env).
 #include <cub/device/device_radix_sort.cuh>
 #include <cub/device/device_scan.cuh>
 #include "backend/exec_cuda.cuh"

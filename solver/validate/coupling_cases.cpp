@@ -490,7 +490,11 @@ ValidationResult validate_shear_wall(const ValidateOptions& o) {
     fluid->synchronize();
     wall += t.seconds();
     steps += double(fluid->time_step());
-    const double ed = std::abs(cd - Cd[k]) / Cd[k], el = std::abs(cl - Cl[k]) / Cl[k];
+    // A run that blew up (NaN or Inf in the force: tau too close to 1/2 for the resolution, e.g. L = 0.505, Re_s = 25
+    // at D = 10) fails the case: an infinite error, never a NaN that the comparisons below would pass over.
+    const bool finite = std::isfinite(cd) && std::isfinite(cl);
+    const double ed = finite ? std::abs(cd - Cd[k]) / Cd[k] : HUGE_VAL, el = finite ? std::abs(cl - Cl[k]) / Cl[k] : HUGE_VAL;
+    if (!finite) r.notes["diverged_" + fmt::format("L{:g}_Re{:g}", L, Re)] = "the force is not finite: the run blew up";
     const std::string tag = fmt::format("L{:g}_Re{:g}", L, Re);
     r.metrics["drag_" + tag] = cd;
     r.metrics["lift_" + tag] = cl;
