@@ -181,25 +181,8 @@ struct DistributedDem::Impl {
     return -1;
   }
 
-  void build_grid(double cell) {  // DemSystemT::build_grid
-    for (int a = 0; a < 3; ++a) {
-      const double L = cfg.hi[a] - cfg.lo[a];
-      grid.lo[a] = cfg.lo[a];
-      if (cfg.periodic[a]) {
-        grid.n[a] = int(std::floor(L / cell));
-        if (grid.n[a] < 3)
-          throw InputError(fmt::format("dem: periodic axis {} is {:.4g} long, less than 3 cells of {:.4g} (the "
-                                       "largest diameter)", "xyz"[a], L, cell));
-        grid.inv_cell[a] = grid.n[a] / L;
-        grid.periodic[a] = 1;
-        grid.period[a] = L;
-      } else {
-        grid.n[a] = std::max(1, int(std::ceil(L / cell)));
-        grid.inv_cell[a] = 1.0 / cell;
-      }
-    }
-    if (double(grid.n[0]) * grid.n[1] * grid.n[2] > 2e8)
-      throw InputError(fmt::format("dem: the cell grid {} x {} x {} is too large", grid.n[0], grid.n[1], grid.n[2]));
+  void build_grid(double cell) {
+    grid = dem_cell_grid(cfg, cell);
     cell_start.assign(size_t(grid.cells()) + 1, 0);
   }
 

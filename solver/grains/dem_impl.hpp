@@ -335,26 +335,7 @@ class DemSystemT final : public DemSystem {
     return Exec::template reduce<R>(n, f);
   }
 
-  void build_grid(double cell) {
-    for (int a = 0; a < 3; ++a) {
-      const double L = cfg_.hi[a] - cfg_.lo[a];
-      grid_.lo[a] = cfg_.lo[a];
-      if (cfg_.periodic[a]) {
-        grid_.n[a] = int(std::floor(L / cell));
-        if (grid_.n[a] < 3)
-          throw InputError(fmt::format("dem: periodic axis {} is {:.4g} long, less than 3 cells of {:.4g} (the "
-                                       "largest diameter)", "xyz"[a], L, cell));
-        grid_.inv_cell[a] = grid_.n[a] / L;
-        grid_.periodic[a] = 1;
-        grid_.period[a] = L;
-      } else {
-        grid_.n[a] = std::max(1, int(std::ceil(L / cell)));
-        grid_.inv_cell[a] = 1.0 / cell;
-      }
-    }
-    if (double(grid_.n[0]) * grid_.n[1] * grid_.n[2] > 2e8)
-      throw InputError(fmt::format("dem: the cell grid {} x {} x {} is too large", grid_.n[0], grid_.n[1], grid_.n[2]));
-  }
+  void build_grid(double cell) { grid_ = dem_cell_grid(cfg_, cell); }
 
   ParticleArrays arrays() {
     return ParticleArrays{x_.data(), v_.data(), w_.data(), f_.data(), t_.data(), disp_.data(), radius_.data(),

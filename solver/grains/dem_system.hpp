@@ -43,6 +43,12 @@ struct DemConfig {
   double cell_size = 0;      // 0: the largest diameter
 };
 
+struct GridGeom;  // grains/dem_types.hpp
+// The contact search's uniform cell grid over the DEM's domain, cells of at least `cell` (the largest diameter):
+// every backend and the distributed DEM build the same one. Throws InputError for a periodic axis shorter than three
+// cells or a grid of more than 2e8 cells.
+GridGeom dem_cell_grid(const DemConfig& cfg, double cell);
+
 // Everything a DemSystem carries from one advance() to the next, for checkpoints: importing it into a DemSystem
 // built from the same configuration and spheres continues bit for bit (same backend and build). Per particle
 // (index = id): the velocity Verlet state (positions, velocities, angular velocities, and the force and torque of
