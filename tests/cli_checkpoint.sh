@@ -31,6 +31,15 @@ cat "$tmp/first/checkpoints/checkpoints.log"
   --checkpoint-every 25 --out "$tmp/second"
 cmp "$tmp/straight/monitors.csv" "$tmp/second/monitors.csv" || fail "monitors.csv differs after the restart"
 cmp "$tmp/straight/steering.csv" "$tmp/second/steering.csv" || fail "steering.csv differs after the restart"
+# Half storage: the stochastic rounding's bits come from (cell, population, step) and the checkpoint keeps the binary16
+# values exactly (as floats), so a restarted half run continues bit for bit too (and differs from the double run).
+"$caisson" run "$demo" --precision half --steps 57 --set output.every_steps=10 --out "$tmp/hstraight" > /dev/null
+"$caisson" run "$demo" --precision half --steps 40 --set output.every_steps=10 --checkpoint-every 10 --out "$tmp/hfirst" \
+  > /dev/null
+"$caisson" run "$demo" --precision half --steps 57 --set output.every_steps=10 \
+  --restart "$tmp/hfirst/checkpoints/step_30.h5" --out "$tmp/hsecond" > /dev/null
+cmp "$tmp/hstraight/monitors.csv" "$tmp/hsecond/monitors.csv" || fail "half: monitors.csv differs after the restart"
+! cmp -s "$tmp/hstraight/monitors.csv" "$tmp/straight/monitors.csv" || fail "half: the same monitors as double"
 test -s "$tmp/second/checkpoints/step_50.h5"
 set +e
 "$caisson" run "$pois" --steps 10 --checkpoint-every 10 --out "$tmp/pois"
