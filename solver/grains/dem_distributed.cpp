@@ -636,28 +636,8 @@ struct DistributedDem::Impl {
   }
   // DemSystemT::import_state's checks, for a state of n entries with global ids ids.
   void check_state(const DemState& s, const std::vector<int>& ids) const {
-    const size_t n = ids.size(), nh = n * kHistorySlots, nb = n * kMaxBoxes;
-    auto need = [&](size_t got, size_t want, const char* what) {
-      if (got != want)
-        throw InputError(fmt::format("dem state: {} values of {}, this part of {} particles needs {}", got, what, n,
-                                     want));
-    };
-    need(s.radius.size(), n, "radius");
-    need(s.position.size(), n, "position");
-    need(s.velocity.size(), n, "velocity");
-    need(s.angular_velocity.size(), n, "angular velocity");
-    need(s.force.size(), n, "force");
-    need(s.torque.size(), n, "torque");
-    need(s.displacement.size(), n, "displacement");
-    need(s.external_force.size(), n, "external force");
-    need(s.hydro_force.size(), n, "hydrodynamic force");
-    need(s.hydro_torque.size(), n, "hydrodynamic torque");
-    need(s.coordination.size(), n, "coordination");
-    need(s.contact_force_sum.size(), n, "contact-force sum");
-    need(s.max_overlap.size(), n, "largest overlap");
-    need(s.box_force.size(), nb, "box force");
-    need(s.history_partner.size(), nh, "contact history partner");
-    need(s.history_spring.size(), nh, "contact history spring");
+    const size_t n = ids.size();
+    check_dem_state_sizes(s, n, kMaxBoxes, kHistorySlots, "this part");
     for (size_t i = 0; i < n; ++i) {
       if (ids[i] < 0 || ids[i] >= N) throw InputError(fmt::format("dem state: grain id {} (the bed has {})", ids[i], N));
       if (g_radius[size_t(ids[i])] != s.radius[i])

@@ -229,31 +229,11 @@ class DemSystemT final : public DemSystem {
   }
 
   void import_state(const DemState& s) override {
-    const size_t n = size_t(n_), nh = n * kHistorySlots, nb = n * kMaxBoxes;
-    auto need = [&](size_t got, size_t want, const char* what) {
-      if (got != want)
-        throw InputError(fmt::format("dem state: {} values of {}, this system of {} particles needs {}", got, what,
-                                     n_, want));
-    };
+    const size_t n = size_t(n_);
     for (size_t k = 0; k < s.id.size(); ++k)
       if (s.id[k] != int(k))
         throw InputError("dem state: a part of a distributed run's grains (one rank's), not a whole system");
-    need(s.radius.size(), n, "radius");
-    need(s.position.size(), n, "position");
-    need(s.velocity.size(), n, "velocity");
-    need(s.angular_velocity.size(), n, "angular velocity");
-    need(s.force.size(), n, "force");
-    need(s.torque.size(), n, "torque");
-    need(s.displacement.size(), n, "displacement");
-    need(s.external_force.size(), n, "external force");
-    need(s.hydro_force.size(), n, "hydrodynamic force");
-    need(s.hydro_torque.size(), n, "hydrodynamic torque");
-    need(s.coordination.size(), n, "coordination");
-    need(s.contact_force_sum.size(), n, "contact-force sum");
-    need(s.max_overlap.size(), n, "largest overlap");
-    need(s.box_force.size(), nb, "box force");
-    need(s.history_partner.size(), nh, "contact history partner");
-    need(s.history_spring.size(), nh, "contact history spring");
+    check_dem_state_sizes(s, n, kMaxBoxes, kHistorySlots, "this system");
     const std::vector<double> r = radius_.download();
     for (size_t i = 0; i < n; ++i)
       if (r[i] != s.radius[i])

@@ -8,6 +8,31 @@
 
 namespace caisson {
 
+void check_dem_state_sizes(const DemState& s, size_t n, size_t boxes_per_particle, size_t history_per_particle,
+                           const char* whose) {
+  const size_t nh = n * history_per_particle, nb = n * boxes_per_particle;
+  auto need = [&](size_t got, size_t want, const char* what) {
+    if (got != want)
+      throw InputError(fmt::format("dem state: {} values of {}, {} of {} particles needs {}", got, what, whose, n, want));
+  };
+  need(s.radius.size(), n, "radius");
+  need(s.position.size(), n, "position");
+  need(s.velocity.size(), n, "velocity");
+  need(s.angular_velocity.size(), n, "angular velocity");
+  need(s.force.size(), n, "force");
+  need(s.torque.size(), n, "torque");
+  need(s.displacement.size(), n, "displacement");
+  need(s.external_force.size(), n, "external force");
+  need(s.hydro_force.size(), n, "hydrodynamic force");
+  need(s.hydro_torque.size(), n, "hydrodynamic torque");
+  need(s.coordination.size(), n, "coordination");
+  need(s.contact_force_sum.size(), n, "contact-force sum");
+  need(s.max_overlap.size(), n, "largest overlap");
+  need(s.box_force.size(), nb, "box force");
+  need(s.history_partner.size(), nh, "contact history partner");
+  need(s.history_spring.size(), nh, "contact history spring");
+}
+
 GridGeom dem_cell_grid(const DemConfig& cfg, double cell) {
   GridGeom grid;
   for (int a = 0; a < 3; ++a) {

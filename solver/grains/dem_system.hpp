@@ -77,6 +77,10 @@ struct DemState {
   // system, entry k is grain k.
   std::vector<int> id;
 };
+// A state's arrays against n particles (history_per_particle slots, boxes_per_particle box forces each): InputError
+// naming the array and `whose` ("this system", "this part") when one is of another size.
+void check_dem_state_sizes(const DemState& s, size_t n, size_t boxes_per_particle, size_t history_per_particle,
+                           const char* whose);
 
 // Adds the domain faces of the non-periodic axes as planes (optionally without the top face z+).
 void add_domain_planes(DemConfig& c, bool top = true);
