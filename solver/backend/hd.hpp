@@ -16,7 +16,14 @@
 
 namespace caisson {
 using index_t = std::int64_t;
-}
+
+// p[i] = 0 over an array (any backend's for_each).
+template <class T>
+struct ZeroFill {
+  T* p;
+  CAISSON_HD void operator()(index_t i) const { p[i] = T(0); }
+};
+}  // namespace caisson
 
 // Atomics for the few scatter kernels (particle-to-cell mapping, force sums of the coupling).
 namespace caisson {

@@ -2,7 +2,7 @@
 // Partially saturated cells (Noble & Torczynski 1998), the coupling of MODEL.md, written once for both backends.
 //
 // Each step:
-//   ClearCellSolids  count = 0 in every cell
+//   ZeroFill         count = 0 in every cell (and the tiles' marks)
 //   MapSpheres       one thread per (sphere, cell of its bounding cube): covered fraction eps of fluid cells,
 //                    appended to the cell's slots (kCellSolidSlots of them; more is counted as overflow)
 //   MapBoxes         the same for the rigid boxes (the bucket wall), one thread per cell of the box's cover
@@ -95,19 +95,6 @@ CAISSON_HD CAISSON_FORCEINLINE void mark_tile(std::uint8_t* t) {
 #endif
 }
 
-struct ZeroDoubles {
-  double* p;
-  CAISSON_HD void operator()(index_t i) const { p[i] = 0; }
-};
-
-struct ClearCellSolids {
-  int* count;
-  CAISSON_HD void operator()(index_t i) const { count[i] = 0; }
-};
-struct ClearBytes {
-  std::uint8_t* p;
-  CAISSON_HD void operator()(index_t i) const { p[i] = 0; }
-};
 
 // OWNED: the caller's thread is the only one that writes cell i (the CPU's mapping by layers): no atomic.
 template <bool OWNED = false>

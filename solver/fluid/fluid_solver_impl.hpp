@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 #include "backend/buffer.hpp"
 #include "core/error.hpp"
 #include "fluid/fluid_solver.hpp"
@@ -61,7 +62,7 @@ class FluidSolverT final : public FluidSolver {
     params_.step = std::uint32_t(t_);
     if (coupled()) {
       size_force_slices();
-      Exec::for_each(solid_force_.size(), ZeroDoubles{solid_force_.data()});
+      Exec::for_each(solid_force_.size(), ZeroFill<double>{solid_force_.data()});
       if (setup_.les) launch_psm<true>(odd);
       else launch_psm<false>(odd);
       if constexpr (Exec::backend == Backend::Cpu) {  // the threads' slices, added in thread order
@@ -322,7 +323,8 @@ class FluidSolverT final : public FluidSolver {
   }
   CellSolids cells() const {
     return CellSolids{const_cast<int*>(cell_count_.data()), const_cast<int*>(cell_id_.data()),
-                      const_cast<float*>(cell_eps_.data()), n_, const_cast<std::uint8_t*>(tile_.data())};
+                      const_cast<float*>(cell_eps_.data()), n_,
+                      psm_split_ ? const_cast<std::uint8_t*>(tile_.data()) : nullptr};  // marked only for the split
   }
   // Radii (lattice units) of the spheres of the next mappings: checked, their linear-approximation offsets and the
   // largest (the mapping cube) kept.
@@ -364,10 +366,10 @@ class FluidSolverT final : public FluidSolver {
     solids_.offset = soff_.data();
     for (index_t b = 0; b < nb; ++b) solids_.box[b] = boxes[b];
     size_force_slices();
-    Exec::for_each(solid_force_.size(), ZeroDoubles{solid_force_.data()});
+    Exec::for_each(solid_force_.size(), ZeroFill<double>{solid_force_.data()});
     const CellSolids cs = cells();
-    Exec::for_each(n_, ClearCellSolids{cs.count});
-    Exec::for_each(tile_.size(), ClearBytes{cs.tile});
+    Exec::for_each(n_, ZeroFill<int>{cs.count});
+    if (cs.tile) Exec::for_each(tile_.size(), ZeroFill<std::uint8_t>{cs.tile});
     const bool some = d.split();  // a block of a split grid: only the spheres that reach it (map_only_)
     const index_t mapped = some ? map_only_count_ : ns;
     const int* only = some ? map_only_.data() : nullptr;
@@ -427,15 +429,16 @@ class FluidSolverT final : public FluidSolver {
       only = tile_.data();
     }
     const int w = int(setup_.psm_weighting), op = int(setup_.solid_operator);
+    auto run = [&](auto op_c) {  // op_c: the operator as a compile-time constant, or -1 (chosen at run time)
+      Exec::for_each(n_, StreamCollidePsm<L, T, LES, FORCE, decltype(op_c)::value>{base, cells(), solids_, w, op, only});
+    };
     if constexpr (Exec::backend == Backend::Cuda) {
-      if (op == int(SolidOperator::Superposition))
-        Exec::for_each(n_, StreamCollidePsm<L, T, LES, FORCE, int(SolidOperator::Superposition)>{base, cells(), solids_, w, op, only});
-      else if (op == int(SolidOperator::NobleTorczynski))
-        Exec::for_each(n_, StreamCollidePsm<L, T, LES, FORCE, int(SolidOperator::NobleTorczynski)>{base, cells(), solids_, w, op, only});
-      else
-        Exec::for_each(n_, StreamCollidePsm<L, T, LES, FORCE, int(SolidOperator::BounceBack)>{base, cells(), solids_, w, op, only});
+      using S = SolidOperator;
+      if (op == int(S::Superposition)) run(std::integral_constant<int, int(S::Superposition)>{});
+      else if (op == int(S::NobleTorczynski)) run(std::integral_constant<int, int(S::NobleTorczynski)>{});
+      else run(std::integral_constant<int, int(S::BounceBack)>{});
     } else {
-      Exec::for_each(n_, StreamCollidePsm<L, T, LES, FORCE>{base, cells(), solids_, w, op, only});
+      run(std::integral_constant<int, -1>{});
     }
   }
   template <bool LES>

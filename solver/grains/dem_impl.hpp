@@ -351,7 +351,7 @@ class DemSystemT final : public DemSystem {
       if (count_sort_) {
         if (cell_count_.size() != grid_.cells() + 1) {
           cell_count_.resize(grid_.cells() + 1);
-          launch(cell_count_.size(), ZeroInts{cell_count_.data()});
+          launch(cell_count_.size(), ZeroFill<int>{cell_count_.data()});
         }
         CellSort<Exec>::count_sort(keys_.data(), cell_count_.data(), skeys_.data(), sids_.data(), cell_start_.data(),
                                    n_, int(grid_.cells()), kCudaBlock);

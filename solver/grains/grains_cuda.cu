@@ -13,33 +13,23 @@ template <class Exec>
 struct CellSort;
 template <>
 struct CellSort<CudaExec> {
+  // CUB's temporary storage is the backend's device scratch (grown on demand and kept; nothing else uses it while
+  // a sort runs: the reductions that share it finish before they return).
   static void sort(const int* keys, const int* ids, int* keys_out, int* ids_out, int n, int bits) {
-    static void* temp = nullptr;  // grown on demand, kept for the life of the process
-    static size_t temp_bytes = 0;
     size_t need = 0;
     CAISSON_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, need, keys, keys_out, ids, ids_out, n, 0, bits));
-    if (need > temp_bytes) {
-      if (temp) cudaFree(temp);
-      CAISSON_CUDA_CHECK(cudaMalloc(&temp, need));
-      temp_bytes = need;
-    }
-    CAISSON_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(temp, temp_bytes, keys, keys_out, ids, ids_out, n, 0, bits));
+    void* temp = CudaExec::scratch(need > 0 ? need : 1);  // never null: a null CUB takes for a size query
+    CAISSON_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(temp, need, keys, keys_out, ids, ids_out, n, 0, bits));
   }
   // The counting sort (kernels.hpp: CountCells, ScatterByCell, SortCellIds): count holds cells + 1 zeros on entry
   // and on return; cell_start gets cells + 1 entries, keys_out the sorted keys, ids_out the ids sorted stably.
   static void count_sort(const int* keys, int* count, int* keys_out, int* ids_out, int* cell_start, int n, int cells,
                          int block) {
-    static void* temp = nullptr;
-    static size_t temp_bytes = 0;
     size_t need = 0;
     CAISSON_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(nullptr, need, count, cell_start, cells + 1));
-    if (need > temp_bytes) {
-      if (temp) cudaFree(temp);
-      CAISSON_CUDA_CHECK(cudaMalloc(&temp, need));
-      temp_bytes = need;
-    }
+    void* temp = CudaExec::scratch(need > 0 ? need : 1);  // never null: a null CUB takes for a size query
     CudaExec::for_each(n, CountCells{keys, count}, block);
-    CAISSON_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(temp, temp_bytes, count, cell_start, cells + 1));
+    CAISSON_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(temp, need, count, cell_start, cells + 1));
     CudaExec::for_each(n, ScatterByCell{keys, cell_start, count, ids_out}, block);
     CudaExec::for_each(cells, SortCellIds{cell_start, ids_out, keys_out}, block);
   }

@@ -86,10 +86,6 @@ struct CellKeys {  // keys without moving (initial force evaluation)
 // The sort by cell as a counting sort with atomics (the GPU's CAISSON_DEM_SORT=count): the particles of each cell
 // counted, the counts' exclusive sum is cell_start, the ids scattered into their cells in any order (taking the
 // counts back to zero for the next sort), then each cell's ids put in ascending order: the stable sort's result.
-struct ZeroInts {
-  int* p;
-  CAISSON_HD void operator()(index_t i) const { p[i] = 0; }
-};
 struct CountCells {
   const int* key;
   int* count;
