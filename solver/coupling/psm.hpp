@@ -261,6 +261,13 @@ struct MappingStatsOf {
   }
 };
 
+// a[k] of a cell's four slots by selects: a run-time index into a per-thread array would put the array in local
+// memory on the GPU (loops over the slots that are not unrolled, to keep one copy of their code, read through this).
+template <class V>
+CAISSON_HD CAISSON_FORCEINLINE V slot_of(const V* a, int k) {
+  return k == 0 ? a[0] : (k == 1 ? a[1] : (k == 2 ? a[2] : a[3]));
+}
+
 template <class R>
 CAISSON_HD CAISSON_FORCEINLINE void sort_slot_pair(int* id, R* e, int a, int b) {
   if (id[b] < id[a]) {
@@ -283,6 +290,16 @@ struct StreamCollideFreeTiles : StreamCollide<L, T, LES, FORCE> {
 // The fluid step with the coupling: StreamCollide where no solid covers the cell.
 // OP: the solid operator fixed at compile time (a SolidOperator's value; the kernel then holds that operator's code
 // only, a third of the instructions: the GPU's instruction cache), or -1 for the run-time choice `op` (the CPU).
+//
+// The solids' terms in moment form. Each solid k of a cell (weight B_k, velocity v_k at the cell centre) adds to
+// population q a term that is linear in B_k and, through the equilibrium at v_k, quadratic in v_k. Summed over the
+// solids they need only B = sum B_k, V = sum B_k v_k and M = sum B_k v_k v_k^T (with tr M = sum B_k |v_k|^2):
+//   sum_k B_k feq_q(rho, v_k) = w_q (B drho + rho (4.5 c_q.M.c_q - 1.5 tr M)) + 3 w_q rho c_q.V   (shifted storage)
+// so a pair of directions costs the same whatever the number of solids (before: every term once per slot). And the
+// momentum solid k takes from the cell, -sum_q B_k (C_q - C_qbar) c_q over the pairs, is -B_k (G + a rho v_k): G a sum
+// over the pairs of the cell's populations and equilibrium alone (the same for every solid), the v_k part summed in
+// closed form with sum_pairs w_q c_q c_q^T = I/6 (a = 1 for the superposition and Noble-Torczynski operators, 2 for
+// bounce-back). The same terms as one slot at a time, regrouped: the numbers agree to round-off.
 template <class L, class T, bool LES, bool FORCE, int OP = -1>
 struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   using Base = StreamCollide<L, T, LES, FORCE>;
@@ -293,27 +310,37 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   int weighting;  // PsmWeighting
   int op_;        // SolidOperator, when OP is -1
   const std::uint8_t* only_tiles = nullptr;  // when set: the cells of the marked tiles only (the others are left)
+  int warp_sums = 0;  // GPU: sum the forces over a warp's cells of one solid before the atomics (add_forces)
   CAISSON_HD int op() const { return OP >= 0 ? OP : op_; }
 
-  // The collision of a covered cell, pair of directions by pair: each pair's populations are collided, relaxed by the
-  // fluid share and given every solid's term at once, so that no second copy of the populations is kept (the copy
-  // doubled the registers of the D3Q27 kernel, 174 instead of about 100, and the GPU ran a quarter of the threads).
-  // The arithmetic is the slot-by-slot form's, operation for operation (the same numbers on the CPU).
+  // What the force sums need of a covered cell after its collision.
+  struct Covered {
+    int id[kCellSolidSlots];  // the solids, ascending (INT_MAX in unused slots)
+    R B[kCellSolidSlots];     // their weights
+    R gx, gy, gz, rho;        // G and the density (above)
+  };
+
   CAISSON_HD void operator()(index_t i) const {
+    if (only_tiles && !only_tiles[i >> kTileShift]) return;
+    const int nc = c.count[i];  // zero outside fluid cells (the mapping skips them)
+    Covered cv;
+    if (nc == 0) Base::operator()(i);
+    else collide(i, nc, cv);
+    add_forces(i, nc, cv);
+  }
+
+  // The collision of a covered cell, pair of directions by pair: each pair's populations are collided, relaxed by the
+  // fluid share and given the solids' terms at once, so that no second copy of the populations is kept (the copy
+  // doubled the registers of the D3Q27 kernel, 174 instead of about 100, and the GPU ran a quarter of the threads).
+  CAISSON_HD CAISSON_FORCEINLINE void collide(index_t i, int nc, Covered& cv) const {
     static_assert(kCellSolidSlots == 4, "the sorting network below is for four slots");
     constexpr int Q = L::Q;
-    if (only_tiles && !only_tiles[i >> kTileShift]) return;
     const int op = this->op();
-    const int nc = c.count[i];  // zero outside fluid cells (the mapping skips them)
-    if (nc == 0) {
-      Base::operator()(i);
-      return;
-    }
     const std::uint8_t fl = flags[i];
     R fq[Q];
     load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
-    int id[kCellSolidSlots];
-    R B[kCellSolidSlots];
+    int* id = cv.id;
+    R* B = cv.B;
 CAISSON_UNROLL
     for (int k = 0; k < kCellSolidSlots; ++k) {
       id[k] = k < nc ? c.id[k * c.n + i] : INT_MAX;
@@ -338,32 +365,23 @@ CAISSON_UNROLL
     const TrtState<R> st = trt_state<L, R, LES, FORCE>(fq, p, fluid);
     const R rho = st.rho, ux = st.ux, uy = st.uy, uz = st.uz, drho = st.drho, usq = st.usq;
 
-    int x, y, z;
-    g.coords(i, x, y, z);
-    const double xc = x + g.ox + 0.5, yc = y + g.oy + 0.5, zc = z + g.oz + 0.5;  // global, as the solids
-    // Velocity of each solid at the cell centre, U + Omega x r (r by minimum image along periodic axes).
-    R vx[kCellSolidSlots], vy[kCellSolidSlots], vz[kCellSolidSlots], vsq[kCellSolidSlots];
-    R Fx[kCellSolidSlots], Fy[kCellSolidSlots], Fz[kCellSolidSlots];  // momentum the cell gives to each solid
-CAISSON_UNROLL
-    for (int k = 0; k < kCellSolidSlots; ++k) {
-      vx[k] = vy[k] = vz[k] = R(0);
-      Fx[k] = Fy[k] = Fz[k] = R(0);
-      if (k < nc) {
-        const int sid = id[k];
-        if (sid < s.nspheres) {
-          double rx, ry, rz;
-          lever(sid, xc, yc, zc, rx, ry, rz);
-          const Vec3 vp = s.v[sid], wp = s.w[sid];
-          vx[k] = R(vp.x + wp.y * rz - wp.z * ry);
-          vy[k] = R(vp.y + wp.z * rx - wp.x * rz);
-          vz[k] = R(vp.z + wp.x * ry - wp.y * rx);
-        } else {
-          const SolidBox& bx = s.box[sid - s.nspheres];
-          vx[k] = R(bx.v[0]); vy[k] = R(bx.v[1]); vz[k] = R(bx.v[2]);
-        }
+    // V and M of the solids' velocities at the cell centre.
+    R Vx = 0, Vy = 0, Vz = 0, Mxx = 0, Myy = 0, Mzz = 0, Mxy = 0, Mxz = 0, Myz = 0;
+    {
+      double xc, yc, zc;
+      centre(i, xc, yc, zc);
+      for (int k = 0; k < kCellSolidSlots; ++k) {  // not unrolled: its code once (slot_of)
+        if (k >= nc) break;
+        R vx, vy, vz;
+        solid_velocity(slot_of(id, k), xc, yc, zc, vx, vy, vz);
+        const R Bk = slot_of(B, k);
+        const R bx = Bk * vx, by = Bk * vy, bz = Bk * vz;
+        Vx += bx; Vy += by; Vz += bz;
+        Mxx += bx * vx; Myy += by * vy; Mzz += bz * vz;
+        Mxy += bx * vy; Mxz += bx * vz; Myz += by * vz;
       }
-      vsq[k] = vx[k] * vx[k] + vy[k] * vy[k] + vz[k] * vz[k];
     }
+    const R trM = Mxx + Myy + Mzz;
     const R relax = R(1) + R(-1) / p.tau;  // 1 - 1/tau
     {  // the rest population
       const R f0 = fq[0];
@@ -371,89 +389,146 @@ CAISSON_UNROLL
       R out = f0 + fluid * (t - f0);
       const R w0 = R(L::w(0));
       const R eq_f = w0 * (drho - R(1.5) * rho * usq);
-CAISSON_UNROLL
-      for (int k = 0; k < kCellSolidSlots; ++k) {
-        if (k < nc) {
-          const R eq_s = w0 * (drho - R(1.5) * rho * vsq[k]);
-          const R cs = op == int(SolidOperator::Superposition)     ? eq_s - f0 + relax * (f0 - eq_f)
-                       : op == int(SolidOperator::NobleTorczynski) ? eq_s - eq_f
-                                                                   : R(0);
-          out += B[k] * cs;
-        }
-      }
+      const R es = w0 * (Bsum * drho - R(1.5) * rho * trM);  // sum_k B_k feq_0(v_k)
+      if (op == int(SolidOperator::Superposition)) out += es - Bsum * f0 + Bsum * relax * (f0 - eq_f);
+      else if (op == int(SolidOperator::NobleTorczynski)) out += es - Bsum * eq_f;
       fq[0] = out;
     }
+    R gx = 0, gy = 0, gz = 0;
 CAISSON_UNROLL
     for (int q = 1; q < Q; q += 2) {
       const int qb = q + 1;
+      const int cx = L::cx(q), cy = L::cy(q), cz = L::cz(q);
       const R f0q = fq[q], f0b = fq[qb];
       R sym, anti;
       trt_pair<L, R, FORCE>(q, f0q, f0b, st, sym, anti);
       const R tq = f0q + (sym + anti), tb = f0b + (sym - anti);
       R oq = f0q + fluid * (tq - f0q), ob = f0b + fluid * (tb - f0b);
       const R w = R(L::w(q));
-      const R cx = R(L::cx(q)), cy = R(L::cy(q)), cz = R(L::cz(q));
-      const R cu = cx * ux + cy * uy + cz * uz;
-      // Equilibria along q and its opposite, of each solid's and of the fluid's velocity (shifted storage).
+      const R cu = cdot(cx, cy, cz, ux, uy, uz);
+      // The fluid's equilibrium along q and its opposite (symmetric and antisymmetric parts, shifted storage), and
+      // the solids' summed: c.M.c from M's components (c's components are -1, 0, 1).
       const R fs = w * (drho + rho * (R(4.5) * cu * cu - R(1.5) * usq)), fa = w * rho * R(3) * cu;
-CAISSON_UNROLL
-      for (int k = 0; k < kCellSolidSlots; ++k) {
-        if (k < nc) {
-          const R cv = cx * vx[k] + cy * vy[k] + cz * vz[k];
-          const R es = w * (drho + rho * (R(4.5) * cv * cv - R(1.5) * vsq[k])), ea = w * rho * R(3) * cv;
-          R cq, cqb;
-          if (op == int(SolidOperator::Superposition)) {
-            cq = (es + ea) - f0q + relax * (f0q - (fs + fa));
-            cqb = (es - ea) - f0b + relax * (f0b - (fs - fa));
-          } else if (op == int(SolidOperator::NobleTorczynski)) {
-            cq = f0b - f0q + (es + ea) - (fs - fa);
-            cqb = f0q - f0b + (es - ea) - (fs + fa);
-          } else {
-            cq = f0b - f0q + R(2) * ea;
-            cqb = f0q - f0b - R(2) * ea;
-          }
-          oq += B[k] * cq;
-          ob += B[k] * cqb;
-          const R d = B[k] * (cq - cqb);  // momentum along c_q given to the fluid
-          Fx[k] -= d * cx; Fy[k] -= d * cy; Fz[k] -= d * cz;
-        }
+      const R cV = cdot(cx, cy, cz, Vx, Vy, Vz);
+      R cMc = add_c(add_c(add_c(R(0), cx * cx, Mxx), cy * cy, Myy), cz * cz, Mzz);
+      cMc = cMc + R(2) * cdot(cx * cy, cx * cz, cy * cz, Mxy, Mxz, Myz);
+      const R es = w * (Bsum * drho + rho * (R(4.5) * cMc - R(1.5) * trM)), ea = w * rho * R(3) * cV;
+      R gq;  // this pair's part of G (along c_q)
+      if (op == int(SolidOperator::Superposition)) {
+        oq += (es + ea) - Bsum * f0q + Bsum * relax * (f0q - (fs + fa));
+        ob += (es - ea) - Bsum * f0b + Bsum * relax * (f0b - (fs - fa));
+        gq = (relax - R(1)) * (f0q - f0b) - R(2) * relax * fa;
+      } else if (op == int(SolidOperator::NobleTorczynski)) {
+        oq += Bsum * (f0b - f0q - (fs - fa)) + (es + ea);
+        ob += Bsum * (f0q - f0b - (fs + fa)) + (es - ea);
+        gq = R(2) * (f0b - f0q + fa);
+      } else {
+        oq += Bsum * (f0b - f0q) + R(2) * ea;
+        ob += Bsum * (f0q - f0b) - R(2) * ea;
+        gq = R(2) * (f0b - f0q);
       }
+      gx = add_c(gx, cx, gq); gy = add_c(gy, cy, gq); gz = add_c(gz, cz, gq);
       fq[q] = oq;
       fq[qb] = ob;
     }
     store_populations<L, T, R>(f, g, n, i, odd, fq, p.step);
+    cv.gx = gx, cv.gy = gy, cv.gz = gz, cv.rho = rho;
+  }
 
+  // The momentum the cell gives to each of its solids, -B_k (G + a rho v_k), and its torque about the sphere's centre,
+  // added to the solid's sums: on the CPU into the thread's slice; on the GPU by atomics, with warp_sums first summed
+  // over the warp's consecutive cells of the same solid (a grain covers runs of about its diameter in cells along x),
+  // so that one lane adds a run's sum: far fewer atomics on the same few addresses.
+  CAISSON_HD CAISSON_FORCEINLINE void add_forces(index_t i, int nc, const Covered& cv) const {
+    const R a = op() == int(SolidOperator::BounceBack) ? R(2) : R(1);
+#if defined(__CUDA_ARCH__)
+    constexpr unsigned kFull = 0xffffffffu;
+    if (warp_sums && __activemask() == kFull) {
+      const int lane = int(threadIdx.x & 31);
+      for (int k = 0; k < kCellSolidSlots && __any_sync(kFull, k < nc); ++k) {
+        double v[6] = {0, 0, 0, 0, 0, 0};
+        const int key = k < nc ? slot_of(cv.id, k) : -1;
+        if (key >= 0) contribution(i, cv, k, a, v);
+        // Runs of equal keys: a run starts where the key differs from the lane before; the lane at a run's start
+        // ends with the sum over [start, end) (shifts by 1, 2, 4, 8, 16, each adding only from inside the run).
+        const int before = __shfl_up_sync(kFull, key, 1);
+        const bool start = lane == 0 || before != key;
+        const unsigned starts = __ballot_sync(kFull, start);
+        const unsigned later = starts & ~((2u << lane) - 1u);  // run starts after this lane (none for lane 31)
+        const int end = later ? __ffs(later) - 1 : 32;
 CAISSON_UNROLL
-    for (int k = 0; k < kCellSolidSlots; ++k) {
-      if (k >= nc) break;
-      const int sid = id[k];
-      const bool sphere = sid < s.nspheres;
-      double rx = 0, ry = 0, rz = 0;
-      if (sphere) lever(sid, xc, yc, zc, rx, ry, rz);
-      const double fx = double(Fx[k]), fy = double(Fy[k]), fz = double(Fz[k]);
-      double* out = s.force + 6 * index_t(sid);
-#if !defined(__CUDA_ARCH__)
-      if (s.force_slice > 0) {  // CPU: this thread's own slice, no other thread writes it
-        out += s.force_slice * index_t(omp_get_thread_num());
-        out[0] += fx;
-        out[1] += fy;
-        out[2] += fz;
-        if (sphere) {
-          out[3] += ry * fz - rz * fy;
-          out[4] += rz * fx - rx * fz;
-          out[5] += rx * fy - ry * fx;
+        for (int d = 1; d < 32; d <<= 1) {
+CAISSON_UNROLL
+          for (int j = 0; j < 6; ++j) {
+            const double o = __shfl_down_sync(kFull, v[j], d);
+            if (lane + d < end) v[j] += o;
+          }
         }
-        continue;
+        if (start && key >= 0) deposit(key, v);
       }
+      return;
+    }
 #endif
-      atomic_add(out + 0, fx);
-      atomic_add(out + 1, fy);
-      atomic_add(out + 2, fz);
-      if (sphere) {
-        atomic_add(out + 3, ry * fz - rz * fy);
-        atomic_add(out + 4, rz * fx - rx * fz);
-        atomic_add(out + 5, rx * fy - ry * fx);
-      }
+    for (int k = 0; k < kCellSolidSlots; ++k) {  // not unrolled (as above)
+      if (k >= nc) break;
+      double v[6];
+      contribution(i, cv, k, a, v);
+      deposit(slot_of(cv.id, k), v);
+    }
+  }
+  // Slot k's force (3) and torque (3; zero for a box) in v.
+  CAISSON_HD CAISSON_FORCEINLINE void contribution(index_t i, const Covered& cv, int k, R a, double* v) const {
+    const int sid = slot_of(cv.id, k);
+    double xc, yc, zc;
+    centre(i, xc, yc, zc);
+    R vx, vy, vz;
+    solid_velocity(sid, xc, yc, zc, vx, vy, vz);
+    const R b = -slot_of(cv.B, k), arho = a * cv.rho;
+    const double fx = double(b * (cv.gx + arho * vx)), fy = double(b * (cv.gy + arho * vy)),
+                 fz = double(b * (cv.gz + arho * vz));
+    v[0] = fx, v[1] = fy, v[2] = fz;
+    v[3] = v[4] = v[5] = 0;
+    if (sid < s.nspheres) {
+      double rx, ry, rz;
+      lever(sid, xc, yc, zc, rx, ry, rz);
+      v[3] = ry * fz - rz * fy;
+      v[4] = rz * fx - rx * fz;
+      v[5] = rx * fy - ry * fx;
+    }
+  }
+  CAISSON_HD CAISSON_FORCEINLINE void deposit(int sid, const double* v) const {
+    double* out = s.force + 6 * index_t(sid);
+#if !defined(__CUDA_ARCH__)
+    if (s.force_slice > 0) {  // CPU: this thread's own slice, no other thread writes it
+      out += s.force_slice * index_t(omp_get_thread_num());
+      for (int j = 0; j < 6; ++j) out[j] += v[j];
+      return;
+    }
+#endif
+    for (int j = 0; j < 3; ++j) atomic_add(out + j, v[j]);
+    if (sid < s.nspheres)
+      for (int j = 3; j < 6; ++j) atomic_add(out + j, v[j]);
+  }
+  // Global coordinates of cell i's centre (as the solids').
+  CAISSON_HD CAISSON_FORCEINLINE void centre(index_t i, double& xc, double& yc, double& zc) const {
+    int x, y, z;
+    g.coords(i, x, y, z);
+    xc = x + g.ox + 0.5, yc = y + g.oy + 0.5, zc = z + g.oz + 0.5;
+  }
+  // Velocity of solid sid at (xc, yc, zc): U + Omega x r for a sphere (r by minimum image along periodic axes), the
+  // box's translation for a box.
+  CAISSON_HD CAISSON_FORCEINLINE void solid_velocity(int sid, double xc, double yc, double zc, R& vx, R& vy,
+                                                     R& vz) const {
+    if (sid < s.nspheres) {
+      double rx, ry, rz;
+      lever(sid, xc, yc, zc, rx, ry, rz);
+      const Vec3 vp = s.v[sid], wp = s.w[sid];
+      vx = R(vp.x + wp.y * rz - wp.z * ry);
+      vy = R(vp.y + wp.z * rx - wp.x * rz);
+      vz = R(vp.z + wp.x * ry - wp.y * rx);
+    } else {
+      const SolidBox& bx = s.box[sid - s.nspheres];
+      vx = R(bx.v[0]); vy = R(bx.v[1]); vz = R(bx.v[2]);
     }
   }
 

@@ -57,6 +57,7 @@ struct Lanes {
   CAISSON_FORCEINLINE explicit Lanes(vec x) : v(x) {}
   friend CAISSON_FORCEINLINE Lanes operator+(const Lanes& a, const Lanes& b) { return Lanes(a.v + b.v); }
   friend CAISSON_FORCEINLINE Lanes operator-(const Lanes& a, const Lanes& b) { return Lanes(a.v - b.v); }
+  friend CAISSON_FORCEINLINE Lanes operator-(const Lanes& a) { return Lanes(-a.v); }
   friend CAISSON_FORCEINLINE Lanes operator*(const Lanes& a, const Lanes& b) { return Lanes(a.v * b.v); }
   friend CAISSON_FORCEINLINE Lanes operator/(const Lanes& a, const Lanes& b) { return Lanes(a.v / b.v); }
   CAISSON_FORCEINLINE Lanes& operator+=(const Lanes& b) { v += b.v; return *this; }

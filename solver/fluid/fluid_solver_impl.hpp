@@ -430,7 +430,8 @@ class FluidSolverT final : public FluidSolver {
     }
     const int w = int(setup_.psm_weighting), op = int(setup_.solid_operator);
     auto run = [&](auto op_c) {  // op_c: the operator as a compile-time constant, or -1 (chosen at run time)
-      Exec::for_each(n_, StreamCollidePsm<L, T, LES, FORCE, decltype(op_c)::value>{base, cells(), solids_, w, op, only});
+      Exec::for_each(n_, StreamCollidePsm<L, T, LES, FORCE, decltype(op_c)::value>{base, cells(), solids_, w, op, only,
+                                                                                   psm_warp_sums_});
     };
     if constexpr (Exec::backend == Backend::Cuda) {
       using S = SolidOperator;
@@ -483,6 +484,12 @@ class FluidSolverT final : public FluidSolver {
   bool psm_split_ = [] {
     const char* e = std::getenv("CAISSON_PSM_SPLIT");
     return e && e[0] ? e[0] == '1' : Exec::backend == Backend::Cuda;
+  }();
+  // GPU: the coupled kernel sums the forces over a warp's cells of one solid before its atomics (coupling/psm.hpp,
+  // add_forces); CAISSON_PSM_WARP_SUMS=0 gives one atomic per cell and value, for comparisons.
+  int psm_warp_sums_ = [] {
+    const char* e = std::getenv("CAISSON_PSM_WARP_SUMS");
+    return e && e[0] ? int(e[0] == '1') : 1;
   }();
   Buffer<Vec3, Exec> sx_, sv_, sw_;
   Buffer<double, Exec> sr_, soff_, solid_force_;
