@@ -3,7 +3,10 @@
 // order of floating-point sums inside nvcc's code differ).
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <gtest/gtest.h>
+#include "core/error.hpp"
 #include "grains/bed.hpp"
 #include "grains/dem_system.hpp"
 
@@ -96,4 +99,144 @@ TEST(GrainsGpu, FreeBoxAndSubCyclingMatchCpu) {
   double dx = 0;
   for (size_t i = 0; i < a.size(); ++i) dx = std::max(dx, length(a.position[i] - b.position[i]));
   EXPECT_LT(dx, 1e-9);
+}
+
+// ---- The steps as a CUDA graph (dem_impl.hpp: CAISSON_DEM_GRAPH) against every kernel launched on its own ----
+namespace caisson {
+struct DemGraphCounts {  // grains_cuda.cu: graphs captured and launched in this process (a hook for these tests)
+  long long captures = 0, launches = 0;
+};
+DemGraphCounts dem_graph_counts();
+}  // namespace caisson
+
+namespace {
+// The pour above, 4000 spheres raised 0.2 mm, with a fixed box (velocity 0) on the floor under a third of it, its
+// top 0.05 mm below the lowest spheres: sphere, plane and box contacts within the first steps.
+Pour graph_bed() {
+  Pour p = pour(4000);
+  for (auto& x : p.s.position) x.z += 2e-4;
+  BoxWall w;
+  w.lo = {0.01, -0.001, -0.002};
+  w.hi = {0.02, 0.031, 1.5e-4};
+  p.c.boxes.push_back(w);
+  return p;
+}
+struct GraphRun {
+  DemState state;
+  std::vector<ContactRecord> contacts;
+  DemSums sums;
+  Vec3 box_force;
+  caisson::DemGraphCounts counts;  // during the run
+};
+// Three calls (37, 38, 37 steps: after each call's first step, pairs of steps, and an odd one left after the second
+// call's pairs); regravity: a new gravity before the second and third calls (graphs captured again).
+GraphRun run_graph_bed(const Pour& p, const char* graph, bool regravity) {
+  setenv("CAISSON_DEM_GRAPH", graph, 1);
+  auto gpu = DemSystem::create(p.c, p.s, Backend::Cuda);
+  unsetenv("CAISSON_DEM_GRAPH");
+  const caisson::DemGraphCounts before = caisson::dem_graph_counts();
+  const int steps[3] = {37, 38, 37};
+  for (int k = 0; k < 3; ++k) {
+    if (regravity && k > 0) gpu->set_gravity(Vec3{0.5 * k, 0, -9.81 - 2.0 * k});
+    gpu->advance(steps[k]);
+  }
+  GraphRun r;
+  r.state = gpu->export_state();
+  r.contacts = gpu->contacts();
+  r.sums = gpu->sums();
+  r.box_force = gpu->box_force(0);
+  const caisson::DemGraphCounts after = caisson::dem_graph_counts();
+  r.counts = {after.captures - before.captures, after.launches - before.launches};
+  return r;
+}
+template <class T>
+bool same_bytes(const std::vector<T>& a, const std::vector<T>& b) {  // bit for bit (Vec3, double, int: no padding)
+  return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), sizeof(T) * a.size()) == 0);
+}
+bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+bool same_bits(const Vec3& a, const Vec3& b) { return same_bits(a.x, b.x) && same_bits(a.y, b.y) && same_bits(a.z, b.z); }
+void expect_identical(const GraphRun& a, const GraphRun& b) {
+  EXPECT_EQ(a.state.steps, b.state.steps);
+  EXPECT_TRUE(same_bytes(a.state.position, b.state.position));
+  EXPECT_TRUE(same_bytes(a.state.velocity, b.state.velocity));
+  EXPECT_TRUE(same_bytes(a.state.angular_velocity, b.state.angular_velocity));
+  EXPECT_TRUE(same_bytes(a.state.force, b.state.force));
+  EXPECT_TRUE(same_bytes(a.state.torque, b.state.torque));
+  EXPECT_TRUE(same_bytes(a.state.displacement, b.state.displacement));
+  EXPECT_TRUE(same_bytes(a.state.coordination, b.state.coordination));
+  EXPECT_TRUE(same_bytes(a.state.contact_force_sum, b.state.contact_force_sum));
+  EXPECT_TRUE(same_bytes(a.state.max_overlap, b.state.max_overlap));
+  EXPECT_TRUE(same_bytes(a.state.box_force, b.state.box_force));
+  EXPECT_TRUE(same_bytes(a.state.history_partner, b.state.history_partner));
+  EXPECT_TRUE(same_bytes(a.state.history_spring, b.state.history_spring));
+  ASSERT_EQ(a.contacts.size(), b.contacts.size());
+  size_t differ = 0;
+  for (size_t c = 0; c < a.contacts.size(); ++c) {
+    const ContactRecord &x = a.contacts[c], &y = b.contacts[c];
+    if (x.i != y.i || x.j != y.j || !same_bits(x.point, y.point) || !same_bits(x.normal_force, y.normal_force) ||
+        !same_bits(x.tangential_force, y.tangential_force) || !same_bits(x.overlap, y.overlap) ||
+        x.sliding != y.sliding)
+      ++differ;
+  }
+  EXPECT_EQ(differ, 0u) << "contact records differ";
+  EXPECT_EQ(std::memcmp(&a.sums, &b.sums, sizeof a.sums), 0) << "sums differ";  // doubles only
+  EXPECT_TRUE(same_bits(a.box_force, b.box_force));
+}
+}  // namespace
+
+TEST(GrainsGpu, GraphMatchesKernelByKernel) {
+  ASSERT_TRUE(cuda_device_available());
+  const Pour p = graph_bed();
+  const GraphRun plain = run_graph_bed(p, "0", false), graph = run_graph_bed(p, "1", false);
+  size_t walls = 0, box = 0;
+  for (auto& c : plain.contacts) walls += c.j < 0, box += c.j == box_partner(0);
+  std::printf("  4000 spheres, 112 steps: %zu contacts (%zu with walls, %zu with the box); graphs: %lld captured, "
+              "%lld launched\n", plain.contacts.size(), walls, box, graph.counts.captures, graph.counts.launches);
+  EXPECT_GT(plain.contacts.size(), 200u);
+  EXPECT_GT(walls, 10u);
+  EXPECT_GT(box, 0u);
+  EXPECT_EQ(plain.counts.captures, 0);
+  EXPECT_EQ(plain.counts.launches, 0);
+  // 18 pairs a call; slot by the history index at the pair's start: the third call finds the second's graph.
+  EXPECT_EQ(graph.counts.captures, 2);
+  EXPECT_EQ(graph.counts.launches, 54);
+  expect_identical(plain, graph);
+}
+
+TEST(GrainsGpu, GraphRecapturedOnNewGravity) {
+  ASSERT_TRUE(cuda_device_available());
+  const Pour p = graph_bed();
+  const GraphRun plain = run_graph_bed(p, "0", true), graph = run_graph_bed(p, "1", true);
+  std::printf("  graphs: %lld captured, %lld launched\n", graph.counts.captures, graph.counts.launches);
+  EXPECT_EQ(graph.counts.captures, 3);  // the second call's pair starts on the first's slot, with a new gravity
+  EXPECT_EQ(graph.counts.launches, 54);
+  expect_identical(plain, graph);
+  // and the gravity did change the result
+  const GraphRun same = run_graph_bed(p, "1", false);
+  EXPECT_FALSE(same_bytes(same.state.position, graph.state.position));
+}
+
+TEST(GrainsGpu, GraphMatchesWithFunctorAndRadixSort) {
+  ASSERT_TRUE(cuda_device_available());
+  setenv("CAISSON_DEM_WARP", "0", 1);
+  setenv("CAISSON_DEM_SORT", "radix", 1);
+  const Pour p = graph_bed();
+  const GraphRun plain = run_graph_bed(p, "0", true), graph = run_graph_bed(p, "1", true);
+  unsetenv("CAISSON_DEM_WARP");
+  unsetenv("CAISSON_DEM_SORT");
+  EXPECT_EQ(graph.counts.captures, 3);
+  expect_identical(plain, graph);
+}
+
+TEST(GrainsGpu, GraphSwitchRejectsOtherValues) {
+  ASSERT_TRUE(cuda_device_available());
+  const Pour p = pour(100);
+  setenv("CAISSON_DEM_GRAPH", "yes", 1);
+  try {
+    auto gpu = DemSystem::create(p.c, p.s, Backend::Cuda);
+    ADD_FAILURE() << "CAISSON_DEM_GRAPH=yes accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("CAISSON_DEM_GRAPH"), std::string::npos) << e.what();
+  }
+  unsetenv("CAISSON_DEM_GRAPH");
 }

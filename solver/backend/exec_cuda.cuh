@@ -37,6 +37,21 @@ struct CudaExec {
   static constexpr Backend backend = Backend::Cuda;
   static constexpr int block_size = 256;
 
+  // The stream every launch of for_each and reduce goes to (and the DEM's CUB calls and contact kernel): one per
+  // host thread, 0 (the legacy default stream, what all the code used before) unless a StreamScope has set another
+  // for a scope, e.g. while the DEM captures its steps into a CUDA graph (dem_impl.hpp: StepGraph).
+  static cudaStream_t stream() { return current_stream(); }
+  class StreamScope {
+   public:
+    explicit StreamScope(cudaStream_t s) : prev_(current_stream()) { current_stream() = s; }
+    ~StreamScope() { current_stream() = prev_; }
+    StreamScope(const StreamScope&) = delete;
+    StreamScope& operator=(const StreamScope&) = delete;
+
+   private:
+    cudaStream_t prev_;
+  };
+
   template <class F>
   static void for_each(index_t n, const F& f) { for_each(n, f, block_size); }
   // The same with another block size (small launches: more blocks spread over more multiprocessors).
@@ -44,7 +59,7 @@ struct CudaExec {
   static void for_each(index_t n, const F& f, int block) {
     if (n <= 0) return;
     index_t blocks = (n + block - 1) / block;
-    caisson_for_each_kernel<<<static_cast<unsigned>(blocks), block>>>(f, n);
+    caisson_for_each_kernel<<<static_cast<unsigned>(blocks), block, 0, stream()>>>(f, n);
     CAISSON_CUDA_CHECK(cudaGetLastError());
   }
   template <class R, class F>
@@ -54,10 +69,14 @@ struct CudaExec {
     index_t want = (n + threads - 1) / threads;
     const int blocks = static_cast<int>(want < 1024 ? want : 1024);
     R* partial = static_cast<R*>(scratch(sizeof(R) * blocks));
-    caisson_reduce_kernel<R, F, threads><<<blocks, threads>>>(f, n, partial);
+    const cudaStream_t st = stream();
+    caisson_reduce_kernel<R, F, threads><<<blocks, threads, 0, st>>>(f, n, partial);
     cudaError_t launch = cudaGetLastError();
     std::vector<R> host(blocks);
-    cudaError_t copy = cudaMemcpy(host.data(), partial, sizeof(R) * blocks, cudaMemcpyDeviceToHost);
+    // On the legacy stream (st == 0) the plain copy, as before; on another stream the copy in that stream's order.
+    cudaError_t copy = st == 0 ? cudaMemcpy(host.data(), partial, sizeof(R) * blocks, cudaMemcpyDeviceToHost)
+                               : cudaMemcpyAsync(host.data(), partial, sizeof(R) * blocks, cudaMemcpyDeviceToHost, st);
+    if (copy == cudaSuccess && st != 0) copy = cudaStreamSynchronize(st);
     CAISSON_CUDA_CHECK(launch);
     CAISSON_CUDA_CHECK(copy);
     R total{};
@@ -110,6 +129,12 @@ struct CudaExec {
     CAISSON_CUDA_CHECK(cudaMemcpy(dev, host, sizeof(T) * n, cudaMemcpyHostToDevice));
   }
   static void synchronize() { CAISSON_CUDA_CHECK(cudaDeviceSynchronize()); }
+
+ private:
+  static cudaStream_t& current_stream() {
+    thread_local cudaStream_t s = 0;
+    return s;
+  }
 };
 
 }  // namespace caisson

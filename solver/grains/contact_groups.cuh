@@ -172,14 +172,14 @@ __global__ void __launch_bounds__(kContactBlock) contact_forces_groups(const Con
     k.finish(i, self, Vec3{sum[0], sum[1], sum[2]}, Vec3{sum[3], sum[4], sum[5]}, sum[6], sum[7], spheres);
 }
 
-// Launch for n particles with G lanes each (G = 8, 16 or 32).
-inline void launch_contact_groups(const ContactForces& k, index_t n, int G) {
+// Launch for n particles with G lanes each (G = 8, 16 or 32), into `stream` (grains_cuda.cu: CudaExec's current one).
+inline void launch_contact_groups(const ContactForces& k, index_t n, int G, cudaStream_t stream) {
   if (n <= 0) return;
   const int groups = kContactBlock / G;
   const unsigned blocks = static_cast<unsigned>((n + groups - 1) / groups);
-  if (G == 8) contact_forces_groups<8><<<blocks, kContactBlock>>>(k, n);
-  else if (G == 16) contact_forces_groups<16><<<blocks, kContactBlock>>>(k, n);
-  else contact_forces_groups<32><<<blocks, kContactBlock>>>(k, n);
+  if (G == 8) contact_forces_groups<8><<<blocks, kContactBlock, 0, stream>>>(k, n);
+  else if (G == 16) contact_forces_groups<16><<<blocks, kContactBlock, 0, stream>>>(k, n);
+  else contact_forces_groups<32><<<blocks, kContactBlock, 0, stream>>>(k, n);
   CAISSON_CUDA_CHECK(cudaGetLastError());
 }
 

@@ -5,10 +5,20 @@
 // The CPU's CellSort is a counting sort that also yields the cells' first indices (sort_cells: no CellStart
 // kernel), and on the CPU advance() runs its kernels through BalancedLoop<CpuExec> (grains_cpu.cpp): the same
 // sorted order and the same per-particle results as the generic path, for any number of threads.
+// On CUDA a step is about seven small kernels (KickDrift; CountCells, CUB's scan, ScatterByCell, SortCellIds; the
+// contacts), and a 1e4-grain bed's step is short (52.4 us on an H100, session 7), so the gaps between launches
+// count. run_steps therefore replays the steps after a call's first as a CUDA graph of two steps (StepGraph,
+// grains_cuda.cu) where nothing baked into it changes on the host between steps: no free box (its force is a
+// reduction read back every step), no box moving. CAISSON_DEM_GRAPH=0 launches every kernel as before; the graph
+// launches the same kernels with the same arguments in the same order, so both give the same results bit for bit
+// (test_grains_gpu). What the graph saves per step has not been measured yet.
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <cstdlib>
+#include <cstring>
 #include <string>
+#include <type_traits>
 #include <fmt/format.h>
 #include "backend/buffer.hpp"
 #include "core/error.hpp"
@@ -18,10 +28,14 @@
 namespace caisson {
 
 template <class Exec>
-struct CellSort;  // void sort(const int* keys, const int* ids, int* keys_out, int* ids_out, int n, int bits)
-                  // CPU: void sort_cells(const int* keys, int* ids_out, int* cell_start, int n, int cells)
+struct CellSort;  // CPU: void sort_cells(const int* keys, int* ids_out, int* cell_start, int n, int cells)
+                  // CUDA: sort (CUB's radix sort of (key, id) pairs) and count_sort, each with its temporary storage
+                  // passed in and a query of its size (grains_cuda.cu)
 template <class Exec>
 struct ContactLaunch;  // CUDA only: void run(const ContactForces& k, index_t n, int lanes) (contact_groups.cuh)
+template <class Exec>
+struct StepGraph;  // CUDA only: bool matches(slot, key, bytes); void capture(slot, key, bytes, steps); void launch(slot)
+struct NoStepGraph {};  // the CPU's stand-in for the member (empty)
 template <class Exec>
 struct BalancedLoop;  // CPU only: void session(const F& body); void for_each(index_t n, index_t grain, const F& f)
 
@@ -41,7 +55,10 @@ class DemSystemT final : public DemSystem {
       rmax = std::max(rmax, r);
     }
     rmax_ = rmax;
-    if constexpr (Exec::backend == Backend::Cuda) contact_lanes_ = contact_lanes_from_env(n_);
+    if constexpr (Exec::backend == Backend::Cuda) {
+      contact_lanes_ = contact_lanes_from_env(n_);
+      graph_on_ = dem_graph_from_env();
+    }
     build_grid(std::max(c.cell_size, 2 * rmax));
     radius_.upload(s.radius);
     mass_.upload(m);
@@ -74,18 +91,21 @@ class DemSystemT final : public DemSystem {
 
   void run_steps(int steps) {
     const double dt = cfg_.dt;
-    for (int s = 0; s < steps; ++s) {
-      // The closing half kick of one step and the opening half kick of the next use the same force:
-      // fused into one kick of dt (leapfrog form of velocity Verlet).
-      const double kick = s == 0 ? 0.5 * dt : dt;
-      if (n_ > 0)
-        launch(n_, KickDrift{arrays(), kick, dt, grid_, keys_.data(), ids_.data()});
-      wrapped_ = 1;  // KickDrift put every position into the periodic range
-      move_boxes(kick, dt);
-      forces(dt);
-      if (any_free_box()) update_box_forces();
-      ++steps_;
+    // The closing half kick of one step and the opening half kick of the next use the same force:
+    // fused into one kick of dt (leapfrog form of velocity Verlet).
+    int s = 0;
+    if (steps > 0) {
+      step(0.5 * dt, dt);
+      s = 1;
     }
+    if constexpr (Exec::backend == Backend::Cuda) {
+      const int pairs = (steps - s) / 2;
+      if (pairs > 0 && graph_usable()) {
+        replay_pairs(pairs);
+        s += 2 * pairs;
+      }
+    }
+    for (; s < steps; ++s) step(dt, dt);
     if (steps > 0) {
       if (n_ > 0) launch(n_, Kick{arrays(), 0.5 * dt});
       kick_boxes(0.5 * dt);
@@ -317,6 +337,119 @@ class DemSystemT final : public DemSystem {
 
   void build_grid(double cell) { grid_ = dem_cell_grid(cfg_, cell); }
 
+  // One step: kick (0.5 dt for a call's first, then dt) and drift, the forces at the new positions.
+  void step(double kick, double dt) {
+    if (n_ > 0) {
+      const KickDrift kd = kick_drift(kick, dt);
+      if constexpr (Exec::backend == Backend::Cuda)
+        if (recording_) put_key_bytes(recording_->kick_drift[recording_step_], kd);
+      launch(n_, kd);
+    }
+    step_host_begin(kick, dt);
+    forces(dt);
+    if (any_free_box()) update_box_forces();
+    ++steps_;
+  }
+  // What a step does on the host before its forces; with ++steps_ all that a replayed step does on the host (the
+  // history index that forces() flips comes back after a pair; update_box_forces never runs where graphs replay).
+  void step_host_begin(double kick, double dt) {
+    wrapped_ = 1;  // KickDrift put every position into the periodic range
+    move_boxes(kick, dt);
+  }
+  KickDrift kick_drift(double kick, double dt) {
+    return KickDrift{arrays(), kick, dt, grid_, keys_.data(), ids_.data()};
+  }
+
+  // ---- CUDA graphs of the steps (CAISSON_DEM_GRAPH) ----
+  // A replayed graph launches the kernels with the arguments they had at capture, so everything baked into it is in
+  // the key below, compared byte for byte before each call's replays: the kernels' argument structs of both steps
+  // (every buffer pointer, the grid, the walls, gravity, the contact law, dt, the history buffers of each step, ...),
+  // CUB's temporary storage and its size, the count buffer, the sizes and launch shapes. Whatever changes between
+  // calls (set_gravity, set_planes, set_box, import_state, a reallocated buffer or a regrown scratch) shows up in
+  // it and the pair is captured again; nothing needs a hook. The key is recorded while capturing (what the steps
+  // actually launched) and compared with the one built for the next replay.
+  struct GraphKey {
+    unsigned char kick_drift[2][sizeof(KickDrift)];
+    unsigned char contacts[2][sizeof(ContactForces)];
+    const void* sort_temp[2];
+    size_t sort_temp_bytes[2];
+    const void* cell_count;
+    const void* sorted_keys;
+    int n, block, lanes, count_sort, key_bits, cells;
+  };
+  static_assert(std::has_unique_object_representations_v<GraphKey>, "no padding: the key is compared with memcmp");
+  template <class T>
+  static void put_key_bytes(unsigned char* dst, const T& v) {
+    static_assert(std::is_trivially_copyable_v<T>);
+    std::memcpy(dst, &v, sizeof(T));
+    if constexpr (std::is_same_v<T, ContactForces>) {
+      // Its padding (between the int `wrapped` and the pointer after it) holds whatever was there: zeroed, so that
+      // equal arguments give equal bytes. (KickDrift has none: pointers, doubles and the grid. Padding elsewhere
+      // would cost captures, not correctness: test_grains_gpu counts them.)
+      const size_t a = offsetof(ContactForces, wrapped) + sizeof(int), b = offsetof(ContactForces, partner_id);
+      if (b > a) std::memset(dst + a, 0, b - a);
+    }
+  }
+  bool graph_usable() const {
+    if (!graph_on_ || n_ == 0 || any_free_box()) return false;
+    for (auto& b : boxes_)
+      if (b.velocity_z != 0) return false;
+    return true;
+  }
+  // The key of the next pair of steps (kick dt each; the history index hist_ at the first, 1 - hist_ at the second).
+  // Grows what the steps would grow (the count buffer, the scratch), so that nothing allocates while capturing.
+  GraphKey graph_key(double dt) {
+    GraphKey k;
+    std::memset(&k, 0, sizeof k);
+    ensure_cell_count();
+    const KickDrift kd = kick_drift(dt, dt);
+    const size_t need = sort_temp_bytes();
+    void* temp = sort_temp(need);
+    for (int h = 0; h < 2; ++h) {
+      put_key_bytes(k.kick_drift[h], kd);
+      put_key_bytes(k.contacts[h], kernel(arrays(), dt, h == 0 ? hist_ : 1 - hist_));
+      k.sort_temp[h] = temp;
+      k.sort_temp_bytes[h] = need;
+    }
+    k.cell_count = count_sort_ ? cell_count_.data() : nullptr;
+    k.sorted_keys = skeys_.data();
+    k.n = n_, k.block = kCudaBlock, k.lanes = contact_lanes_;
+    k.count_sort = count_sort_ ? 1 : 0, k.key_bits = key_bits(), k.cells = int(grid_.cells());
+    return k;
+  }
+  // `pairs` pairs of steps (kick dt) as replays of one graph; the pair is captured first when its key differs from
+  // the graph's (the capture runs the steps' host part; the launches run their kernels).
+  void replay_pairs(int pairs) {
+    const double dt = cfg_.dt;
+    const int slot = hist_;
+    const GraphKey key = graph_key(dt);
+    if (!graph_.matches(slot, &key, sizeof key)) {
+      GraphKey seen = key;  // the scalars as built; the argument bytes as the steps record them
+      graph_.capture(slot, &seen, sizeof seen, [&] {
+        recording_ = &seen;
+        try {
+          for (int h = 0; h < 2; ++h) {
+            recording_step_ = h;
+            step(dt, dt);
+          }
+        } catch (...) {
+          recording_ = nullptr;
+          throw;
+        }
+        recording_ = nullptr;
+      });
+      graph_.launch(slot);
+      --pairs;
+    }
+    for (int p = 0; p < pairs; ++p) {
+      for (int h = 0; h < 2; ++h) {
+        step_host_begin(dt, dt);
+        ++steps_;
+      }
+      graph_.launch(slot);
+    }
+  }
+
   ParticleArrays arrays() {
     return ParticleArrays{x_.data(), v_.data(), w_.data(), f_.data(), t_.data(), disp_.data(), radius_.data(),
                           mass_.data(), inv_mass_.data(), inv_inertia_.data(), f_ext_.data(), f_hydro_.data(),
@@ -332,8 +465,9 @@ class DemSystemT final : public DemSystem {
     return w;
   }
 
-  ContactForces kernel(const ParticleArrays& p, double dt) const {
-    const int cur = hist_;
+  ContactForces kernel(const ParticleArrays& p, double dt) const { return kernel(p, dt, hist_); }
+  // The same with the history index cur current.
+  ContactForces kernel(const ParticleArrays& p, double dt, int cur) const {
     auto* self = const_cast<DemSystemT*>(this);
     ContactForces k{p, self->sids_.data(), self->cell_start_.data(), self->hp_[cur].data(), self->hx_[cur].data(),
                     self->hp_[1 - cur].data(), self->hx_[1 - cur].data(), self->box_force_.data(),
@@ -348,23 +482,44 @@ class DemSystemT final : public DemSystem {
     if constexpr (Exec::backend == Backend::Cpu) {
       CellSort<Exec>::sort_cells(keys_.data(), sids_.data(), cell_start_.data(), n_, grid_.cells());
     } else {
+      const size_t need = sort_temp_bytes();
+      void* temp = sort_temp(need);
+      if (recording_) {
+        recording_->sort_temp[recording_step_] = temp;
+        recording_->sort_temp_bytes[recording_step_] = need;
+      }
       if (count_sort_) {
-        if (cell_count_.size() != grid_.cells() + 1) {
-          cell_count_.resize(grid_.cells() + 1);
-          launch(cell_count_.size(), ZeroFill<int>{cell_count_.data()});
-        }
+        ensure_cell_count();
         CellSort<Exec>::count_sort(keys_.data(), cell_count_.data(), skeys_.data(), sids_.data(), cell_start_.data(),
-                                   n_, int(grid_.cells()), kCudaBlock);
+                                   n_, int(grid_.cells()), kCudaBlock, temp, need);
         return;
       }
-      CellSort<Exec>::sort(keys_.data(), ids_.data(), skeys_.data(), sids_.data(), n_, key_bits());
+      CellSort<Exec>::sort(keys_.data(), ids_.data(), skeys_.data(), sids_.data(), n_, key_bits(), temp, need);
       launch(grid_.cells() + 1, CellStart{skeys_.data(), n_, cell_start_.data()});
+    }
+  }
+  // CUDA: the bytes of CUB's temporary storage for the sort, and the storage: the backend's device scratch (grown on
+  // demand and kept; never null: a null pointer CUB takes for a size query).
+  size_t sort_temp_bytes() {
+    if (count_sort_)
+      return CellSort<Exec>::count_sort_temp_bytes(cell_count_.data(), cell_start_.data(), int(grid_.cells()));
+    return CellSort<Exec>::sort_temp_bytes(keys_.data(), ids_.data(), skeys_.data(), sids_.data(), n_, key_bits());
+  }
+  static void* sort_temp(size_t need) { return Exec::scratch(need > 0 ? need : 1); }
+  // CUDA, counting sort: cells + 1 counts, zero between sorts (each sort takes them back to zero).
+  void ensure_cell_count() {
+    if (count_sort_ && cell_count_.size() != grid_.cells() + 1) {
+      cell_count_.resize(grid_.cells() + 1);
+      launch(cell_count_.size(), ZeroFill<int>{cell_count_.data()});
     }
   }
   void forces(double dt) {
     if (n_ == 0) return;
     sort_by_cell();
-    launch_contacts(kernel(arrays(), dt));
+    const ContactForces k = kernel(arrays(), dt);
+    if constexpr (Exec::backend == Backend::Cuda)
+      if (recording_) put_key_bytes(recording_->contacts[recording_step_], k);
+    launch_contacts(k);
     hist_ = 1 - hist_;
   }
   // The contact kernel, the bulk of a step. CPU: chunks of 64 particles (its cost varies with the neighbours).
@@ -393,6 +548,18 @@ class DemSystemT final : public DemSystem {
     if (v == "8") return 8;
     throw InputError(fmt::format("CAISSON_DEM_WARP={}: expected 0 (one thread per particle), 1 or 32 (a warp per "
                                  "particle), 16 or 8 (lanes per particle)", v));
+  }
+  // CAISSON_DEM_GRAPH: 1 (or unset): run_steps replays pairs of steps as a CUDA graph where it can (replay_pairs);
+  // 0: every kernel launched one by one, as before graphs (the same results bit for bit: the same kernels, the same
+  // arguments, the same order). Read once, at construction.
+  static bool dem_graph_from_env() {
+    const char* e = std::getenv("CAISSON_DEM_GRAPH");
+    if (!e || !*e) return true;
+    const std::string v(e);
+    if (v == "1") return true;
+    if (v == "0") return false;
+    throw InputError(fmt::format("CAISSON_DEM_GRAPH={}: expected 1 (replay the DEM steps as a CUDA graph, the "
+                                 "default) or 0 (launch every kernel)", v));
   }
   // Forces again at the current positions without stretching the springs (after an input change).
   void forces_at_rest() {
@@ -476,6 +643,12 @@ class DemSystemT final : public DemSystem {
     return !(e && std::string(e) == "radix");
   }();
   Buffer<int, Exec> cell_count_;
+  // CUDA: the steps as a graph (CAISSON_DEM_GRAPH, replay_pairs); while a pair is captured, recording_ receives the
+  // argument bytes of its step recording_step_.
+  bool graph_on_ = false;
+  GraphKey* recording_ = nullptr;
+  int recording_step_ = 0;
+  std::conditional_t<Exec::backend == Backend::Cuda, StepGraph<Exec>, NoStepGraph> graph_;
 };
 
 }  // namespace caisson

@@ -1,7 +1,11 @@
 // CUDA instantiation of the same DEM kernels; the cell sort is a counting sort (kernels.hpp, CUB's scan) or CUB's
 // stable radix sort (pairs, CAISSON_DEM_SORT=radix). The only translation unit of the grains that includes CUB. The
 // contact kernel: contact_groups.cuh (a group of lanes per particle: 16 by default below 2e5 particles) or the
-// functor, one thread per particle (dem_impl.hpp: contact_lanes_from_env).
+// functor, one thread per particle (dem_impl.hpp: contact_lanes_from_env). StepGraph: the steps replayed as a CUDA graph
+// (dem_impl.hpp: CAISSON_DEM_GRAPH).
+#include <atomic>
+#include <cstring>
+#include <vector>
 #include <cub/device/device_radix_sort.cuh>
 #include <cub/device/device_scan.cuh>
 #include "backend/exec_cuda.cuh"
@@ -13,23 +17,35 @@ template <class Exec>
 struct CellSort;
 template <>
 struct CellSort<CudaExec> {
-  // CUB's temporary storage is the backend's device scratch (grown on demand and kept; nothing else uses it while
-  // a sort runs: the reductions that share it finish before they return).
-  static void sort(const int* keys, const int* ids, int* keys_out, int* ids_out, int n, int bits) {
+  // CUB's temporary storage is the caller's (dem_impl.hpp: the backend's device scratch, grown on demand and kept;
+  // nothing else uses it while a sort runs: the reductions that share it run in the same stream order, and a
+  // replayed step graph holds the pointer it was captured with, which DemSystemT compares before each replay).
+  // Every call goes to CudaExec's current stream.
+  static size_t sort_temp_bytes(const int* keys, const int* ids, int* keys_out, int* ids_out, int n, int bits) {
     size_t need = 0;
-    CAISSON_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, need, keys, keys_out, ids, ids_out, n, 0, bits));
-    void* temp = CudaExec::scratch(need > 0 ? need : 1);  // never null: a null CUB takes for a size query
-    CAISSON_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(temp, need, keys, keys_out, ids, ids_out, n, 0, bits));
+    CAISSON_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, need, keys, keys_out, ids, ids_out, n, 0, bits,
+                                                       CudaExec::stream()));
+    return need;
+  }
+  // temp: never null (a null CUB takes for a size query), temp_bytes >= sort_temp_bytes(...).
+  static void sort(const int* keys, const int* ids, int* keys_out, int* ids_out, int n, int bits, void* temp,
+                   size_t temp_bytes) {
+    CAISSON_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(temp, temp_bytes, keys, keys_out, ids, ids_out, n, 0, bits,
+                                                       CudaExec::stream()));
+  }
+  static size_t count_sort_temp_bytes(const int* count, int* cell_start, int cells) {
+    size_t need = 0;
+    CAISSON_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(nullptr, need, count, cell_start, cells + 1, CudaExec::stream()));
+    return need;
   }
   // The counting sort (kernels.hpp: CountCells, ScatterByCell, SortCellIds): count holds cells + 1 zeros on entry
   // and on return; cell_start gets cells + 1 entries, keys_out the sorted keys, ids_out the ids sorted stably.
+  // temp as for sort, temp_bytes >= count_sort_temp_bytes(...).
   static void count_sort(const int* keys, int* count, int* keys_out, int* ids_out, int* cell_start, int n, int cells,
-                         int block) {
-    size_t need = 0;
-    CAISSON_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(nullptr, need, count, cell_start, cells + 1));
-    void* temp = CudaExec::scratch(need > 0 ? need : 1);  // never null: a null CUB takes for a size query
+                         int block, void* temp, size_t temp_bytes) {
     CudaExec::for_each(n, CountCells{keys, count}, block);
-    CAISSON_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(temp, need, count, cell_start, cells + 1));
+    CAISSON_CUDA_CHECK(
+        cub::DeviceScan::ExclusiveSum(temp, temp_bytes, count, cell_start, cells + 1, CudaExec::stream()));
     CudaExec::for_each(n, ScatterByCell{keys, cell_start, count, ids_out}, block);
     CudaExec::for_each(cells, SortCellIds{cell_start, ids_out, keys_out}, block);
   }
@@ -38,7 +54,93 @@ template <class Exec>
 struct ContactLaunch;
 template <>
 struct ContactLaunch<CudaExec> {
-  static void run(const ContactForces& k, index_t n, int lanes) { launch_contact_groups(k, n, lanes); }
+  static void run(const ContactForces& k, index_t n, int lanes) {
+    launch_contact_groups(k, n, lanes, CudaExec::stream());
+  }
+};
+
+struct DemGraphCounts {  // test_grains_gpu: how often graphs were captured and launched (this process, all systems)
+  long long captures = 0, launches = 0;
+};
+namespace {
+std::atomic<long long> graph_captures{0}, graph_launches{0};
+}  // namespace
+DemGraphCounts dem_graph_counts() { return DemGraphCounts{graph_captures.load(), graph_launches.load()}; }
+
+template <class Exec>
+struct StepGraph;
+// Captures and replays the DEM's step pairs (dem_impl.hpp: DemSystemT::replay_pairs decides when, and what the key
+// holds). Two slots, one per history index at the start of the pair (the history buffers swap each step, so a pair
+// starting on the other one launches other pointers); each slot keeps its instantiated graph and the key bytes of
+// what it was captured with.
+template <>
+struct StepGraph<CudaExec> {
+  StepGraph() = default;
+  StepGraph(const StepGraph&) = delete;
+  StepGraph& operator=(const StepGraph&) = delete;
+  // Not checked: a destructor must not throw (as Buffer's cudaFree). An executable graph still running is freed
+  // when it completes (cudaGraphExecDestroy), the stream likewise (cudaStreamDestroy).
+  ~StepGraph() {
+    for (auto& s : slot_)
+      if (s.exec) (void)cudaGraphExecDestroy(s.exec);
+    if (capture_) (void)cudaStreamDestroy(capture_);
+  }
+
+  // Whether slot's graph was captured with exactly these key bytes.
+  bool matches(int slot, const void* key, size_t bytes) const {
+    const Slot& s = slot_[slot];
+    return s.exec && s.key.size() == bytes && std::memcmp(s.key.data(), key, bytes) == 0;
+  }
+  // Captures steps() into slot's graph (destroying the one it held) and instantiates it; steps() runs with
+  // CudaExec's current stream set to a capturing stream of this object's, and fills the `bytes` bytes at `key` with
+  // the key of what it launched, which the slot then keeps. The steps' kernels run only when launch(slot) is called.
+  template <class Steps>
+  void capture(int slot, const void* key, size_t bytes, const Steps& steps) {
+    Slot& s = slot_[slot];
+    if (s.exec) {
+      CAISSON_CUDA_CHECK(cudaGraphExecDestroy(s.exec));
+      s.exec = nullptr;
+      s.key.clear();
+    }
+    // Capture may not use the legacy stream, and a capturing blocking stream leaves the legacy stream unusable
+    // until the capture ends (cudaStreamIsCapturing): a non-blocking stream of our own. Thread-local mode: a call
+    // of this thread that is unsafe during capture (cudaMalloc, a synchronising copy) fails the capture, and other
+    // threads are not affected.
+    if (!capture_) CAISSON_CUDA_CHECK(cudaStreamCreateWithFlags(&capture_, cudaStreamNonBlocking));
+    CAISSON_CUDA_CHECK(cudaStreamBeginCapture(capture_, cudaStreamCaptureModeThreadLocal));
+    cudaGraph_t graph = nullptr;
+    try {
+      CudaExec::StreamScope on(capture_);
+      steps();
+    } catch (...) {
+      (void)cudaStreamEndCapture(capture_, &graph);  // ends the capture; the partial graph is dropped
+      if (graph) (void)cudaGraphDestroy(graph);
+      throw;
+    }
+    CAISSON_CUDA_CHECK(cudaStreamEndCapture(capture_, &graph));
+    const cudaError_t made = cudaGraphInstantiate(&s.exec, graph, 0);
+    const cudaError_t gone = cudaGraphDestroy(graph);  // the executable graph does not need it
+    if (made != cudaSuccess) s.exec = nullptr;
+    CAISSON_CUDA_CHECK(made);
+    CAISSON_CUDA_CHECK(gone);
+    const auto* k = static_cast<const unsigned char*>(key);
+    s.key.assign(k, k + bytes);
+    ++graph_captures;
+  }
+  // One replay of slot's graph into CudaExec's current stream (0: the legacy stream), ordered behind the work
+  // already in it, and the work issued to it afterwards behind the replay (cudaGraphLaunch).
+  void launch(int slot) {
+    CAISSON_CUDA_CHECK(cudaGraphLaunch(slot_[slot].exec, CudaExec::stream()));
+    ++graph_launches;
+  }
+
+ private:
+  struct Slot {
+    cudaGraphExec_t exec = nullptr;
+    std::vector<unsigned char> key;
+  };
+  Slot slot_[2];
+  cudaStream_t capture_ = nullptr;
 };
 }  // namespace caisson
 
