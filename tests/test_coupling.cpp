@@ -1,10 +1,13 @@
 // Partially saturated cells: the overlap fraction, the coupling's momentum balance, and the quick validation
 // cases of the coupling (label validation).
+#include <algorithm>
 #include <cmath>
-#include <random>
+#include <cstdio>
 #include <cstdlib>
+#include <random>
 #include <gtest/gtest.h>
 #include "coupling/overlap.hpp"
+#include "fluid/lattice.hpp"
 #include "fluid/fluid_solver.hpp"
 #include "validate/cases.hpp"
 
@@ -122,35 +125,43 @@ TEST(Coupling, RowMappingIsThePerCellMapping) {
   EXPECT_EQ(a->populations(), c->populations());
 }
 
+namespace {
+// A box of 21 x 13 x 40 cells (periodic in x and z) with a flow, a body force and, with LES for operator 1, six
+// spheres of radius 0.8 to 4.3 moving and spinning in its lower 17 layers and a box; the solver made with the given
+// environment (CAISSON_PSM_SPLIT, CAISSON_CPU_SCALAR).
+std::unique_ptr<FluidSolver> coupled_box(int op, Precision p, const char* split, const char* scalar) {
+  setenv("CAISSON_PSM_SPLIT", split, 1);
+  setenv("CAISSON_CPU_SCALAR", scalar, 1);
+  FluidSetup s = make_box_setup(21, 13, 40, {true, false, true}, LatticeKind::D3Q27);
+  s.tau = 0.6;
+  s.initial_velocity = {0.01, 0.0, -0.005};
+  s.body_force = {1e-6, 0, -2e-6};
+  s.solid_operator = SolidOperator(op);
+  s.les = op == 1;
+  s.smagorinsky_constant = 0.15;
+  auto f = FluidSolver::create(s, Backend::Cpu, p);
+  unsetenv("CAISSON_PSM_SPLIT");
+  unsetenv("CAISSON_CPU_SCALAR");
+  SolidSet set;
+  const double r[] = {0.8, 1.7, 2.5, 3.1, 4.3, 2.2};
+  for (int k = 0; k < 6; ++k)
+    set.add_sphere({0.37 + 3.71 * k, 0.9 + 2.03 * k, 12.6 - 1.93 * k}, r[k], {1e-3 * k, 0, -2e-4}, {0, 1e-4 * k, 0});
+  SolidBox b;
+  b.lo[0] = 9.3, b.hi[0] = 11.6, b.lo[1] = -1, b.hi[1] = 14, b.lo[2] = 5.2, b.hi[2] = 17;
+  set.boxes.push_back(b);
+  f->set_solids(set);
+  return f;
+}
+}  // namespace
+
 // The coupled step split by tiles (the plain kernel on the tiles no solid touches, then the coupled kernel on the
 // others: the GPU's default) gives the one-pass step's numbers bit for bit, for each solid operator, with a body force
 // and with LES. The solids sit in the lower 17 of 40 layers, so the upper tiles (256 cells, under a layer of 23 x 15)
-// run the plain kernel.
+// run the plain kernel. Both with the CPU's scalar functors (the GPU's arithmetic: the row path below is compared
+// with them to round-off).
 TEST(Coupling, TileSplitIsTheOnePass) {
   for (int op = 0; op < 3; ++op) {
-    auto make = [op](const char* split) {
-      setenv("CAISSON_PSM_SPLIT", split, 1);
-      FluidSetup s = make_box_setup(21, 13, 40, {true, false, true}, LatticeKind::D3Q27);
-      s.tau = 0.6;
-      s.initial_velocity = {0.01, 0.0, -0.005};
-      s.body_force = {1e-6, 0, -2e-6};
-      s.solid_operator = SolidOperator(op);
-      s.les = op == 1;
-      s.smagorinsky_constant = 0.15;
-      auto f = FluidSolver::create(s, Backend::Cpu, Precision::Double);
-      unsetenv("CAISSON_PSM_SPLIT");
-      return f;
-    };
-    SolidSet set;
-    const double r[] = {0.8, 1.7, 2.5, 3.1, 4.3, 2.2};
-    for (int k = 0; k < 6; ++k)
-      set.add_sphere({0.37 + 3.71 * k, 0.9 + 2.03 * k, 12.6 - 1.93 * k}, r[k], {1e-3 * k, 0, -2e-4}, {0, 1e-4 * k, 0});
-    SolidBox b;
-    b.lo[0] = 9.3, b.hi[0] = 11.6, b.lo[1] = -1, b.hi[1] = 14, b.lo[2] = 5.2, b.hi[2] = 17;
-    set.boxes.push_back(b);
-    auto a = make("1"), c = make("0");
-    a->set_solids(set);
-    c->set_solids(set);
+    auto a = coupled_box(op, Precision::Double, "1", "1"), c = coupled_box(op, Precision::Double, "0", "1");
     EXPECT_GT(a->mapping_stats().covered_cells, 500);
     a->run(4);
     c->run(4);
@@ -164,6 +175,51 @@ TEST(Coupling, TileSplitIsTheOnePass) {
       }
     EXPECT_EQ(a->populations(), c->populations()) << "operator " << op;
   }
+}
+
+// The CPU's coupled step by rows (the cells no solid covers in vector chunks, cpu_rows.hpp; the default) against the
+// scalar functor on every cell (CAISSON_CPU_SCALAR=1): the same populations and solid forces to round-off, for each
+// operator, in double and float, after even and odd steps. (Not bit for bit: GCC contracts different multiply-adds
+// into FMAs in the two paths, and the force sums are added in another order.)
+TEST(Coupling, RowPathEqualsScalarPath) {
+  for (Precision p : {Precision::Double, Precision::Float})
+    for (int op = 0; op < 3; ++op) {
+      auto a = coupled_box(op, p, "0", "0"), b = coupled_box(op, p, "0", "1");
+      const double tol = p == Precision::Double ? 1e-12 : 2e-6;
+      long long done = 0;
+      for (long long upto : {1LL, 2LL, 7LL, 8LL}) {
+        a->run(upto - done);
+        b->run(upto - done);
+        done = upto;
+        const auto fa = a->populations(), fb = b->populations();
+        ASSERT_EQ(fa.size(), fb.size());
+        const index_t n = fa.size() / 27;
+        double worst = 0;
+        size_t differ = 0;
+        for (size_t k = 0; k < fa.size(); ++k) {
+          worst = std::max(worst, std::fabs(fa[k] - fb[k]) / (D3Q27::w(int(k / n)) + std::fabs(fb[k])));
+          differ += fa[k] != fb[k];
+        }
+        // the forces relative to the largest component (a component may be near zero)
+        const SolidForces sa = a->solid_forces(), sb = b->solid_forces();
+        double fmax = 0, tmax = 0, fdiff = 0, tdiff = 0;
+        for (size_t k = 0; k < sa.force.size(); ++k)
+          for (int d = 0; d < 3; ++d) {
+            fmax = std::max(fmax, std::fabs(sb.force[k][d]));
+            tmax = std::max(tmax, std::fabs(sb.torque[k][d]));
+            fdiff = std::max(fdiff, std::fabs(sa.force[k][d] - sb.force[k][d]));
+            tdiff = std::max(tdiff, std::fabs(sa.torque[k][d] - sb.torque[k][d]));
+          }
+        std::printf("  %s operator %d t=%lld: %zu of %zu populations differ, largest relative difference %.3e; "
+                    "forces %.3e, torques %.3e of the largest\n",
+                    to_string(p).c_str(), op, upto, differ, fa.size(), worst, fdiff / fmax, tdiff / tmax);
+        EXPECT_LE(worst, tol) << to_string(p) << " operator " << op;
+        EXPECT_GT(fmax, 0.0);
+        EXPECT_LE(fdiff, (p == Precision::Double ? 1e-10 : 1e-4) * fmax) << to_string(p) << " operator " << op;
+        EXPECT_LE(tdiff, (p == Precision::Double ? 1e-10 : 1e-4) * tmax) << to_string(p) << " operator " << op;
+      }
+      EXPECT_GT(a->mapping_stats().covered_cells, 500);
+    }
 }
 
 TEST(Coupling, SlotOverflowIsReported) {

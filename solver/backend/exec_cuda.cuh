@@ -13,6 +13,14 @@ __global__ void caisson_for_each_kernel(F f, index_t n) {
   if (i < n) f(i);
 }
 
+// The same with the registers capped so that MIN_BLOCKS blocks of 256 threads fit on a multiprocessor (occupancy
+// against spills: the coupled kernel, fluid_solver_impl.hpp).
+template <class F, int MIN_BLOCKS>
+__global__ void __launch_bounds__(256, MIN_BLOCKS) caisson_for_each_bounded_kernel(F f, index_t n) {
+  index_t i = blockIdx.x * static_cast<index_t>(blockDim.x) + threadIdx.x;
+  if (i < n) f(i);
+}
+
 // Two-stage reduction: each block reduces a grid-stride share in shared memory and writes one partial;
 // the partials are summed on the host in block order, so the result is deterministic for a given size.
 // (Hand-written instead of thrust::transform_reduce, whose headers cost ~17 s of nvcc time per use.)
@@ -60,6 +68,14 @@ struct CudaExec {
     if (n <= 0) return;
     index_t blocks = (n + block - 1) / block;
     caisson_for_each_kernel<<<static_cast<unsigned>(blocks), block, 0, stream()>>>(f, n);
+    CAISSON_CUDA_CHECK(cudaGetLastError());
+  }
+  // 256 threads a block, the registers capped for MIN_BLOCKS blocks a multiprocessor (caisson_for_each_bounded_kernel).
+  template <int MIN_BLOCKS, class F>
+  static void for_each_bounded(index_t n, const F& f) {
+    if (n <= 0) return;
+    const index_t blocks = (n + 255) / 256;
+    caisson_for_each_bounded_kernel<F, MIN_BLOCKS><<<static_cast<unsigned>(blocks), 256, 0, stream()>>>(f, n);
     CAISSON_CUDA_CHECK(cudaGetLastError());
   }
   template <class R, class F>

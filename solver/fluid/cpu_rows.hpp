@@ -193,12 +193,15 @@ CAISSON_FORCEINLINE void do_row_copies(T* f, index_t n, const RowCopies& c, inde
   }
 }
 
-template <bool ODD, class L, class T, bool LES, bool FORCE>
-void stream_collide_rows_parity(const StreamCollide<L, T, LES, FORCE>& k, const RowCopies* halo) {
+// `cell(i)`: the step of one cell that is not in a run (k itself for the plain step; the coupled step's functor,
+// whose covered cells are never plain); `plain(i)`: whether cell i may go in a run (plain_fluid, and for the coupled
+// step no solid in the cell).
+template <bool ODD, class L, class T, bool LES, bool FORCE, class Cell, class Plain>
+void stream_collide_rows_parity(const StreamCollide<L, T, LES, FORCE>& k, const RowCopies* halo, const Cell& cell,
+                                const Plain& plain) {
   using R = typename Arith<T>::type;
   constexpr int V = int(kRowBytes / sizeof(R));
   const index_t sx = k.g.sx(), rows = k.n / sx;
-  const std::uint8_t* flags = k.flags;
   const CollisionParams<Lanes<R, V>> pv = broadcast<Lanes<R, V>>(k.p);
   const CollisionParams<Lanes<R, V / 2>> ph = broadcast<Lanes<R, V / 2>>(k.p);
   if (halo && halo->empty()) halo = nullptr;
@@ -208,19 +211,19 @@ void stream_collide_rows_parity(const StreamCollide<L, T, LES, FORCE>& k, const 
     const index_t end = (r + 1) * sx;
     index_t i = r * sx;
     while (i < end) {
-      if (!plain_fluid(flags[i])) {
-        k(i);
+      if (!plain(i)) {
+        cell(i);
         ++i;
         continue;
       }
       index_t j = i + 1;
-      while (j < end && plain_fluid(flags[j])) ++j;
+      while (j < end && plain(j)) ++j;
       if (prefetch)
         for (; i + V <= j; i += V) stream_collide_chunk<V, ODD, true>(k, pv, i);
       else
         for (; i + V <= j; i += V) stream_collide_chunk<V, ODD, false>(k, pv, i);
       for (; i + V / 2 <= j; i += V / 2) stream_collide_chunk<V / 2, ODD, false>(k, ph, i);
-      for (; i < j; ++i) k(i);
+      for (; i < j; ++i) cell(i);
     }
     if (halo) do_row_copies<L, T>(k.f, k.n, *halo, r);
   }
@@ -230,8 +233,23 @@ void stream_collide_rows_parity(const StreamCollide<L, T, LES, FORCE>& k, const 
 // copies of this parity (`halo`: the fill list's copies after an even step, the give-back list's after an odd one).
 template <class L, class T, bool LES, bool FORCE>
 void stream_collide_rows(const StreamCollide<L, T, LES, FORCE>& k, const RowCopies* halo) {
-  if (k.odd) stream_collide_rows_parity<true>(k, halo);
-  else stream_collide_rows_parity<false>(k, halo);
+  const std::uint8_t* flags = k.flags;
+  const auto plain = [flags](index_t i) { return plain_fluid(flags[i]); };
+  if (k.odd) stream_collide_rows_parity<true>(k, halo, k, plain);
+  else stream_collide_rows_parity<false>(k, halo, k, plain);
+}
+
+// The coupled step (a StreamCollidePsm, coupling/psm.hpp) the same way: runs of plain fluid cells that no solid
+// covers in chunks, every other cell through the coupled functor (its force sums into the thread's slice). No halo
+// copies here: the coupled step does them in a pass of their own.
+template <class Psm>
+void stream_collide_rows_coupled(const Psm& k) {
+  const std::uint8_t* flags = k.flags;
+  const int* count = k.c.count;
+  const auto plain = [flags, count](index_t i) { return count[i] == 0 && plain_fluid(flags[i]); };
+  const auto& base = static_cast<const typename Psm::Base&>(k);
+  if (k.odd) stream_collide_rows_parity<true>(base, nullptr, k, plain);
+  else stream_collide_rows_parity<false>(base, nullptr, k, plain);
 }
 
 }  // namespace caisson

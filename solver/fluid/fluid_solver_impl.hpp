@@ -430,8 +430,25 @@ class FluidSolverT final : public FluidSolver {
     }
     const int w = int(setup_.psm_weighting), op = int(setup_.solid_operator);
     auto run = [&](auto op_c) {  // op_c: the operator as a compile-time constant, or -1 (chosen at run time)
-      Exec::for_each(n_, StreamCollidePsm<L, T, LES, FORCE, decltype(op_c)::value>{base, cells(), solids_, w, op, only,
-                                                                                   psm_warp_sums_});
+      const StreamCollidePsm<L, T, LES, FORCE, decltype(op_c)::value> k{base, cells(), solids_, w, op, only,
+                                                                          psm_warp_sums_};
+#if !defined(__CUDACC__)
+      if (cpu_rows_ && !only) {  // the CPU's row path: the cells no solid covers in vector chunks (cpu_rows.hpp)
+        stream_collide_rows_coupled(k);
+        return;
+      }
+#else
+      // CAISSON_PSM_MIN_BLOCKS=2|3|4: the registers capped for that many blocks of 256 a multiprocessor, for the
+      // configuration of the bucket scenes only (D3Q27, float, no LES, no body force, Noble-Torczynski: C3's), so
+      // that the extra kernels do not multiply the build; a measurement, not a default.
+      if constexpr (std::is_same_v<L, D3Q27> && std::is_same_v<T, float> && !LES && !FORCE &&
+                    decltype(op_c)::value == int(SolidOperator::NobleTorczynski)) {
+        if (psm_min_blocks_ == 2) return Exec::template for_each_bounded<2>(n_, k);
+        if (psm_min_blocks_ == 3) return Exec::template for_each_bounded<3>(n_, k);
+        if (psm_min_blocks_ == 4) return Exec::template for_each_bounded<4>(n_, k);
+      }
+#endif
+      Exec::for_each(n_, k);
     };
     if constexpr (Exec::backend == Backend::Cuda) {
       using S = SolidOperator;
@@ -490,6 +507,10 @@ class FluidSolverT final : public FluidSolver {
   int psm_warp_sums_ = [] {
     const char* e = std::getenv("CAISSON_PSM_WARP_SUMS");
     return e && e[0] ? int(e[0] == '1') : 1;
+  }();
+  int psm_min_blocks_ = [] {
+    const char* e = std::getenv("CAISSON_PSM_MIN_BLOCKS");
+    return e && e[0] ? std::atoi(e) : 0;
   }();
   Buffer<Vec3, Exec> sx_, sv_, sw_;
   Buffer<double, Exec> sr_, soff_, solid_force_;

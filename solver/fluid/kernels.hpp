@@ -24,9 +24,11 @@ template <> struct Arith<double> { using type = double; };
 
 // s + c x and c . (x, y, z) for lattice components c in {-1, 0, 1}, known once the loops are unrolled: no product, and
 // no term at all where c = 0. Compilers may not drop a product with a zero under IEEE rules (0 x is NaN for an
-// infinite x), so `jx += R(L::cx(q)) * fq[q]` cost an FMA for each of the 9 zero terms of a D3Q27 moment (nvcc's PTX).
-// The results are those of the products (a product with +-1 is exact, a zero term adds nothing) except for the sign
-// of an exact zero.
+// infinite x), so `jx += R(L::cx(q)) * fq[q]` costs an FMA for each of the 9 zero terms of a D3Q27 moment (nvcc's
+// PTX). Used by the coupled collision's solid terms (coupling/psm.hpp). The plain collision keeps the products: with
+// these in its moments and pair terms the H100's D3Q27 float step was no faster (10847 against 10826 MLUPS, session 8),
+// and the CPU-GPU float comparison after 1000 steps moved from 9.5e-6 to 1.03e-5 of its 1e-5 tolerance (the two
+// compilers contract the sums into FMAs differently).
 template <class R>
 CAISSON_HD CAISSON_FORCEINLINE R add_c(R s, int c, R x) {
   return c == 0 ? s : (c > 0 ? s + x : s - x);
@@ -147,9 +149,9 @@ CAISSON_HD CAISSON_FORCEINLINE void moments(const R* fq, R fx, R fy, R fz, R& rh
 CAISSON_UNROLL
   for (int q = 0; q < L::Q; ++q) {
     drho += fq[q];
-    jx = add_c(jx, L::cx(q), fq[q]);
-    jy = add_c(jy, L::cy(q), fq[q]);
-    jz = add_c(jz, L::cz(q), fq[q]);
+    jx += R(L::cx(q)) * fq[q];
+    jy += R(L::cy(q)) * fq[q];
+    jz += R(L::cz(q)) * fq[q];
   }
   rho = R(1) + drho;
   const R inv = R(1) / rho;
@@ -213,9 +215,9 @@ CAISSON_HD CAISSON_FORCEINLINE TrtState<R> trt_state(const R* fq, const Collisio
     R sxx = 0, syy = 0, szz = 0, sxy = 0, sxz = 0, syz = 0;
 CAISSON_UNROLL
     for (int q = 1; q < Q; ++q) {
-      const int cx = L::cx(q), cy = L::cy(q), cz = L::cz(q);
-      sxx = add_c(sxx, cx * cx, fq[q]); syy = add_c(syy, cy * cy, fq[q]); szz = add_c(szz, cz * cz, fq[q]);
-      sxy = add_c(sxy, cx * cy, fq[q]); sxz = add_c(sxz, cx * cz, fq[q]); syz = add_c(syz, cy * cz, fq[q]);
+      const R cx = R(L::cx(q)), cy = R(L::cy(q)), cz = R(L::cz(q));
+      sxx += cx * cx * fq[q]; syy += cy * cy * fq[q]; szz += cz * cz * fq[q];
+      sxy += cx * cy * fq[q]; sxz += cx * cz * fq[q]; syz += cy * cz * fq[q];
     }
     const R third = s.drho / R(3);
     sxx -= third + rho * ux * ux; syy -= third + rho * uy * uy; szz -= third + rho * uz * uz;
@@ -244,7 +246,8 @@ CAISSON_HD CAISSON_FORCEINLINE R trt_rest(R f, const TrtState<R>& s) {
 template <class L, class R, bool FORCE>
 CAISSON_HD CAISSON_FORCEINLINE void trt_pair(int q, R fq, R fqb, const TrtState<R>& s, R& sym, R& anti) {
   const R w = R(L::w(q));
-  const R cu = cdot(L::cx(q), L::cy(q), L::cz(q), s.ux, s.uy, s.uz);
+  const R cx = R(L::cx(q)), cy = R(L::cy(q)), cz = R(L::cz(q));
+  const R cu = cx * s.ux + cy * s.uy + cz * s.uz;
   const R feq_s = w * (s.drho + s.rho * (R(4.5) * cu * cu - R(1.5) * s.usq));
   const R feq_a = w * s.rho * R(3) * cu;
   const R fp = R(0.5) * (fq + fqb);
@@ -252,7 +255,7 @@ CAISSON_HD CAISSON_FORCEINLINE void trt_pair(int q, R fq, R fqb, const TrtState<
   sym = s.lp * (fp - feq_s);
   anti = s.lm * (fm - feq_a);
   if (FORCE) {
-    const R cF = cdot(L::cx(q), L::cy(q), L::cz(q), s.fx, s.fy, s.fz);
+    const R cF = cx * s.fx + cy * s.fy + cz * s.fz;
     sym += s.gp * w * (R(9) * cu * cF - R(3) * s.uF);
     anti += s.gm * w * R(3) * cF;
   }
