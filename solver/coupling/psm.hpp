@@ -318,15 +318,20 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
     int id[kCellSolidSlots];  // the solids, ascending (INT_MAX in unused slots)
     R B[kCellSolidSlots];     // their weights
     R gx, gy, gz, rho;        // G and the density (above)
+    int x, y, z;              // the cell's coordinates in the block (once: a division per axis)
   };
 
   CAISSON_HD void operator()(index_t i) const {
     if (only_tiles && !only_tiles[i >> kTileShift]) return;
     const int nc = c.count[i];  // zero outside fluid cells (the mapping skips them)
     Covered cv;
-    if (nc == 0) Base::operator()(i);
-    else collide(i, nc, cv);
-    add_forces(i, nc, cv);
+    if (nc == 0) {
+      Base::operator()(i);
+    } else {
+      g.coords32(i, cv.x, cv.y, cv.z);
+      collide(i, nc, cv);
+    }
+    add_forces(nc, cv);
   }
 
   // The collision of a covered cell, pair of directions by pair: each pair's populations are collided, relaxed by the
@@ -369,7 +374,7 @@ CAISSON_UNROLL
     R Vx = 0, Vy = 0, Vz = 0, Mxx = 0, Myy = 0, Mzz = 0, Mxy = 0, Mxz = 0, Myz = 0;
     {
       double xc, yc, zc;
-      centre(i, xc, yc, zc);
+      centre(cv, xc, yc, zc);
       for (int k = 0; k < kCellSolidSlots; ++k) {  // not unrolled: its code once (slot_of)
         if (k >= nc) break;
         R vx, vy, vz;
@@ -439,7 +444,7 @@ CAISSON_UNROLL
   // added to the solid's sums: on the CPU into the thread's slice; on the GPU by atomics, with warp_sums first summed
   // over the warp's consecutive cells of the same solid (a grain covers runs of about its diameter in cells along x),
   // so that one lane adds a run's sum: far fewer atomics on the same few addresses.
-  CAISSON_HD CAISSON_FORCEINLINE void add_forces(index_t i, int nc, const Covered& cv) const {
+  CAISSON_HD CAISSON_FORCEINLINE void add_forces(int nc, const Covered& cv) const {
     const R a = op() == int(SolidOperator::BounceBack) ? R(2) : R(1);
 #if defined(__CUDA_ARCH__)
     constexpr unsigned kFull = 0xffffffffu;
@@ -448,7 +453,7 @@ CAISSON_UNROLL
       for (int k = 0; k < kCellSolidSlots && __any_sync(kFull, k < nc); ++k) {
         double v[6] = {0, 0, 0, 0, 0, 0};
         const int key = k < nc ? slot_of(cv.id, k) : -1;
-        if (key >= 0) contribution(i, cv, k, a, v);
+        if (key >= 0) contribution(cv, k, a, v);
         // Runs of equal keys: a run starts where the key differs from the lane before; the lane at a run's start
         // ends with the sum over [start, end) (shifts by 1, 2, 4, 8, 16, each adding only from inside the run).
         const int before = __shfl_up_sync(kFull, key, 1);
@@ -472,15 +477,15 @@ CAISSON_UNROLL
     for (int k = 0; k < kCellSolidSlots; ++k) {  // not unrolled (as above)
       if (k >= nc) break;
       double v[6];
-      contribution(i, cv, k, a, v);
+      contribution(cv, k, a, v);
       deposit(slot_of(cv.id, k), v);
     }
   }
   // Slot k's force (3) and torque (3; zero for a box) in v.
-  CAISSON_HD CAISSON_FORCEINLINE void contribution(index_t i, const Covered& cv, int k, R a, double* v) const {
+  CAISSON_HD CAISSON_FORCEINLINE void contribution(const Covered& cv, int k, R a, double* v) const {
     const int sid = slot_of(cv.id, k);
     double xc, yc, zc;
-    centre(i, xc, yc, zc);
+    centre(cv, xc, yc, zc);
     R vx, vy, vz;
     solid_velocity(sid, xc, yc, zc, vx, vy, vz);
     const R b = -slot_of(cv.B, k), arho = a * cv.rho;
@@ -509,11 +514,9 @@ CAISSON_UNROLL
     if (sid < s.nspheres)
       for (int j = 3; j < 6; ++j) atomic_add(out + j, v[j]);
   }
-  // Global coordinates of cell i's centre (as the solids').
-  CAISSON_HD CAISSON_FORCEINLINE void centre(index_t i, double& xc, double& yc, double& zc) const {
-    int x, y, z;
-    g.coords(i, x, y, z);
-    xc = x + g.ox + 0.5, yc = y + g.oy + 0.5, zc = z + g.oz + 0.5;
+  // Global coordinates of the covered cell's centre (as the solids').
+  CAISSON_HD CAISSON_FORCEINLINE void centre(const Covered& cv, double& xc, double& yc, double& zc) const {
+    xc = cv.x + g.ox + 0.5, yc = cv.y + g.oy + 0.5, zc = cv.z + g.oz + 0.5;
   }
   // Velocity of solid sid at (xc, yc, zc): U + Omega x r for a sphere (r by minimum image along periodic axes), the
   // box's translation for a box.

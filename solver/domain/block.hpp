@@ -22,6 +22,15 @@ struct BlockGeometry {
     y = int((i / sx()) % (ny + 2)) - 1;
     z = int(i / sxy()) - 1;
   }
+  // The same by 32-bit division where the index fits (every block that fits a device: 2^32 cells would need 400 GB);
+  // a 64-bit division is several times dearer on both backends (the coupled kernel takes a covered cell's coordinates).
+  CAISSON_HD void coords32(index_t i, int& x, int& y, int& z) const {
+    if (i >= (index_t(1) << 32)) return coords(i, x, y, z);
+    const unsigned u = unsigned(i), w = unsigned(sx()), row = u / w;
+    x = int(u - row * w) - 1;
+    y = int(row % unsigned(ny + 2)) - 1;
+    z = int(row / unsigned(ny + 2)) - 1;
+  }
   CAISSON_HD bool interior(int x, int y, int z) const { return x >= 0 && x < nx && y >= 0 && y < ny && z >= 0 && z < nz; }
   // Offset of the neighbour along a lattice velocity.
   CAISSON_HD index_t offset(int cx, int cy, int cz) const { return cx + cy * sx() + cz * sxy(); }
