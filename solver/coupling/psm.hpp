@@ -327,6 +327,9 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
     Covered cv;
     if (nc == 0) {
       Base::operator()(i);
+#if !defined(__CUDA_ARCH__)
+      return;  // only the GPU's warp sums need every lane at add_forces
+#endif
     } else {
       g.coords32(i, cv.x, cv.y, cv.z);
       collide(i, nc, cv);
