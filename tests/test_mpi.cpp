@@ -74,7 +74,8 @@ double monitor_difference(const MonitorRow& a, const MonitorRow& b) {
 
 // The CPU's fluid step per cell (the scalar functor, as the GPU's threads do), not by rows: the row path's vector
 // chunks start where a run of plain fluid cells starts, which a face between blocks moves, and a chunk rounds
-// differently from the scalar cell (FMA contraction, fluid/cpu_rows.hpp). Read when a solver is made.
+// differently from the scalar cell (FMA contraction, fluid/cpu_rows.hpp). The same for the coupled step's cells that
+// no solid covers. Read when a solver is made.
 struct ScalarPath {
   ScalarPath() { setenv("CAISSON_CPU_SCALAR", "1", 1); }
   ~ScalarPath() { unsetenv("CAISSON_CPU_SCALAR"); }
@@ -218,6 +219,7 @@ TEST(MpiFluid, BucketFluidRowPathWithinRoundOff) {
 // (the covered fractions and the solid velocities at the cells are the single block's), the per-sphere forces and
 // torques summed over the ranks agree within round-off.
 TEST(MpiCoupled, SpheresOnTheFacesAndAcrossThePeriodicWrap) {
+  ScalarPath scalar;  // bit for bit: the scalar functor on every cell (above)
   const std::array<int, 3> n{{24, 8, 10}};
   auto setup = [&](const Decomposition& d) {
     FluidSetup s = make_box_setup(d, {true, true, false}, LatticeKind::D3Q27);
