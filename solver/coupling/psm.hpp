@@ -321,32 +321,39 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
     int x, y, z;              // the cell's coordinates in the block (once: a division per axis)
   };
 
+  // One load and one store for every cell, the plain collision or the covered cell's between them: one copy of the
+  // loads with their boundary branches in the kernel instead of two (the plain cell's StreamCollide and the covered
+  // cell's), for the GPU's instruction cache (Nsight Compute, session 8: 6.3 of 11.3 cycles per instruction waiting
+  // for an instruction fetch). The arithmetic is StreamCollide's and collide()'s: the same numbers.
   CAISSON_HD void operator()(index_t i) const {
     if (only_tiles && !only_tiles[i >> kTileShift]) return;
     const int nc = c.count[i];  // zero outside fluid cells (the mapping skips them)
+    const std::uint8_t fl = flags[i];
     Covered cv;
-    if (nc == 0) {
-      Base::operator()(i);
-#if !defined(__CUDA_ARCH__)
-      return;  // only the GPU's warp sums need every lane at add_forces
-#endif
-    } else {
-      g.coords32(i, cv.x, cv.y, cv.z);
-      collide(i, nc, cv);
+    if (cell::type(fl) == cell::Fluid) {
+      R fq[L::Q];
+      load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
+      if (nc == 0) {
+        collide_trt<L, R, LES, FORCE>(fq, p);
+      } else {
+        g.coords32(i, cv.x, cv.y, cv.z);
+        collide(i, nc, fq, cv);
+      }
+      store_populations<L, T, R>(f, g, n, i, odd, fq, p.step);
     }
+#if !defined(__CUDA_ARCH__)
+    if (nc == 0) return;  // only the GPU's warp sums need every lane at add_forces
+#endif
     add_forces(nc, cv);
   }
 
   // The collision of a covered cell, pair of directions by pair: each pair's populations are collided, relaxed by the
   // fluid share and given the solids' terms at once, so that no second copy of the populations is kept (the copy
   // doubled the registers of the D3Q27 kernel, 174 instead of about 100, and the GPU ran a quarter of the threads).
-  CAISSON_HD CAISSON_FORCEINLINE void collide(index_t i, int nc, Covered& cv) const {
+  CAISSON_HD CAISSON_FORCEINLINE void collide(index_t i, int nc, R* fq, Covered& cv) const {
     static_assert(kCellSolidSlots == 4, "the sorting network below is for four slots");
     constexpr int Q = L::Q;
     const int op = this->op();
-    const std::uint8_t fl = flags[i];
-    R fq[Q];
-    load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
     int* id = cv.id;
     R* B = cv.B;
 CAISSON_UNROLL
@@ -439,7 +446,6 @@ CAISSON_UNROLL
       fq[q] = oq;
       fq[qb] = ob;
     }
-    store_populations<L, T, R>(f, g, n, i, odd, fq, p.step);
     cv.gx = gx, cv.gy = gy, cv.gz = gz, cv.rho = rho;
   }
 

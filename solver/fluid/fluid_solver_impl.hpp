@@ -438,9 +438,10 @@ class FluidSolverT final : public FluidSolver {
         return;
       }
 #else
-      // CAISSON_PSM_MIN_BLOCKS=2|3|4: the registers capped for that many blocks of 256 a multiprocessor, for the
-      // configuration of the bucket scenes only (D3Q27, float, no LES, no body force, Noble-Torczynski: C3's), so
-      // that the extra kernels do not multiply the build; a measurement, not a default.
+      // The registers capped for psm_min_blocks_ blocks of 256 a multiprocessor, for the configuration of the bucket
+      // scenes only (D3Q27, float, no LES, no body force, Noble-Torczynski: C3's), so that the extra kernels do not
+      // multiply the build. H100, paper-size C3, session 8: 124 registers and 2 blocks uncapped, 24.04 ms a step;
+      // capped for 3 blocks 21.26 ms (the default), for 4 23.04 ms.
       if constexpr (std::is_same_v<L, D3Q27> && std::is_same_v<T, float> && !LES && !FORCE &&
                     decltype(op_c)::value == int(SolidOperator::NobleTorczynski)) {
         if (psm_min_blocks_ == 2) return Exec::template for_each_bounded<2>(n_, k);
@@ -508,9 +509,10 @@ class FluidSolverT final : public FluidSolver {
     const char* e = std::getenv("CAISSON_PSM_WARP_SUMS");
     return e && e[0] ? int(e[0] == '1') : 1;
   }();
+  // CAISSON_PSM_MIN_BLOCKS=0 (uncapped), 2, 3 (the default) or 4: launch_psm_with.
   int psm_min_blocks_ = [] {
     const char* e = std::getenv("CAISSON_PSM_MIN_BLOCKS");
-    return e && e[0] ? std::atoi(e) : 0;
+    return e && e[0] ? std::atoi(e) : 3;
   }();
   Buffer<Vec3, Exec> sx_, sv_, sw_;
   Buffer<double, Exec> sr_, soff_, solid_force_;
