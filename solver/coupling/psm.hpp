@@ -340,11 +340,13 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
         collide(i, nc, fq, cv);
       }
       store_populations<L, T, R>(f, g, n, i, odd, fq, p.step);
-    }
 #if !defined(__CUDA_ARCH__)
-    if (nc == 0) return;  // only the GPU's warp sums need every lane at add_forces
+      if (nc != 0) add_forces(nc, cv);
 #endif
-    add_forces(nc, cv);
+    }
+#if defined(__CUDA_ARCH__)
+    add_forces(nc, cv);  // every lane: the warp sums
+#endif
   }
 
   // The collision of a covered cell, pair of directions by pair: each pair's populations are collided, relaxed by the
