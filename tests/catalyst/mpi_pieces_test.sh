@@ -117,7 +117,8 @@ run_logged "$WORK/mpi_wrong.log" xvfb env CAISSON_TEST_POINTS=$POINTS CAISSON_TE
   $MPIRUN -np 2 "$CAISSON" run "$SCENE" --steps 10 --out "$WORK/mpi_wrong" --force --catalyst "$PIPE" --catalyst-every 10
 [ $rc -eq 2 ] || { tail -20 "$WORK/mpi_wrong.log"; fail "a failing check under mpirun exited $rc, expected 2"; }
 grep -q 'grains over the ranks 345, the DEM has 344' "$WORK/mpi_wrong.log" || fail "the failing check's message is missing"
-raised=$(grep -c '^RuntimeError: mpi_pieces: 1 problem(s) over the ranks at step 0' "$WORK/mpi_wrong.log")
+# counted as occurrences, not lines: the two ranks write into one log, and a line of one may run into the other's
+raised=$(grep -o 'RuntimeError: mpi_pieces: 1 problem(s) over the ranks at step 0' "$WORK/mpi_wrong.log" | wc -l)
 [ "$raised" = 2 ] || fail "a failing check: $raised ranks raised, expected both"
 echo "a wrong grain count: exit 2, both ranks raised"
 
