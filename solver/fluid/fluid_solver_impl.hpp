@@ -440,8 +440,9 @@ class FluidSolverT final : public FluidSolver {
 #else
       // The registers capped for psm_min_blocks_ blocks of 256 a multiprocessor, for the configuration of the bucket
       // scenes only (D3Q27, float, no LES, no body force, Noble-Torczynski: C3's), so that the extra kernels do not
-      // multiply the build. H100, paper-size C3, session 8: 124 registers and 2 blocks uncapped, 24.04 ms a step;
-      // capped for 3 blocks 21.26 ms (the default), for 4 23.04 ms.
+      // multiply the build. H100, paper-size C3, session 8: with two loads in the kernel 124 registers and 2 blocks
+      // uncapped, 24.04 ms a step; capped for 3 blocks 21.26 ms, for 4 23.04 ms. With one load and store per cell
+      // (the kernel now) 15.92 ms uncapped, 14.29 ms capped for 3 (the default).
       if constexpr (std::is_same_v<L, D3Q27> && std::is_same_v<T, float> && !LES && !FORCE &&
                     decltype(op_c)::value == int(SolidOperator::NobleTorczynski)) {
         if (psm_min_blocks_ == 2) return Exec::template for_each_bounded<2>(n_, k);
