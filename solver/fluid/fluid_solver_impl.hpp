@@ -23,8 +23,9 @@ class FluidSolverT final : public FluidSolver {
   using R = typename Arith<T>::type;
 
  public:
-  explicit FluidSolverT(const FluidSetup& s) : setup_(s), g_(s.geometry), n_(s.geometry.cells()) {
-    f_.resize(n_ * L::Q);
+  explicit FluidSolverT(const FluidSetup& s)
+      : setup_(s), g_(s.geometry), n_(s.geometry.cells()), pitch_(population_pitch(n_)) {
+    f_.resize(pitch_ * L::Q);
     flags_.upload(s.flags);
     fill_.upload(s.fill_ghosts);
     give_back_.upload(s.return_ghosts);
@@ -52,7 +53,7 @@ class FluidSolverT final : public FluidSolver {
     for (const PeerHalo& p : s.recv_fill) recv_fill_.push_back(make_peer(p));
     for (const PeerHalo& p : s.send_return) send_return_.push_back(make_peer(p));
     for (const PeerHalo& p : s.recv_return) recv_return_.push_back(make_peer(p));
-    Exec::for_each(n_, InitEquilibrium<L, T>{f_.data(), n_, s.initial_density, s.initial_velocity.x,
+    Exec::for_each(n_, InitEquilibrium<L, T>{f_.data(), pitch_, s.initial_density, s.initial_velocity.x,
                                              s.initial_velocity.y, s.initial_velocity.z});
     Exec::synchronize();
   }
@@ -83,9 +84,9 @@ class FluidSolverT final : public FluidSolver {
     else launch<false>(odd);
     // Ghosts feed the next odd step; what an odd step wrote into ghosts goes back to their images.
     if (!odd && !setup_.fill_ghosts.empty())
-      Exec::for_each(fill_.size(), HaloExchange<L, T>{f_.data(), n_, fill_.data()});
+      Exec::for_each(fill_.size(), HaloExchange<L, T>{f_.data(), pitch_, fill_.data()});
     if (odd && !setup_.return_ghosts.empty())
-      Exec::for_each(give_back_.size(), HaloExchange<L, T>{f_.data(), n_, give_back_.data()});
+      Exec::for_each(give_back_.size(), HaloExchange<L, T>{f_.data(), pitch_, give_back_.data()});
     exchange_with_ranks(odd);
     ++t_;
   }
@@ -227,25 +228,34 @@ class FluidSolverT final : public FluidSolver {
     return Exec::template reduce<WatchStats>(n_, WatchCheck<L, T>{view()});
   }
 
+  // Q x n values, population q of cell i at [q * n + i] (the padding between the populations' arrays left out).
   std::vector<double> populations() const override {
     std::vector<T> h;
     f_.download(h);
-    return std::vector<double>(h.begin(), h.end());
+    std::vector<double> out(size_t(n_) * L::Q);
+    for (int q = 0; q < L::Q; ++q)
+      std::copy(h.begin() + q * pitch_, h.begin() + q * pitch_ + n_, out.begin() + q * n_);
+    return out;
   }
   void set_populations(const std::vector<double>& f, long long t) override {
-    std::vector<T> h(f.begin(), f.end());
+    if (f.size() != size_t(n_) * L::Q)
+      throw std::invalid_argument("set_populations: " + std::to_string(f.size()) + " values for " +
+                                  std::to_string(size_t(n_) * L::Q));
+    std::vector<T> h(size_t(pitch_) * L::Q, T(0.0));
+    for (int q = 0; q < L::Q; ++q)
+      for (index_t i = 0; i < n_; ++i) h[q * pitch_ + i] = T(f[q * n_ + i]);
     f_.upload(h);
     t_ = t;
   }
 
   void set_equilibrium(const MacroFields& m) override {
-    std::vector<T> h(size_t(n_) * L::Q);
+    std::vector<T> h(size_t(pitch_) * L::Q, T(0.0));
     for (index_t i = 0; i < n_; ++i) {
       const double r = m.rho[i], ux = m.ux[i], uy = m.uy[i], uz = m.uz[i];
       const double usq = ux * ux + uy * uy + uz * uz;
       for (int q = 0; q < L::Q; ++q) {
         const double cu = L::cx(q) * ux + L::cy(q) * uy + L::cz(q) * uz;
-        h[q * n_ + i] = T(L::w(q) * (r - 1.0 + r * (3 * cu + 4.5 * cu * cu - 1.5 * usq)));
+        h[q * pitch_ + i] = T(L::w(q) * (r - 1.0 + r * (3 * cu + 4.5 * cu * cu - 1.5 * usq)));
       }
     }
     f_.upload(h);
@@ -267,6 +277,16 @@ class FluidSolverT final : public FluidSolver {
   }
 
  private:
+  static index_t population_pitch(index_t n) {
+    if (Exec::backend == Backend::Cpu) return n;
+    const char* e = std::getenv("CAISSON_FLUID_PITCH");
+    if (e && std::string(e) == "0") return n;
+    // an odd multiple of 64 values: the arrays on 128-byte lines, but not all at the same offset of a large power of
+    // two (a 254^3 cube, 2^24 cells with the halo, ran at 0.79 of copy bandwidth with the arrays 64 MB apart)
+    index_t p = (n + 63) / 64 * 64;
+    if ((p / 64) % 2 == 0) p += 64;
+    return p;
+  }
   // The halo messages with one other rank: where each value of the message lives in the population array (the
   // links' populations, q-major: both ranks list the same links with the same masks, so they agree on the order),
   // the message itself on the backend and on the host (the CPU's host copy is the backend's: no copy).
@@ -282,7 +302,7 @@ class FluidSolverT final : public FluidSolver {
     std::vector<index_t> at;
     for (int q = 0; q < L::Q; ++q)
       for (const HaloLink& l : p.links)
-        if ((l.mask >> q) & 1u) at.push_back(index_t(q) * n_ + l.cell);
+        if ((l.mask >> q) & 1u) at.push_back(index_t(q) * pitch_ + l.cell);
     r.at.upload(at);
     r.values.resize(index_t(at.size()));
     if (Exec::backend != Backend::Cpu) r.host.resize(at.size());
@@ -319,7 +339,7 @@ class FluidSolverT final : public FluidSolver {
   }
 
   FluidView<L, T> view() const {
-    return FluidView<L, T>{f_.data(), flags_.data(), g_, n_, int(t_ & 1), bt_, params_.fx, params_.fy, params_.fz};
+    return FluidView<L, T>{f_.data(), flags_.data(), g_, pitch_, int(t_ & 1), bt_, params_.fx, params_.fy, params_.fz};
   }
   CellSolids cells() const {
     return CellSolids{const_cast<int*>(cell_count_.data()), const_cast<int*>(cell_id_.data()),
@@ -422,7 +442,7 @@ class FluidSolverT final : public FluidSolver {
   // operator chosen at run time. Every cell gets the same arithmetic either way (the same numbers).
   template <bool LES, bool FORCE>
   void launch_psm_with(int odd) {
-    const StreamCollide<L, T, LES, FORCE> base{f_.data(), flags_.data(), g_, n_, odd, params_, bt_};
+    const StreamCollide<L, T, LES, FORCE> base{f_.data(), flags_.data(), g_, pitch_, odd, params_, bt_};
     const std::uint8_t* only = nullptr;
     if (psm_split_) {
       Exec::for_each(n_, StreamCollideFreeTiles<L, T, LES, FORCE>{base, tile_.data()});
@@ -464,9 +484,9 @@ class FluidSolverT final : public FluidSolver {
   template <bool LES>
   void launch(int odd) {
     if (has_force_)
-      Exec::for_each(n_, StreamCollide<L, T, LES, true>{f_.data(), flags_.data(), g_, n_, odd, params_, bt_});
+      Exec::for_each(n_, StreamCollide<L, T, LES, true>{f_.data(), flags_.data(), g_, pitch_, odd, params_, bt_});
     else
-      Exec::for_each(n_, StreamCollide<L, T, LES, false>{f_.data(), flags_.data(), g_, n_, odd, params_, bt_});
+      Exec::for_each(n_, StreamCollide<L, T, LES, false>{f_.data(), flags_.data(), g_, pitch_, odd, params_, bt_});
   }
 #if !defined(__CUDACC__)
   template <bool LES>
@@ -482,6 +502,11 @@ class FluidSolverT final : public FluidSolver {
   FluidSetup setup_;
   BlockGeometry g_;
   index_t n_;
+  // The distance between two populations' arrays in f_: n_ on the CPU (its row path takes the cells from it); on the
+  // GPU n_ rounded up to an odd multiple of 64 values, so that every population's array starts on a 128-byte line, as
+  // the first one does (a warp's 32 cells then load and store whole lines on the even step; population_pitch).
+  // CAISSON_FLUID_PITCH=0: n_ as before.
+  index_t pitch_;
   Buffer<T, Exec> f_;
   Buffer<std::uint8_t, Exec> flags_;
   Buffer<HaloCopy, Exec> fill_, give_back_;

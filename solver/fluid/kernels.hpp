@@ -57,7 +57,7 @@ struct FluidState {  // what the kernels need to find the populations
   void* f = nullptr;   // populations, structure of arrays: f[q * n + cell]
   const std::uint8_t* flags = nullptr;
   BlockGeometry g;
-  index_t n = 0;       // cells including the halo
+  index_t n = 0;       // the pitch of the populations' arrays: the cells including the halo, or more (padding)
   int odd = 0;         // parity of the step about to run
 };
 
