@@ -58,7 +58,7 @@ __device__ __forceinline__ int contact_round(const ContactForces& k, ContactStag
   const int hits = __popc(mine);
   if (hit) {
     Vec3 xi;
-    const ContactResult c = k.contact(S.hp, i, t, xi);
+    const ContactResult c = k.contact(S.hp, i, t, slot + rank, xi);
     const Vec3 fc = c.fn + c.ft;
     S.v[0][rank] = fc.x;
     S.v[1][rank] = fc.y;
@@ -180,6 +180,22 @@ inline void launch_contact_groups(const ContactForces& k, index_t n, int G, cuda
   if (G == 8) contact_forces_groups<8><<<blocks, kContactBlock, 0, stream>>>(k, n);
   else if (G == 16) contact_forces_groups<16><<<blocks, kContactBlock, 0, stream>>>(k, n);
   else contact_forces_groups<32><<<blocks, kContactBlock, 0, stream>>>(k, n);
+  CAISSON_CUDA_CHECK(cudaGetLastError());
+}
+
+// The functor (one thread per particle) with its registers capped for MIN_BLOCKS blocks of 64 threads a
+// multiprocessor: the same code as for_each's launch of it, more warps to hide the loads' latency (CAISSON_DEM_MIN_BLOCKS).
+template <int MIN_BLOCKS>
+__global__ void __launch_bounds__(64, MIN_BLOCKS) contact_functor_bounded(const ContactForces k, index_t n) {
+  const index_t i = blockIdx.x * static_cast<index_t>(blockDim.x) + threadIdx.x;
+  if (i < n) k(i);
+}
+inline void launch_contact_functor_bounded(const ContactForces& k, index_t n, int min_blocks, cudaStream_t stream) {
+  if (n <= 0) return;
+  const unsigned blocks = static_cast<unsigned>((n + 63) / 64);
+  if (min_blocks == 8) contact_functor_bounded<8><<<blocks, 64, 0, stream>>>(k, n);
+  else if (min_blocks == 10) contact_functor_bounded<10><<<blocks, 64, 0, stream>>>(k, n);
+  else contact_functor_bounded<12><<<blocks, 64, 0, stream>>>(k, n);
   CAISSON_CUDA_CHECK(cudaGetLastError());
 }
 

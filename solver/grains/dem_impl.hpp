@@ -32,7 +32,7 @@ struct CellSort;  // CPU: void sort_cells(const int* keys, int* ids_out, int* ce
                   // CUDA: sort (CUB's radix sort of (key, id) pairs) and count_sort, each with its temporary storage
                   // passed in and a query of its size (grains_cuda.cu)
 template <class Exec>
-struct ContactLaunch;  // CUDA only: void run(const ContactForces& k, index_t n, int lanes) (contact_groups.cuh)
+struct ContactLaunch;  // CUDA only: void run(const ContactForces& k, index_t n, int lanes, int min_blocks) (contact_groups.cuh)
 template <class Exec>
 struct StepGraph;  // CUDA only: bool matches(slot, key, bytes); void capture(slot, key, bytes, steps); void launch(slot)
 struct NoStepGraph {};  // the CPU's stand-in for the member (empty)
@@ -57,6 +57,7 @@ class DemSystemT final : public DemSystem {
     rmax_ = rmax;
     if constexpr (Exec::backend == Backend::Cuda) {
       contact_lanes_ = contact_lanes_from_env(n_);
+      contact_min_blocks_ = contact_min_blocks_from_env();
       graph_on_ = dem_graph_from_env();
     }
     build_grid(std::max(c.cell_size, 2 * rmax));
@@ -526,8 +527,8 @@ class DemSystemT final : public DemSystem {
   // CUDA: contact_lanes_ lanes per particle (contact_groups.cuh), or 0: one thread per particle (the functor).
   void launch_contacts(const ContactForces& k) const {
     if constexpr (Exec::backend == Backend::Cuda) {
-      if (contact_lanes_ > 0) {
-        ContactLaunch<Exec>::run(k, n_, contact_lanes_);
+      if (contact_lanes_ > 0 || contact_min_blocks_ > 0) {
+        ContactLaunch<Exec>::run(k, n_, contact_lanes_, contact_min_blocks_);
         return;
       }
     }
@@ -548,6 +549,18 @@ class DemSystemT final : public DemSystem {
     if (v == "8") return 8;
     throw InputError(fmt::format("CAISSON_DEM_WARP={}: expected 0 (one thread per particle), 1 or 32 (a warp per "
                                  "particle), 16 or 8 (lanes per particle)", v));
+  }
+  // CAISSON_DEM_MIN_BLOCKS: 8 (or unset): the functor in a kernel whose registers are capped for 8 blocks of 64
+  // threads a multiprocessor (166 registers uncapped: 12 warps a multiprocessor, too few to hide the neighbour loads'
+  // latency); 10 or 12: capped for that many; 0: the functor's kernel as for_each launches it, uncapped. Read once.
+  // H200, `caisson bench dem --size 1000000` (session 9): uncapped 2763 us a step, capped for 8 / 10 / 12 blocks
+  // 2493 / 2566 / 2924 us.
+  static int contact_min_blocks_from_env() {
+    const char* e = std::getenv("CAISSON_DEM_MIN_BLOCKS");
+    if (!e || !*e) return 8;
+    const std::string v(e);
+    if (v == "0" || v == "8" || v == "10" || v == "12") return std::atoi(e);
+    throw InputError(fmt::format("CAISSON_DEM_MIN_BLOCKS={}: expected 0, 8, 10 or 12", v));
   }
   // CAISSON_DEM_GRAPH: 1 (or unset): run_steps replays pairs of steps as a CUDA graph where it can (replay_pairs);
   // 0: every kernel launched one by one, as before graphs (the same results bit for bit: the same kernels, the same
@@ -634,6 +647,7 @@ class DemSystemT final : public DemSystem {
   long long steps_ = 0;
   double rmax_ = 0;   // largest radius
   int wrapped_ = 0;   // 1 once a step has wrapped the positions into the periodic range
+  int contact_min_blocks_ = 0;  // CUDA, the functor: its registers capped (contact_min_blocks_from_env; 0: not)
   int contact_lanes_ = 0;  // CUDA: lanes per particle of the contact kernel (0: one thread per particle)
   // CUDA: the sort by cell as a counting sort (kernels.hpp; the default: at 1e4 particles 153.5 us a step against
   // 177.3 with CUB's radix sort and CellStart, H100, session 7) or CUB's (CAISSON_DEM_SORT=radix); cell_count_: its

@@ -54,8 +54,9 @@ template <class Exec>
 struct ContactLaunch;
 template <>
 struct ContactLaunch<CudaExec> {
-  static void run(const ContactForces& k, index_t n, int lanes) {
-    launch_contact_groups(k, n, lanes, CudaExec::stream());
+  static void run(const ContactForces& k, index_t n, int lanes, int min_blocks) {
+    if (lanes > 0) launch_contact_groups(k, n, lanes, CudaExec::stream());
+    else launch_contact_functor_bounded(k, n, min_blocks, CudaExec::stream());
   }
 };
 

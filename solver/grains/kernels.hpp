@@ -232,8 +232,15 @@ struct ContactForces {
   CAISSON_HD Self self(index_t i) const { return Self{p.x[i], p.v[i], p.w[i], p.radius[i], p.mass[i]}; }
 
   // The tangential spring of the contact with `partner` in the last evaluation: hp is particle i's row of
-  // hist_partner_old (in global memory, or a copy of it).
-  CAISSON_HD Vec3 old_spring(const int* hp, index_t i, int partner) const {
+  // hist_partner_old (in global memory, or a copy of it); the first slot that holds the partner.
+  // hint: the slot this contact takes now. The contacts are visited in the same order every step, so a lasting
+  // contact mostly sits in the same slot as before, and one comparison finds it instead of a scan of the row. That
+  // slot is the first one holding the partner as long as no row holds a partner twice: only a periodic axis of fewer
+  // than 3 cells can (its neighbour cells wrap onto one another), and there the scan alone is used.
+  CAISSON_HD Vec3 old_spring(const int* hp, index_t i, int partner, int hint) const {
+    const bool unique = !((g.periodic[0] && g.n[0] < 3) || (g.periodic[1] && g.n[1] < 3) ||
+                          (g.periodic[2] && g.n[2] < 3));
+    if (unique && hint < kHistorySlots && hp[hint] == partner) return hist_xi_old[i * kHistorySlots + hint];
     for (int k = 0; k < kHistorySlots && hp[k] != kNoPartner; ++k)
       if (hp[k] == partner) return hist_xi_old[i * kHistorySlots + k];
     return Vec3{};
@@ -370,9 +377,10 @@ struct ContactForces {
     return true;
   }
 
-  // The force of one contact; xi: the spring, from the last evaluation (hp: i's old partners), updated.
-  CAISSON_HD ContactResult contact(const int* hp, index_t i, const Touch& t, Vec3& xi) const {
-    xi = old_spring(hp, i, t.partner);
+  // The force of one contact; xi: the spring, from the last evaluation (hp: i's old partners), updated. slot: the
+  // history slot the contact takes now (old_spring's hint).
+  CAISSON_HD ContactResult contact(const int* hp, index_t i, const Touch& t, int slot, Vec3& xi) const {
+    xi = old_spring(hp, i, t.partner, slot);
     return spring_dashpot(law, t.m_eff, t.n, t.overlap, t.u, t.lever, dt, xi);
   }
   // The contact's history slot (and record), or the overflow flag past the last slot.
@@ -427,7 +435,7 @@ struct ContactForces {
 
     auto add = [&](const Touch& t) {
       Vec3 xi;
-      const ContactResult c = contact(hp, i, t, xi);
+      const ContactResult c = contact(hp, i, t, slot, xi);
       const Vec3 fc = c.fn + c.ft;
       F += fc;
       T += c.torque;
