@@ -2,6 +2,7 @@
 // their cadence) timed on one backend. Reports its MLUPS against a plain fluid step of the same box, the bytes
 // the fluid kernel must move against the copy bandwidth measured in the same run, and the projected wall time of
 // the paper's full C3 (740 x 140 x 870 cells, 1.5e6 steps) at the measured rate.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <fmt/format.h>
@@ -51,12 +52,13 @@ std::string bench_coupled(const CoupledBenchOptions& o) {
   const double wall = seconds_since(t0);
   const double mlups = cells * steps / wall / 1e6;
 
-  // where the step goes: a profiled pass (every part ends with a synchronisation) of half as many steps
+  // where the step goes: a profiled pass (every part ends with a synchronisation) of half as many steps, at most 200
+  // (a long measurement, such as 2e4 steps of the paper's scene, needs no second long pass for its parts)
   CoupledSystem::Profile prof;
   double prof_step_ms = 0;
   CoupledSystem* cs = sim.coupling();
   if (cs) {
-    const long long n = std::max<long long>(4, steps / 2);
+    const long long n = std::max<long long>(4, std::min<long long>(steps / 2, 200));
     cs->reset_profile();
     cs->set_profiling(true);
     auto tp = Clock::now();
