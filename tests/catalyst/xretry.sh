@@ -1,14 +1,16 @@
 # Sourced by the Catalyst tests. run_logged LOG CMD...: runs CMD with its output in LOG and sets rc.
 # The virtual X server is the one flaky part of these tests on a loaded 2-core machine, so two failures of it are
-# retried (up to three attempts, 3 s and then 10 s apart), and the test says so; any other failure counts at once:
+# retried (up to five attempts, 3, 10, 20 and 30 s apart), and the test says so; any other failure counts at once:
 #  - "bad X server connection" (exit 134): VTK could not reach the Xvfb that xvfb-run had started (seen in about
 #    one full-suite run in three, and once in three consecutive tests while the machine was at a load of 6-10);
 #  - xvfb-run exiting 5 because it could not remove its temporary directory after the run (its own cleanup, after
 #    caisson finished; the run's exit code is lost then; 2 of about 15 runs of catalyst_errors under load).
+# On a fresh machine (session 9) the X connection failed for about two minutes on end, seven attempts of
+# catalyst_mpi_pieces in a row (rank 1 each time), and then passed again without any change: hence the longer pauses.
 run_logged() {
   local log=$1; shift
   local attempt pause
-  for attempt in 1 2 3; do
+  for attempt in 1 2 3 4 5; do
     "$@" > "$log" 2>&1
     rc=$?
     if [ $rc -eq 134 ] && grep -q 'bad X server connection' "$log"; then
@@ -18,8 +20,8 @@ run_logged() {
     else
       return 0
     fi
-    [ $attempt -lt 3 ] || break
-    pause=$([ $attempt -eq 1 ] && echo 3 || echo 10)
+    [ $attempt -lt 5 ] || break
+    case $attempt in 1) pause=3 ;; 2) pause=10 ;; 3) pause=20 ;; *) pause=30 ;; esac
     echo "      running once more in $pause s"
     sleep $pause
   done
