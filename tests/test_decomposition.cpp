@@ -16,6 +16,7 @@
 #include "domain/decomposition.hpp"
 #include "domain/setup.hpp"
 #include "fluid/fluid_solver.hpp"
+#include "scalar_path.hpp"
 
 using namespace caisson;
 
@@ -100,11 +101,6 @@ class ThreadCommunicator final : public Communicator {
   int rank_;
 };
 
-struct ScalarPath {
-  ScalarPath() { setenv("CAISSON_CPU_SCALAR", "1", 1); }
-  ~ScalarPath() { unsetenv("CAISSON_CPU_SCALAR"); }
-};
-
 // Interior cells of block r differing (bitwise) from the same cells of the single block.
 long long differing(const FluidSolver& mine, const FluidSolver& whole) {
   const BlockGeometry& g = mine.geometry();
@@ -125,7 +121,7 @@ long long differing(const FluidSolver& mine, const FluidSolver& whole) {
 
 // The scene on R threads for `steps` steps against the single block: differing cells over all blocks.
 long long run_split(const Scene& scene, int R, long long steps, Precision p = Precision::Double) {
-  ScalarPath scalar;
+  ScalarCpuPath scalar;
   const LatticeScene& L = scene.lattice;
   auto whole = FluidSolver::create(make_fluid_setup(scene), Backend::Cpu, p);
   whole->run(steps);

@@ -1,10 +1,10 @@
 // The CUDA backend gives the CPU's numbers: same setups, 1000 steps, fields compared (label gpu).
 #include <cmath>
-#include <cstdlib>
 #include <memory>
 #include <gtest/gtest.h>
 #include "fluid/fluid_solver.hpp"
 #include "validate/cases.hpp"
+#include "scalar_path.hpp"
 
 using namespace caisson;
 
@@ -46,14 +46,10 @@ double rel_diff(const std::vector<double>& a, const std::vector<double>& b) {
   return num / den;
 }
 
-// The CPU reference runs the kernels' own source, the scalar path (CAISSON_CPU_SCALAR=1), as the GPU does: the comparison
+// The CPU reference runs the kernels' own source, the scalar path (ScalarCpuPath), as the GPU does: the comparison
 // is of the two backends of one kernel. The CPU's row path (GCC vector types) contracts other multiply-adds into FMAs
 // and is held to the scalar path by Fluid.RowPathEqualsScalarPath; against the GPU it differs by its own round-off on
 // top (D3Q27 float, session 9, H200: scalar path 9.0e-6, the row path as built for AVX2 1.09e-5, for AVX-512 9.5e-6).
-struct ScalarCpuPath {
-  ScalarCpuPath() { setenv("CAISSON_CPU_SCALAR", "1", 1); }
-  ~ScalarCpuPath() { unsetenv("CAISSON_CPU_SCALAR"); }
-};
 
 void compare(const FluidSetup& s, Precision p, double tol) {
   std::unique_ptr<FluidSolver> cpu;
