@@ -331,6 +331,75 @@ TEST(Fluid, RowPathEqualsScalarPath) {
       }
 }
 
+// The halo fill of one block copies into each ghost only the populations that the next odd step can read
+// (domain/setup.cpp: fill_mask, as the messages between ranks always did): the same step, bit for bit, as a fill of
+// every population of every ghost (the list as it was before), on the row path and the scalar path, with ghosts along
+// two axes next to free-slip, density and moving-wall faces (row_path_box), and in a box periodic along all three.
+namespace {
+std::vector<HaloCopy> fill_of_every_population(const FluidSetup& s) {
+  const BlockGeometry& g = s.geometry;
+  const int n[3] = {g.nx, g.ny, g.nz};
+  std::vector<HaloCopy> out;
+  for (int z = -1; z <= g.nz; ++z)
+    for (int y = -1; y <= g.ny; ++y)
+      for (int x = -1; x <= g.nx; ++x) {
+        const int c[3] = {x, y, z};
+        int w[3];
+        bool ghost = false, wall = false;
+        for (int a = 0; a < 3; ++a) {
+          w[a] = c[a];
+          if (c[a] >= 0 && c[a] < n[a]) continue;
+          if (s.periodic[size_t(a)]) ghost = true, w[a] = (c[a] + n[a]) % n[a];
+          else wall = true;
+        }
+        if (ghost && !wall) out.push_back({g.index(x, y, z), g.index(w[0], w[1], w[2]), 0x7ffffffu});
+      }
+  return out;
+}
+size_t copied_values(const std::vector<HaloCopy>& list, int Q) {
+  size_t v = 0;
+  for (const HaloCopy& c : list) v += size_t(__builtin_popcount(c.mask & ((1u << Q) - 1u)));
+  return v;
+}
+}  // namespace
+
+TEST(Halo, FillOfTheReadPopulationsEqualsFillOfAll) {
+  for (auto l : {LatticeKind::D3Q19, LatticeKind::D3Q27})
+    for (int box = 0; box < 2; ++box)
+      for (bool scalar : {false, true}) {
+        FluidSetup s = box == 0 ? row_path_box(l) : make_box_setup(13, 11, 9, {true, true, true}, l);
+        if (box == 1) s.tau = 0.58;
+        s.body_force = {2e-5, -1e-5, 5e-6};
+        FluidSetup every = s;
+        every.fill_ghosts = fill_of_every_population(s);
+        const int Q = l == LatticeKind::D3Q27 ? 27 : 19;
+        const size_t masked = copied_values(s.fill_ghosts, Q), all = copied_values(every.fill_ghosts, Q);
+        EXPECT_LT(2 * masked, all);  // far fewer copies
+        auto a = make_solver(s, Precision::Double, scalar), b = make_solver(every, Precision::Double, scalar);
+        const BlockGeometry& g = s.geometry;
+        const index_t n = g.cells();
+        long long done = 0;
+        for (long long upto : {1LL, 2LL, 7LL, 8LL}) {  // after even and odd steps
+          a->run(upto - done);
+          b->run(upto - done);
+          done = upto;
+          const auto pa = a->populations(), pb = b->populations();
+          size_t differ = 0;
+          for (int z = 0; z < g.nz; ++z)
+            for (int y = 0; y < g.ny; ++y)
+              for (int x = 0; x < g.nx; ++x)
+                for (int q = 0; q < Q; ++q) {
+                  const size_t k = size_t(q) * size_t(n) + size_t(g.index(x, y, z));
+                  differ += pa[k] != pb[k];
+                }
+          std::printf("  %s box %d %s t=%lld: %zu copied values a fill instead of %zu; interior populations that "
+                      "differ: %zu\n", to_string(l).c_str(), box, scalar ? "scalar" : "rows", upto, masked, all, differ);
+          EXPECT_EQ(differ, 0u);
+        }
+        EXPECT_GT(b->sums().kinetic, 1e-6);
+      }
+}
+
 TEST(Fluid, ExportFieldsAreTheMacroscopicFieldsInImageOrderOnlyAsAsked) {
   // The in-situ export: interior cells x fastest, scaled, only the requested fields (the others null).
   FluidSetup s = make_box_setup(7, 5, 4, {true, false, true}, LatticeKind::D3Q27);

@@ -1,5 +1,6 @@
 #include "domain/setup.hpp"
 #include <algorithm>
+#include <cstdlib>
 #include <cmath>
 #include <fmt/format.h>
 #include "core/error.hpp"
@@ -143,16 +144,21 @@ void finalize_setup(FluidSetup& s) {
       }
   // Halo lists: every halo cell outside the interior only along periodic axes (or towards another block) is a
   // ghost of its wrapped image; halo cells outside along such an axis and a wall axis also return what odd
-  // steps write into them (needed by free-slip reflections next to periodic edges). Images on this rank are
-  // local copies of every population (as for one block); the others are messages, built from both sides in the
-  // ghost-holder's halo order, of only the populations that cross the face (9 of 27 on a face, D3Q27).
+  // steps write into them (needed by free-slip reflections next to periodic edges). Each ghost is filled with the
+  // populations the next odd step can read (fill_mask: 9 of 27 on a face, D3Q27), by local copies where its image is
+  // on this rank (before: every population, three times the copies; at 256^3 the copies along x, one cell per row,
+  // cost more than their share of the step), else by messages, built from both sides in the ghost-holder's halo
+  // order.
+  // CAISSON_HALO_FILL_ALL=1: every population of every local ghost, as before the masks (for comparisons).
+  const char* fa = std::getenv("CAISSON_HALO_FILL_ALL");
+  const bool fill_all = fa && fa[0] == '1';
   s.fill_ghosts.clear();
   s.return_ghosts.clear();
   s.send_fill.clear(), s.recv_fill.clear(), s.send_return.clear(), s.recv_return.clear();
-  const std::uint32_t all = (Q == 32) ? 0xffffffffu : ((1u << Q) - 1u);
   for_each_halo(d, d.rank, s.periodic, Q, [&](const HaloEntry& e) {
     if (e.owner == d.rank) {
-      if (e.fill) s.fill_ghosts.push_back({e.halo, e.image, all});
+      if (e.fill && fill_all) s.fill_ghosts.push_back({e.halo, e.image, (Q == 32) ? 0xffffffffu : ((1u << Q) - 1u)});
+      else if (e.fill && e.fill_mask) s.fill_ghosts.push_back({e.halo, e.image, e.fill_mask});
       if (e.give_back) s.return_ghosts.push_back({e.image, e.halo, e.give_back});
       return;
     }
