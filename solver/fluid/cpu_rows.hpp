@@ -115,13 +115,16 @@ CAISSON_UNROLL
     }
   }
   collide_trt<L, W, LES, FORCE>(fq, p);
+  std::uint32_t key[V];  // half storage's random bits (StoreAs): one key a cell
+  if constexpr (!std::is_same_v<T, R>)
+    for (int l = 0; l < V; ++l) key[l] = StoreAs<T>::key(i0 + l, k.p.step);
 CAISSON_UNROLL
   for (int q = 0; q < Q; ++q) {
     T* dst = ODD ? f + q * n + i0 + k.g.offset(L::cx(q), L::cy(q), L::cz(q)) : f + L::opposite(q) * n + i0;
     if constexpr (std::is_same_v<T, R>) {
       std::memcpy(dst, &fq[q].v, sizeof(fq[q].v));
     } else {
-      for (int l = 0; l < V; ++l) dst[l] = StoreAs<T>::make(fq[q].v[l], i0 + l, q, k.p.step);
+      for (int l = 0; l < V; ++l) dst[l] = StoreAs<T>::make(fq[q].v[l], key[l], q);
     }
   }
 }

@@ -86,15 +86,20 @@ CAISSON_HD inline std::uint16_t float_to_half_bits_stochastic(float v, std::uint
   return std::uint16_t(sign | ((((up >> 23) - 112) << 10) | ((up >> 13) & 0x3ffu)));
 }
 
-// The random bits of population q written by the collision of cell i at step t: a hash (a 32-bit integer finaliser,
-// MurmurHash3's) of the three, the same on both backends and for any thread layout, so a run is deterministic
-// and a restarted run continues bit for bit.
+// The random bits of the roundings that the collision of cell i writes at step t: one hash of the cell and the step
+// (a 32-bit integer finaliser, MurmurHash3's), the same on both backends and for any thread layout, so a run is
+// deterministic and a restarted run continues bit for bit; population q's 13 bits are the top bits of that hash,
+// xored with a constant of q, times an odd constant. One hash a cell and two integer operations a population (before:
+// two hashes a population, about 600 integer instructions a D3Q27 cell: half storage was bound by them).
 CAISSON_HD inline std::uint32_t mix32(std::uint32_t h) {
   h ^= h >> 16; h *= 0x85ebca6bu; h ^= h >> 13; h *= 0xc2b2ae35u; h ^= h >> 16;
   return h;
 }
-CAISSON_HD inline std::uint32_t population_key(std::int64_t i, int q, std::uint32_t step) {
-  return mix32(std::uint32_t(i) * 0x9e3779b1u + std::uint32_t(q) * 0x7f4a7c15u + mix32(step + 0x632be5abu));
+CAISSON_HD inline std::uint32_t cell_key(std::int64_t i, std::uint32_t step) {
+  return mix32(std::uint32_t(i) * 0x9e3779b1u + mix32(step + 0x632be5abu));
+}
+CAISSON_HD inline std::uint32_t population_bits(std::uint32_t key, int q) {
+  return ((key ^ (std::uint32_t(q) * 0x7f4a7c15u)) * 0x9e3779b1u) >> 19;
 }
 
 // A population in half storage: the value times 2^12 in binary16; reads and writes convert (float arithmetic).
@@ -105,26 +110,26 @@ struct Half {
   CAISSON_HD explicit Half(float v) : bits(float_to_half_bits(v * kScale)) {}
   CAISSON_HD explicit Half(double v) : Half(float(v)) {}
   CAISSON_HD operator float() const { return half_bits_to_float(bits) * kInvScale; }
-  // What the collision writes: stochastic rounding with the random bits of population_key.
-  CAISSON_HD static Half stochastic(float v, std::uint32_t key) {
+  // What the collision writes: stochastic rounding with the random bits r (their low 13: population_bits).
+  CAISSON_HD static Half stochastic(float v, std::uint32_t r) {
     Half h;
-    h.bits = float_to_half_bits_stochastic(v * kScale, mix32(key));
+    h.bits = float_to_half_bits_stochastic(v * kScale, r);
     return h;
   }
 };
 
-// A collided population to its storage: to nearest for float and double, stochastically for Half (the key is
-// population_key's; computed only for Half).
+// A collided population to its storage: to nearest for float and double, stochastically for Half with the random bits
+// of the cell's key (cell_key, computed once a cell and only for Half).
 template <class T>
 struct StoreAs {
+  CAISSON_HD static std::uint32_t key(std::int64_t, std::uint32_t) { return 0; }
   template <class R>
-  CAISSON_HD static T make(R v, std::int64_t, int, std::uint32_t) { return T(v); }
+  CAISSON_HD static T make(R v, std::uint32_t, int) { return T(v); }
 };
 template <>
 struct StoreAs<Half> {
-  CAISSON_HD static Half make(float v, std::int64_t i, int q, std::uint32_t step) {
-    return Half::stochastic(v, population_key(i, q, step));
-  }
+  CAISSON_HD static std::uint32_t key(std::int64_t i, std::uint32_t step) { return cell_key(i, step); }
+  CAISSON_HD static Half make(float v, std::uint32_t key, int q) { return Half::stochastic(v, population_bits(key, q)); }
 };
 static_assert(sizeof(Half) == 2, "Half is two bytes");
 

@@ -280,9 +280,10 @@ CAISSON_UNROLL
 template <class L, class T, class R>
 CAISSON_HD CAISSON_FORCEINLINE void store_populations(T* __restrict__ f, const BlockGeometry& g, index_t n, index_t i,
                                                       int odd, const R* fq, std::uint32_t step) {
+  const std::uint32_t key = StoreAs<T>::key(i, step);
 CAISSON_UNROLL
   for (int q = 0; q < L::Q; ++q) {
-    const T v = StoreAs<T>::make(fq[q], i, q, step);
+    const T v = StoreAs<T>::make(fq[q], key, q);
     if (odd) f[q * n + i + g.offset(L::cx(q), L::cy(q), L::cz(q))] = v;
     else f[L::opposite(q) * n + i] = v;
   }
