@@ -13,10 +13,10 @@ __global__ void caisson_for_each_kernel(F f, index_t n) {
   if (i < n) f(i);
 }
 
-// The same with the registers capped so that MIN_BLOCKS blocks of 256 threads fit on a multiprocessor (occupancy
-// against spills: the coupled kernel, fluid_solver_impl.hpp).
-template <class F, int MIN_BLOCKS>
-__global__ void __launch_bounds__(256, MIN_BLOCKS) caisson_for_each_bounded_kernel(F f, index_t n) {
+// The same with the registers capped so that MIN_BLOCKS blocks of BLOCK threads fit on a multiprocessor (occupancy
+// against spills: the coupled kernel, fluid_solver_impl.hpp; the DEM's per-particle contacts, grains_cuda.cu).
+template <class F, int BLOCK, int MIN_BLOCKS>
+__global__ void __launch_bounds__(BLOCK, MIN_BLOCKS) caisson_for_each_bounded_kernel(F f, index_t n) {
   index_t i = blockIdx.x * static_cast<index_t>(blockDim.x) + threadIdx.x;
   if (i < n) f(i);
 }
@@ -70,12 +70,12 @@ struct CudaExec {
     caisson_for_each_kernel<<<static_cast<unsigned>(blocks), block, 0, stream()>>>(f, n);
     CAISSON_CUDA_CHECK(cudaGetLastError());
   }
-  // 256 threads a block, the registers capped for MIN_BLOCKS blocks a multiprocessor (caisson_for_each_bounded_kernel).
-  template <int MIN_BLOCKS, class F>
+  // BLOCK threads a block, the registers capped for MIN_BLOCKS blocks a multiprocessor (caisson_for_each_bounded_kernel).
+  template <int MIN_BLOCKS, int BLOCK = 256, class F>
   static void for_each_bounded(index_t n, const F& f) {
     if (n <= 0) return;
-    const index_t blocks = (n + 255) / 256;
-    caisson_for_each_bounded_kernel<F, MIN_BLOCKS><<<static_cast<unsigned>(blocks), 256, 0, stream()>>>(f, n);
+    const index_t blocks = (n + BLOCK - 1) / BLOCK;
+    caisson_for_each_bounded_kernel<F, BLOCK, MIN_BLOCKS><<<static_cast<unsigned>(blocks), BLOCK, 0, stream()>>>(f, n);
     CAISSON_CUDA_CHECK(cudaGetLastError());
   }
   template <class R, class F>

@@ -23,6 +23,7 @@
 // (group-uniform counts are made warp-uniform with a maximum over the warp), so the full-warp masks are exact;
 // groups past the last particle take part with nothing to do, and a warp with no particle at all returns whole.
 #include "backend/cuda_check.hpp"
+#include "backend/exec_cuda.cuh"
 #include "grains/kernels.hpp"
 
 namespace caisson {
@@ -183,20 +184,13 @@ inline void launch_contact_groups(const ContactForces& k, index_t n, int G, cuda
   CAISSON_CUDA_CHECK(cudaGetLastError());
 }
 
-// The functor (one thread per particle) with its registers capped for MIN_BLOCKS blocks of 64 threads a
-// multiprocessor: the same code as for_each's launch of it, more warps to hide the loads' latency (CAISSON_DEM_MIN_BLOCKS).
-template <int MIN_BLOCKS>
-__global__ void __launch_bounds__(64, MIN_BLOCKS) contact_functor_bounded(const ContactForces k, index_t n) {
-  const index_t i = blockIdx.x * static_cast<index_t>(blockDim.x) + threadIdx.x;
-  if (i < n) k(i);
-}
-inline void launch_contact_functor_bounded(const ContactForces& k, index_t n, int min_blocks, cudaStream_t stream) {
-  if (n <= 0) return;
-  const unsigned blocks = static_cast<unsigned>((n + 63) / 64);
-  if (min_blocks == 8) contact_functor_bounded<8><<<blocks, 64, 0, stream>>>(k, n);
-  else if (min_blocks == 10) contact_functor_bounded<10><<<blocks, 64, 0, stream>>>(k, n);
-  else contact_functor_bounded<12><<<blocks, 64, 0, stream>>>(k, n);
-  CAISSON_CUDA_CHECK(cudaGetLastError());
+// The functor (one thread per particle) in blocks of 64 with its registers capped for MIN_BLOCKS (8, 10 or 12) such
+// blocks a multiprocessor: the same code as for_each's launch of it, more warps to hide the loads' latency
+// (CAISSON_DEM_MIN_BLOCKS). On the current stream (CudaExec::stream).
+inline void launch_contact_functor_bounded(const ContactForces& k, index_t n, int min_blocks) {
+  if (min_blocks == 8) CudaExec::for_each_bounded<8, 64>(n, k);
+  else if (min_blocks == 10) CudaExec::for_each_bounded<10, 64>(n, k);
+  else CudaExec::for_each_bounded<12, 64>(n, k);
 }
 
 }  // namespace caisson

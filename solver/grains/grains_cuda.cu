@@ -56,7 +56,7 @@ template <>
 struct ContactLaunch<CudaExec> {
   static void run(const ContactForces& k, index_t n, int lanes, int min_blocks) {
     if (lanes > 0) launch_contact_groups(k, n, lanes, CudaExec::stream());
-    else launch_contact_functor_bounded(k, n, min_blocks, CudaExec::stream());
+    else launch_contact_functor_bounded(k, n, min_blocks);
   }
 };
 
