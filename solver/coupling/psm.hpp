@@ -150,8 +150,12 @@ struct MapSpheres {
     int cy = int(::ceil(xp.y - R - 1.5)) + (l / side) % side;
     int cz = int(::ceil(xp.z - R - 1.5)) + l / (side * side);
     const double dx = cx + 0.5 - xp.x, dy = cy + 0.5 - xp.y, dz = cz + 0.5 - xp.z;
-    const double dist = ::sqrt(dx * dx + dy * dy + dz * dz);
-    if (dist > R + 1.0) return;
+    // About half the cube lies beyond R + 1: those cells leave before the square root (the margin keeps every cell
+    // whose rounded distance could still pass the test below: the same cells as before).
+    const double d2 = dx * dx + dy * dy + dz * dz, reach = R + 1.0;
+    if (d2 > reach * reach * (1.0 + 1e-9)) return;
+    const double dist = ::sqrt(d2);
+    if (dist > reach) return;
     // Wrapped in the global grid, then this block's cells only (a sphere whose cube straddles a face between
     // blocks is mapped by every block it reaches, each onto its own cells).
     if (!wrap_cell(cx, s.nx, s.periodic[0]) || !wrap_cell(cy, s.ny, s.periodic[1]) ||
@@ -311,6 +315,8 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   int op_;        // SolidOperator, when OP is -1
   const std::uint8_t* only_tiles = nullptr;  // when set: the cells of the marked tiles only (the others are left)
   int warp_sums = 0;  // GPU: sum the forces over a warp's cells of one solid before the atomics (add_forces)
+  // GPU: a warp in which any cell is covered takes the covered cells' collision for all its cells (below)
+  int warp_uniform = 0;
   CAISSON_HD int op() const { return OP >= 0 ? OP : op_; }
 
   // What the force sums need of a covered cell after its collision.
@@ -325,6 +331,11 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   // loads with their boundary branches in the kernel instead of two (the plain cell's StreamCollide and the covered
   // cell's), for the GPU's instruction cache (Nsight Compute, session 8: 6.3 of 11.3 cycles per instruction waiting
   // for an instruction fetch). The arithmetic is StreamCollide's and collide()'s: the same numbers.
+  //
+  // A warp whose cells are part covered and part not would run both collisions one after the other (the lanes of the
+  // other kind idle): in a bed nearly every warp of 32 cells along x holds pore and grain cells. With warp_uniform such
+  // a warp runs the covered collision on all its cells: for a cell no solid covers (B = 0) it is the plain collision,
+  // the solids' terms all zero and the fluid share written as t - B (t - f), which is t exactly at B = 0.
   CAISSON_HD void operator()(index_t i) const {
     if (only_tiles && !only_tiles[i >> kTileShift]) return;
     const int nc = c.count[i];  // zero outside fluid cells (the mapping skips them)
@@ -333,7 +344,12 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
     if (cell::type(fl) == cell::Fluid) {
       R fq[L::Q];
       load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
-      if (nc == 0) {
+#if defined(__CUDA_ARCH__)
+      const bool covered = warp_uniform ? __any_sync(__activemask(), nc != 0) : nc != 0;
+#else
+      const bool covered = nc != 0;
+#endif
+      if (!covered) {
         collide_trt<L, R, LES, FORCE>(fq, p);
       } else {
         g.coords32(i, cv.x, cv.y, cv.z);
@@ -403,7 +419,7 @@ CAISSON_UNROLL
     {  // the rest population
       const R f0 = fq[0];
       const R t = f0 + trt_rest<L, R, FORCE>(f0, st);
-      R out = f0 + fluid * (t - f0);
+      R out = t - Bsum * (t - f0);  // f0 + (1 - B) (t - f0), exactly t where B = 0
       const R w0 = R(L::w(0));
       const R eq_f = w0 * (drho - R(1.5) * rho * usq);
       const R es = w0 * (Bsum * drho - R(1.5) * rho * trM);  // sum_k B_k feq_0(v_k)
@@ -420,7 +436,7 @@ CAISSON_UNROLL
       R sym, anti;
       trt_pair<L, R, FORCE>(q, f0q, f0b, st, sym, anti);
       const R tq = f0q + (sym + anti), tb = f0b + (sym - anti);
-      R oq = f0q + fluid * (tq - f0q), ob = f0b + fluid * (tb - f0b);
+      R oq = tq - Bsum * (tq - f0q), ob = tb - Bsum * (tb - f0b);  // as the rest population
       const R w = R(L::w(q));
       const R cu = cdot(cx, cy, cz, ux, uy, uz);
       // The fluid's equilibrium along q and its opposite (symmetric and antisymmetric parts, shifted storage), and
@@ -459,31 +475,8 @@ CAISSON_UNROLL
     const R a = op() == int(SolidOperator::BounceBack) ? R(2) : R(1);
 #if defined(__CUDA_ARCH__)
     constexpr unsigned kFull = 0xffffffffu;
-    if (warp_sums && __activemask() == kFull) {
-      const int lane = int(threadIdx.x & 31);
-      for (int k = 0; k < kCellSolidSlots && __any_sync(kFull, k < nc); ++k) {
-        double v[6] = {0, 0, 0, 0, 0, 0};
-        const int key = k < nc ? slot_of(cv.id, k) : -1;
-        if (key >= 0) contribution(cv, k, a, v);
-        // Runs of equal keys: a run starts where the key differs from the lane before; the lane at a run's start
-        // ends with the sum over [start, end) (shifts by 1, 2, 4, 8, 16, each adding only from inside the run).
-        const int before = __shfl_up_sync(kFull, key, 1);
-        const bool start = lane == 0 || before != key;
-        const unsigned starts = __ballot_sync(kFull, start);
-        const unsigned later = starts & ~((2u << lane) - 1u);  // run starts after this lane (none for lane 31)
-        const int end = later ? __ffs(later) - 1 : 32;
-CAISSON_UNROLL
-        for (int d = 1; d < 32; d <<= 1) {
-CAISSON_UNROLL
-          for (int j = 0; j < 6; ++j) {
-            const double o = __shfl_down_sync(kFull, v[j], d);
-            if (lane + d < end) v[j] += o;
-          }
-        }
-        if (start && key >= 0) deposit(key, v);
-      }
-      return;
-    }
+    if (warp_sums == 2 && __activemask() == kFull) return warp_sums_of<R>(nc, cv, a);
+    if (warp_sums == 1 && __activemask() == kFull) return warp_sums_of<double>(nc, cv, a);
 #endif
     for (int k = 0; k < kCellSolidSlots; ++k) {  // not unrolled (as above)
       if (k >= nc) break;
@@ -492,8 +485,44 @@ CAISSON_UNROLL
       deposit(slot_of(cv.id, k), v);
     }
   }
+#if defined(__CUDA_ARCH__)
+  // The warp sums of add_forces in S: double (warp_sums 1), or the collision's precision R (warp_sums 2: in float half
+  // the shuffles; each cell's force is a float expression already, and a run adds at most 32 of them).
+  template <class S>
+  __device__ CAISSON_FORCEINLINE void warp_sums_of(int nc, const Covered& cv, R a) const {
+    constexpr unsigned kFull = 0xffffffffu;
+    const int lane = int(threadIdx.x & 31);
+    for (int k = 0; k < kCellSolidSlots && __any_sync(kFull, k < nc); ++k) {
+      S v[6] = {0, 0, 0, 0, 0, 0};
+      const int key = k < nc ? slot_of(cv.id, k) : -1;
+      if (key >= 0) contribution(cv, k, a, v);
+      // Runs of equal keys: a run starts where the key differs from the lane before; the lane at a run's start
+      // ends with the sum over [start, end) (shifts by 1, 2, 4, 8, 16, each adding only from inside the run).
+      const int before = __shfl_up_sync(kFull, key, 1);
+      const bool start = lane == 0 || before != key;
+      const unsigned starts = __ballot_sync(kFull, start);
+      const unsigned later = starts & ~((2u << lane) - 1u);  // run starts after this lane (none for lane 31)
+      const int end = later ? __ffs(later) - 1 : 32;
+CAISSON_UNROLL
+      for (int d = 1; d < 32; d <<= 1) {
+CAISSON_UNROLL
+        for (int j = 0; j < 6; ++j) {
+          const S o = __shfl_down_sync(kFull, v[j], d);
+          if (lane + d < end) v[j] += o;
+        }
+      }
+      if (start && key >= 0) {
+        double w[6];
+CAISSON_UNROLL
+        for (int j = 0; j < 6; ++j) w[j] = double(v[j]);
+        deposit(key, w);
+      }
+    }
+  }
+#endif
   // Slot k's force (3) and torque (3; zero for a box) in v.
-  CAISSON_HD CAISSON_FORCEINLINE void contribution(const Covered& cv, int k, R a, double* v) const {
+  template <class S>
+  CAISSON_HD CAISSON_FORCEINLINE void contribution(const Covered& cv, int k, R a, S* v) const {
     const int sid = slot_of(cv.id, k);
     double xc, yc, zc;
     centre(cv, xc, yc, zc);
@@ -502,14 +531,14 @@ CAISSON_UNROLL
     const R b = -slot_of(cv.B, k), arho = a * cv.rho;
     const double fx = double(b * (cv.gx + arho * vx)), fy = double(b * (cv.gy + arho * vy)),
                  fz = double(b * (cv.gz + arho * vz));
-    v[0] = fx, v[1] = fy, v[2] = fz;
-    v[3] = v[4] = v[5] = 0;
+    v[0] = S(fx), v[1] = S(fy), v[2] = S(fz);
+    v[3] = v[4] = v[5] = S(0);
     if (sid < s.nspheres) {
       double rx, ry, rz;
       lever(sid, xc, yc, zc, rx, ry, rz);
-      v[3] = ry * fz - rz * fy;
-      v[4] = rz * fx - rx * fz;
-      v[5] = rx * fy - ry * fx;
+      v[3] = S(ry * fz - rz * fy);
+      v[4] = S(rz * fx - rx * fz);
+      v[5] = S(rx * fy - ry * fx);
     }
   }
   CAISSON_HD CAISSON_FORCEINLINE void deposit(int sid, const double* v) const {

@@ -451,7 +451,7 @@ class FluidSolverT final : public FluidSolver {
     const int w = int(setup_.psm_weighting), op = int(setup_.solid_operator);
     auto run = [&](auto op_c) {  // op_c: the operator as a compile-time constant, or -1 (chosen at run time)
       const StreamCollidePsm<L, T, LES, FORCE, decltype(op_c)::value> k{base, cells(), solids_, w, op, only,
-                                                                          psm_warp_sums_};
+                                                                          psm_warp_sums_, psm_warp_uniform_};
 #if !defined(__CUDACC__)
       if (cpu_rows_ && !only) {  // the CPU's row path: the cells no solid covers in vector chunks (cpu_rows.hpp)
         stream_collide_rows_coupled(k);
@@ -483,6 +483,17 @@ class FluidSolverT final : public FluidSolver {
   }
   template <bool LES>
   void launch(int odd) {
+#if defined(__CUDACC__)
+    // Experiments on the plain float step without LES or force (CAISSON_FLUID_MIN_BLOCKS=4: registers capped for 4
+    // blocks of 256 a multiprocessor; CAISSON_FLUID_HINT=1..3: cache hints, kernels.hpp load_hint).
+    if constexpr (std::is_same_v<T, float> && !LES) {
+      const StreamCollide<L, T, LES, false> b{f_.data(), flags_.data(), g_, pitch_, odd, params_, bt_};
+      if (!has_force_ && fluid_min_blocks_ == 4) return Exec::template for_each_bounded<4>(n_, b);
+      if (!has_force_ && fluid_hint_ == 1) return Exec::for_each(n_, StreamCollideHinted<L, T, LES, false, 1>{b});
+      if (!has_force_ && fluid_hint_ == 2) return Exec::for_each(n_, StreamCollideHinted<L, T, LES, false, 2>{b});
+      if (!has_force_ && fluid_hint_ == 3) return Exec::for_each(n_, StreamCollideHinted<L, T, LES, false, 3>{b});
+    }
+#endif
     if (has_force_)
       Exec::for_each(n_, StreamCollide<L, T, LES, true>{f_.data(), flags_.data(), g_, pitch_, odd, params_, bt_});
     else
@@ -530,9 +541,24 @@ class FluidSolverT final : public FluidSolver {
     return e && e[0] ? e[0] == '1' : Exec::backend == Backend::Cuda;
   }();
   // GPU: the coupled kernel sums the forces over a warp's cells of one solid before its atomics (coupling/psm.hpp,
-  // add_forces); CAISSON_PSM_WARP_SUMS=0 gives one atomic per cell and value, for comparisons.
+  // add_forces); CAISSON_PSM_WARP_SUMS=0 gives one atomic per cell and value, for comparisons; 1 sums in double, 2 in
+  // the collision's precision.
   int psm_warp_sums_ = [] {
     const char* e = std::getenv("CAISSON_PSM_WARP_SUMS");
+    return e && e[0] ? std::atoi(e) : 1;
+  }();
+  int fluid_min_blocks_ = [] {
+    const char* e = std::getenv("CAISSON_FLUID_MIN_BLOCKS");
+    return e && e[0] ? std::atoi(e) : 0;
+  }();
+  int fluid_hint_ = [] {
+    const char* e = std::getenv("CAISSON_FLUID_HINT");
+    return e && e[0] ? std::atoi(e) : 0;
+  }();
+  // GPU: a warp with a covered cell runs the covered collision on all its cells (coupling/psm.hpp, StreamCollidePsm);
+  // CAISSON_PSM_WARP_UNIFORM=0: each cell its own collision (a mixed warp runs both), for comparisons.
+  int psm_warp_uniform_ = [] {
+    const char* e = std::getenv("CAISSON_PSM_WARP_UNIFORM");
     return e && e[0] ? int(e[0] == '1') : 1;
   }();
   // CAISSON_PSM_MIN_BLOCKS=0 (uncapped), 2, 3 (the default) or 4: launch_psm_with.

@@ -12,6 +12,7 @@
 //   anti-bounce-back of a density boundary, or the specular reflection of a free-slip wall.
 #include <cmath>
 #include <cstdint>
+#include <type_traits>
 #include "backend/hd.hpp"
 #include "domain/block.hpp"
 #include "fluid/half.hpp"
@@ -61,15 +62,36 @@ struct FluidState {  // what the kernels need to find the populations
   int odd = 0;         // parity of the step about to run
 };
 
-template <class L, class T, class R>
+// Cache hints of the populations' loads and stores on the GPU (an experiment, HINT > 0 float only): 1 loads and stores
+// streaming (evict first, .cs), 2 loads last use (.lu) and stores streaming, 3 stores streaming only.
+template <int HINT, class T>
+CAISSON_HD CAISSON_FORCEINLINE T load_hint(const T* p) {
+#if defined(__CUDA_ARCH__)
+  if constexpr (std::is_same_v<T, float> && HINT == 1) return __ldcs(p);
+  if constexpr (std::is_same_v<T, float> && HINT == 2) return __ldlu(p);
+#endif
+  return *p;
+}
+template <int HINT, class T>
+CAISSON_HD CAISSON_FORCEINLINE void store_hint(T* p, T v) {
+#if defined(__CUDA_ARCH__)
+  if constexpr (std::is_same_v<T, float> && HINT >= 1) {
+    __stcs(p, v);
+    return;
+  }
+#endif
+  *p = v;
+}
+
+template <class L, class T, class R, int HINT = 0>
 CAISSON_HD CAISSON_FORCEINLINE void load_populations(const T* __restrict__ f, const std::uint8_t* __restrict__ flags,
                                                      const BlockGeometry& g, index_t n, index_t i, std::uint8_t fl,
                                                      int odd, const BoundaryTable& bt, R* fq) {
   constexpr int Q = L::Q;
 CAISSON_UNROLL
   for (int q = 0; q < Q; ++q) {
-    if (odd) fq[q] = R(f[L::opposite(q) * n + i - g.offset(L::cx(q), L::cy(q), L::cz(q))]);
-    else fq[q] = R(f[q * n + i]);
+    if (odd) fq[q] = R(load_hint<HINT>(f + (L::opposite(q) * n + i - g.offset(L::cx(q), L::cy(q), L::cz(q)))));
+    else fq[q] = R(load_hint<HINT>(f + (q * n + i)));
   }
   if (!(fl & cell::kNearBoundary)) return;
   std::uint32_t pressure_links = 0;
@@ -277,15 +299,15 @@ CAISSON_UNROLL
   }
 }
 
-template <class L, class T, class R>
+template <class L, class T, class R, int HINT = 0>
 CAISSON_HD CAISSON_FORCEINLINE void store_populations(T* __restrict__ f, const BlockGeometry& g, index_t n, index_t i,
                                                       int odd, const R* fq, std::uint32_t step) {
   const std::uint32_t key = StoreAs<T>::key(i, step);
 CAISSON_UNROLL
   for (int q = 0; q < L::Q; ++q) {
     const T v = StoreAs<T>::make(fq[q], key, q);
-    if (odd) f[q * n + i + g.offset(L::cx(q), L::cy(q), L::cz(q))] = v;
-    else f[L::opposite(q) * n + i] = v;
+    if (odd) store_hint<HINT>(f + (q * n + i + g.offset(L::cx(q), L::cy(q), L::cz(q))), v);
+    else store_hint<HINT>(f + (L::opposite(q) * n + i), v);
   }
 }
 
@@ -307,6 +329,21 @@ struct StreamCollide {
     load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
     collide_trt<L, R, LES, FORCE>(fq, p);
     store_populations<L, T, R>(f, g, n, i, odd, fq, p.step);
+  }
+};
+
+// StreamCollide with the cache hints HINT of load_hint (an experiment on the GPU: fluid_solver_impl.hpp, launch).
+template <class L, class T, bool LES, bool FORCE, int HINT>
+struct StreamCollideHinted : StreamCollide<L, T, LES, FORCE> {
+  using Base = StreamCollide<L, T, LES, FORCE>;
+  using R = typename Base::R;
+  CAISSON_HD void operator()(index_t i) const {
+    const std::uint8_t fl = this->flags[i];
+    if (cell::type(fl) != cell::Fluid) return;
+    R fq[L::Q];
+    load_populations<L, T, R, HINT>(this->f, this->flags, this->g, this->n, i, fl, this->odd, this->bt, fq);
+    collide_trt<L, R, LES, FORCE>(fq, this->p);
+    store_populations<L, T, R, HINT>(this->f, this->g, this->n, i, this->odd, fq, this->p.step);
   }
 };
 
