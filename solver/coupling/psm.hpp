@@ -315,7 +315,8 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   int op_;        // SolidOperator, when OP is -1
   const std::uint8_t* only_tiles = nullptr;  // when set: the cells of the marked tiles only (the others are left)
   int warp_sums = 0;  // GPU: sum the forces over a warp's cells of one solid before the atomics (add_forces)
-  // GPU: a warp in which any cell is covered takes the covered cells' collision for all its cells (below)
+  // GPU: a warp in which any cell is covered takes the covered cells' collision for all its cells (below; off by
+  // default, CAISSON_PSM_WARP_UNIFORM: fluid_solver_impl.hpp)
   int warp_uniform = 0;
   CAISSON_HD int op() const { return OP >= 0 ? OP : op_; }
 

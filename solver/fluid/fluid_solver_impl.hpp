@@ -555,11 +555,12 @@ class FluidSolverT final : public FluidSolver {
     const char* e = std::getenv("CAISSON_FLUID_HINT");
     return e && e[0] ? std::atoi(e) : 0;
   }();
-  // GPU: a warp with a covered cell runs the covered collision on all its cells (coupling/psm.hpp, StreamCollidePsm);
-  // CAISSON_PSM_WARP_UNIFORM=0: each cell its own collision (a mixed warp runs both), for comparisons.
+  // GPU: CAISSON_PSM_WARP_UNIFORM=1: a warp with a covered cell runs the covered collision on all its cells
+  // (coupling/psm.hpp, StreamCollidePsm); off by default until it has been measured and run through the gpu tests
+  // on a device (session 10 had none): each cell its own collision, a mixed warp running both, as before.
   int psm_warp_uniform_ = [] {
     const char* e = std::getenv("CAISSON_PSM_WARP_UNIFORM");
-    return e && e[0] ? int(e[0] == '1') : 1;
+    return e && e[0] ? int(e[0] == '1') : 0;
   }();
   // CAISSON_PSM_MIN_BLOCKS=0 (uncapped), 2, 3 (the default) or 4: launch_psm_with.
   int psm_min_blocks_ = [] {
