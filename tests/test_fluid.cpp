@@ -292,6 +292,17 @@ std::unique_ptr<FluidSolver> make_solver(const FluidSetup& s, Precision p, bool 
   solver->set_equilibrium(row_path_start(s.geometry));
   return solver;
 }
+// Steps a and b side by side and calls check(t) after t = 1, 2, 7 and 8 steps (after even and odd steps).
+template <class F>
+void step_side_by_side(FluidSolver& a, FluidSolver& b, F&& check) {
+  long long done = 0;
+  for (long long upto : {1LL, 2LL, 7LL, 8LL}) {
+    a.run(upto - done);
+    b.run(upto - done);
+    done = upto;
+    check(upto);
+  }
+}
 }  // namespace
 
 TEST(Fluid, RowPathEqualsScalarPath) {
@@ -306,11 +317,7 @@ TEST(Fluid, RowPathEqualsScalarPath) {
         auto vec = make_solver(s, p, false), ref = make_solver(s, p, true);
         const double tol = p == Precision::Double ? 1e-13 : 1e-6;
         const index_t n = s.geometry.cells();
-        long long done = 0;
-        for (long long upto : {1LL, 2LL, 7LL, 8LL}) {  // after even and odd steps
-          vec->run(upto - done);
-          ref->run(upto - done);
-          done = upto;
+        step_side_by_side(*vec, *ref, [&](long long upto) {
           const auto a = vec->populations(), b = ref->populations();
           ASSERT_EQ(a.size(), b.size());
           double worst = 0;
@@ -325,7 +332,7 @@ TEST(Fluid, RowPathEqualsScalarPath) {
           std::printf("  %s %s %s t=%lld: %zu of %zu populations differ, largest relative difference %.3e\n",
                       to_string(l).c_str(), to_string(p).c_str(), name, upto, differ, a.size(), worst);
           EXPECT_LE(worst, tol);
-        }
+        });
         // the flow is not at rest: the comparison sees real work
         EXPECT_GT(ref->sums().kinetic, 1e-6);
       }
@@ -378,11 +385,7 @@ TEST(Halo, FillOfTheReadPopulationsEqualsFillOfAll) {
         auto a = make_solver(s, Precision::Double, scalar), b = make_solver(every, Precision::Double, scalar);
         const BlockGeometry& g = s.geometry;
         const index_t n = g.cells();
-        long long done = 0;
-        for (long long upto : {1LL, 2LL, 7LL, 8LL}) {  // after even and odd steps
-          a->run(upto - done);
-          b->run(upto - done);
-          done = upto;
+        step_side_by_side(*a, *b, [&](long long upto) {
           const auto pa = a->populations(), pb = b->populations();
           size_t differ = 0;
           for (int z = 0; z < g.nz; ++z)
@@ -395,7 +398,7 @@ TEST(Halo, FillOfTheReadPopulationsEqualsFillOfAll) {
           std::printf("  %s box %d %s t=%lld: %zu copied values a fill instead of %zu; interior populations that "
                       "differ: %zu\n", to_string(l).c_str(), box, scalar ? "scalar" : "rows", upto, masked, all, differ);
           EXPECT_EQ(differ, 0u);
-        }
+        });
         EXPECT_GT(b->sums().kinetic, 1e-6);
       }
 }
