@@ -155,9 +155,10 @@ void finalize_setup(FluidSetup& s) {
   s.fill_ghosts.clear();
   s.return_ghosts.clear();
   s.send_fill.clear(), s.recv_fill.clear(), s.send_return.clear(), s.recv_return.clear();
+  const std::uint32_t all = (Q == 32) ? 0xffffffffu : ((1u << Q) - 1u);
   for_each_halo(d, d.rank, s.periodic, Q, [&](const HaloEntry& e) {
     if (e.owner == d.rank) {
-      if (e.fill && fill_all) s.fill_ghosts.push_back({e.halo, e.image, (Q == 32) ? 0xffffffffu : ((1u << Q) - 1u)});
+      if (e.fill && fill_all) s.fill_ghosts.push_back({e.halo, e.image, all});
       else if (e.fill && e.fill_mask) s.fill_ghosts.push_back({e.halo, e.image, e.fill_mask});
       if (e.give_back) s.return_ghosts.push_back({e.image, e.halo, e.give_back});
       return;

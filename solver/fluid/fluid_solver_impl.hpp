@@ -489,9 +489,12 @@ class FluidSolverT final : public FluidSolver {
     if constexpr (std::is_same_v<T, float> && !LES) {
       const StreamCollide<L, T, LES, false> b{f_.data(), flags_.data(), g_, pitch_, odd, params_, bt_};
       if (!has_force_ && fluid_min_blocks_ == 4) return Exec::template for_each_bounded<4>(n_, b);
-      if (!has_force_ && fluid_hint_ == 1) return Exec::for_each(n_, StreamCollideHinted<L, T, LES, false, 1>{b});
-      if (!has_force_ && fluid_hint_ == 2) return Exec::for_each(n_, StreamCollideHinted<L, T, LES, false, 2>{b});
-      if (!has_force_ && fluid_hint_ == 3) return Exec::for_each(n_, StreamCollideHinted<L, T, LES, false, 3>{b});
+      auto hinted = [&](auto h) {
+        return StreamCollide<L, T, LES, false, decltype(h)::value>{f_.data(), flags_.data(), g_, pitch_, odd, params_, bt_};
+      };
+      if (!has_force_ && fluid_hint_ == 1) return Exec::for_each(n_, hinted(std::integral_constant<int, 1>{}));
+      if (!has_force_ && fluid_hint_ == 2) return Exec::for_each(n_, hinted(std::integral_constant<int, 2>{}));
+      if (!has_force_ && fluid_hint_ == 3) return Exec::for_each(n_, hinted(std::integral_constant<int, 3>{}));
     }
 #endif
     if (has_force_)

@@ -311,8 +311,9 @@ CAISSON_UNROLL
   }
 }
 
-// One fused step for one cell: stream (read with boundaries), collide, write back in place.
-template <class L, class T, bool LES, bool FORCE>
+// One fused step for one cell: stream (read with boundaries), collide, write back in place. HINT: the cache hints of
+// the populations' loads and stores (load_hint; 0, none, everywhere but an experiment: fluid_solver_impl.hpp, launch).
+template <class L, class T, bool LES, bool FORCE, int HINT = 0>
 struct StreamCollide {
   using R = typename Arith<T>::type;
   T* f;
@@ -326,24 +327,9 @@ struct StreamCollide {
     const std::uint8_t fl = flags[i];
     if (cell::type(fl) != cell::Fluid) return;
     R fq[L::Q];
-    load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
+    load_populations<L, T, R, HINT>(f, flags, g, n, i, fl, odd, bt, fq);
     collide_trt<L, R, LES, FORCE>(fq, p);
-    store_populations<L, T, R>(f, g, n, i, odd, fq, p.step);
-  }
-};
-
-// StreamCollide with the cache hints HINT of load_hint (an experiment on the GPU: fluid_solver_impl.hpp, launch).
-template <class L, class T, bool LES, bool FORCE, int HINT>
-struct StreamCollideHinted : StreamCollide<L, T, LES, FORCE> {
-  using Base = StreamCollide<L, T, LES, FORCE>;
-  using R = typename Base::R;
-  CAISSON_HD void operator()(index_t i) const {
-    const std::uint8_t fl = this->flags[i];
-    if (cell::type(fl) != cell::Fluid) return;
-    R fq[L::Q];
-    load_populations<L, T, R, HINT>(this->f, this->flags, this->g, this->n, i, fl, this->odd, this->bt, fq);
-    collide_trt<L, R, LES, FORCE>(fq, this->p);
-    store_populations<L, T, R, HINT>(this->f, this->g, this->n, i, this->odd, fq, this->p.step);
+    store_populations<L, T, R, HINT>(f, g, n, i, odd, fq, p.step);
   }
 };
 
