@@ -447,21 +447,34 @@ struct ContactForces {
       return fc;
     };
 
+    auto candidates = [&](int from, int to) {  // the sorted particles from..to-1
+      for (int q = from; q < to; ++q) {
+        const int j = sorted_ids[q];
+        if (j == i) continue;
+        Touch t;
+        if (!sphere_touch(s, j, t)) continue;
+        add(t);
+        ++spheres;
+      }
+    };
     const Neighbourhood h = neighbourhood(s);
     for (int oz = -1; oz <= 1; ++oz)
-      for (int oy = -1; oy <= 1; ++oy)
+      for (int oy = -1; oy <= 1; ++oy) {
+        int c[3], n = 0;
         for (int ox = -1; ox <= 1; ++ox) {
           const int cell = neighbour_cell(h, oz, oy, ox);
-          if (cell < 0) continue;
-          for (int q = cell_start[cell]; q < cell_start[cell + 1]; ++q) {
-            const int j = sorted_ids[q];
-            if (j == i) continue;
-            Touch t;
-            if (!sphere_touch(s, j, t)) continue;
-            add(t);
-            ++spheres;
-          }
+          if (cell >= 0) c[n++] = cell;
         }
+        if (n == 0) continue;
+        // The kept cells of a row along x are consecutive cells unless the row wraps a periodic x axis: their
+        // particles are then one run of the sorted ids, visited in the same order as cell by cell (one pair of
+        // bounds loaded instead of one a cell).
+        bool run = true;
+        for (int k = 1; k < n; ++k) run = run && c[k] == c[k - 1] + 1;
+        if (run) candidates(cell_start[c[0]], cell_start[c[n - 1] + 1]);
+        else
+          for (int k = 0; k < n; ++k) candidates(cell_start[c[k]], cell_start[c[k] + 1]);
+      }
     for (int k = 0; k < walls.nplanes; ++k) {
       Touch t;
       if (plane_touch(s, k, t)) add(t);
