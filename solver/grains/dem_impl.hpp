@@ -60,6 +60,7 @@ class DemSystemT final : public DemSystem {
       contact_min_blocks_ = contact_min_blocks_from_env();
       graph_on_ = dem_graph_from_env();
     }
+    contact_batch_ = contact_batch_from_env();
     build_grid(std::max(c.cell_size, 2 * rmax));
     radius_.upload(s.radius);
     mass_.upload(m);
@@ -475,6 +476,7 @@ class DemSystemT final : public DemSystem {
                     self->overflow_.data(), nullptr, grid_, wall_set(), law_, cfg_.gravity, cfg_.fluid_density, dt};
     k.max_radius = rmax_;
     k.wrapped = wrapped_;
+    k.batch = contact_batch_;
     return k;
   }
 
@@ -562,6 +564,15 @@ class DemSystemT final : public DemSystem {
     if (v == "0" || v == "8" || v == "10" || v == "12") return std::atoi(e);
     throw InputError(fmt::format("CAISSON_DEM_MIN_BLOCKS={}: expected 0, 8, 10 or 12", v));
   }
+  // CAISSON_DEM_BATCH: 1: the functor lists a particle's touching candidates before it evaluates them
+  // (ContactForces::batch); 0 (or unset): each at once. The same results bit for bit. Read once.
+  static int contact_batch_from_env() {
+    const char* e = std::getenv("CAISSON_DEM_BATCH");
+    if (!e || !*e) return 0;
+    const std::string v(e);
+    if (v == "0" || v == "1") return std::atoi(e);
+    throw InputError(fmt::format("CAISSON_DEM_BATCH={}: expected 0 or 1", v));
+  }
   // CAISSON_DEM_GRAPH: 1 (or unset): run_steps replays pairs of steps as a CUDA graph where it can (replay_pairs);
   // 0: every kernel launched one by one, as before graphs (the same results bit for bit: the same kernels, the same
   // arguments, the same order). Read once, at construction.
@@ -647,6 +658,7 @@ class DemSystemT final : public DemSystem {
   long long steps_ = 0;
   double rmax_ = 0;   // largest radius
   int wrapped_ = 0;   // 1 once a step has wrapped the positions into the periodic range
+  int contact_batch_ = 0;       // the functor's ContactForces::batch (contact_batch_from_env)
   int contact_min_blocks_ = 0;  // CUDA, the functor: its registers capped (contact_min_blocks_from_env; 0: not)
   int contact_lanes_ = 0;  // CUDA: lanes per particle of the contact kernel (0: one thread per particle)
   // CUDA: the sort by cell as a counting sort (kernels.hpp; the default: at 1e4 particles 153.5 us a step against

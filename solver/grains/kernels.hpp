@@ -173,6 +173,8 @@ CAISSON_HD inline ContactResult spring_dashpot(const ContactLaw& law, double m_e
   return r;
 }
 
+constexpr int kTouchBatch = 8;  // ContactForces::batch: touching candidates listed before their evaluation
+
 struct ContactForces {
   ParticleArrays p;
   const int* sorted_ids;
@@ -198,6 +200,9 @@ struct ContactForces {
   // The id a sphere partner is known by in the history and the records: partner_id[j] (a distributed DEM's global
   // ids, grains/dem_distributed.hpp), or j itself when null.
   const int* partner_id = nullptr;
+  // The per-particle evaluation (operator()): 0 each touching candidate at once; 1 listed first, then evaluated in
+  // batches (the same results bit for bit).
+  int batch = 0;
 
   // GridGeom::separation, bit for bit, without its division. Positions wrapped into the period differ by less
   // than a period, so rint(d / period) is k = +1 for d > period / 2, -1 for d < -period / 2, else 0 (a quotient
@@ -300,10 +305,15 @@ struct ContactForces {
     double overlap, m_eff, lever, dmin;
   };
   // Sphere j (j != i): a contact when the centres are closer than the sum of the radii.
+  CAISSON_HD bool sphere_near(const Self& s, int j) const {
+    const Vec3 d = separation(s.x, p.x[j]);
+    const double rs = s.r + p.radius[j];
+    return dot(d, d) < rs * rs;
+  }
   CAISSON_HD bool sphere_touch(const Self& s, int j, Touch& t) const {
     const Vec3 d = separation(s.x, p.x[j]);
     const double rj = p.radius[j], rs = s.r + rj, d2 = dot(d, d);
-    if (d2 >= rs * rs) return false;
+    if (d2 >= rs * rs) return false;  // sphere_near's test
     const double dist = ::sqrt(d2);
     const Vec3 n = (1.0 / dist) * d;
     const double overlap = rs - dist;
@@ -447,10 +457,31 @@ struct ContactForces {
       return fc;
     };
 
+    // With batch, the candidates are first only tested (sphere_near) and the touching ones listed, up to kTouchBatch;
+    // a full list and the last one are then evaluated in their order: the same contacts, slots and sums. On the GPU
+    // the lanes of a warp then run the contacts' arithmetic side by side (about 7 of some 30 candidates touch, and
+    // unlisted a warp steps through the contact path at nearly every candidate that touches in any of its lanes).
+    int touching[kTouchBatch];
+    int listed = 0;
+    auto evaluate = [&] {
+      for (int k = 0; k < listed; ++k) {
+        Touch t;
+        if (!sphere_touch(s, touching[k], t)) continue;  // passes: sphere_near's test, the same expressions
+        add(t);
+        ++spheres;
+      }
+      listed = 0;
+    };
     auto candidates = [&](int from, int to) {  // the sorted particles from..to-1
       for (int q = from; q < to; ++q) {
         const int j = sorted_ids[q];
         if (j == i) continue;
+        if (batch) {
+          if (!sphere_near(s, j)) continue;
+          touching[listed++] = j;
+          if (listed == kTouchBatch) evaluate();
+          continue;
+        }
         Touch t;
         if (!sphere_touch(s, j, t)) continue;
         add(t);
@@ -475,6 +506,7 @@ struct ContactForces {
         else
           for (int k = 0; k < n; ++k) candidates(cell_start[c[k]], cell_start[c[k] + 1]);
       }
+    evaluate();
     for (int k = 0; k < walls.nplanes; ++k) {
       Touch t;
       if (plane_touch(s, k, t)) add(t);
