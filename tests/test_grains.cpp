@@ -110,6 +110,36 @@ TEST(Grains, MomentumConservedInPeriodicBox) {
   EXPECT_GT(contacts.size(), 0u);
 }
 
+// The contact kernel's ways through the candidates (CAISSON_DEM_FILTER: a float test in cell order first;
+// CAISSON_DEM_BATCH: the touching ones listed, then evaluated) give the same state bit for bit: the same contacts in
+// the same order. A dense frictional gas (512 spheres, 10 cells a side, periodic: the float test applies), 3000 steps.
+TEST(Grains, ContactVariantsGiveTheSameStateBitForBit) {
+  const double side = 0.03, r = 1.5e-3;
+  const Spheres s = random_gas(512, side, r, 5, 0.5);
+  auto run = [&](const char* filter, const char* batch) {
+    ::setenv("CAISSON_DEM_FILTER", filter, 1);
+    ::setenv("CAISSON_DEM_BATCH", batch, 1);
+    auto dem = DemSystem::create(periodic_box(side, 0.8, 0.3), s, Backend::Cpu);
+    ::unsetenv("CAISSON_DEM_FILTER");
+    ::unsetenv("CAISSON_DEM_BATCH");
+    dem->advance(3000);
+    return std::make_pair(dem->state(), dem->contacts().size());
+  };
+  const auto [ref, contacts] = run("0", "0");
+  std::printf("  %zu contacts at the end\n", contacts);
+  EXPECT_GT(contacts, 20u);
+  for (auto [f, b] : {std::pair{"1", "0"}, std::pair{"0", "1"}, std::pair{"1", "1"}}) {
+    const auto [st, nc] = run(f, b);
+    EXPECT_EQ(nc, contacts) << "filter " << f << " batch " << b;
+    int differ = 0;
+    for (size_t i = 0; i < ref.size(); ++i)
+      for (int a = 0; a < 3; ++a)
+        differ += st.position[i][a] != ref.position[i][a] || st.velocity[i][a] != ref.velocity[i][a] ||
+                  st.angular_velocity[i][a] != ref.angular_velocity[i][a];
+    EXPECT_EQ(differ, 0) << "filter " << f << " batch " << b;
+  }
+}
+
 // An elastic (e = 1) frictionless gas: no energy gained over 1e5 steps beyond 1e-3 relative. The energy is
 // kinetic plus the springs' 1/2 k_n delta^2 (from the contact list), T_C = 88 steps as in the seed.
 namespace {

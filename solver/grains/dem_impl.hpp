@@ -61,6 +61,7 @@ class DemSystemT final : public DemSystem {
       graph_on_ = dem_graph_from_env();
     }
     contact_batch_ = contact_batch_from_env();
+    contact_filter_ = contact_filter_from_env();
     build_grid(std::max(c.cell_size, 2 * rmax));
     radius_.upload(s.radius);
     mass_.upload(m);
@@ -519,7 +520,8 @@ class DemSystemT final : public DemSystem {
   void forces(double dt) {
     if (n_ == 0) return;
     sort_by_cell();
-    const ContactForces k = kernel(arrays(), dt);
+    ContactForces k = kernel(arrays(), dt);
+    sorted_positions(k);
     if constexpr (Exec::backend == Backend::Cuda)
       if (recording_) put_key_bytes(recording_->contacts[recording_step_], k);
     launch_contacts(k);
@@ -563,6 +565,26 @@ class DemSystemT final : public DemSystem {
     const std::string v(e);
     if (v == "0" || v == "8" || v == "10" || v == "12") return std::atoi(e);
     throw InputError(fmt::format("CAISSON_DEM_MIN_BLOCKS={}: expected 0, 8, 10 or 12", v));
+  }
+  // The float copy of the positions in cell order for the functor's first test of its candidates
+  // (ContactForces::sorted_xr), where contact_filter_ asks for it and the kernel allows it.
+  void sorted_positions(ContactForces& k) {
+    if (!contact_filter_ || !k.filter_allowed()) return;
+    if constexpr (Exec::backend == Backend::Cuda)
+      if (contact_lanes_ > 0) return;  // the group kernel visits its candidates its own way
+    if (xs_.size() != index_t(n_)) xs_.resize(n_);
+    launch(n_, SortedPositions{sids_.data(), x_.data(), radius_.data(), grid_.lo, xs_.data()});
+    k.sorted_xr = xs_.data();
+    for (int a = 0; a < 3; ++a) k.period_f[a] = grid_.periodic[a] ? float(grid_.period[a]) : 0.0f;
+  }
+  // CAISSON_DEM_FILTER: 1: the candidates tested in float first (sorted_positions); 0 (or unset): not. The same
+  // results bit for bit. Read once.
+  static int contact_filter_from_env() {
+    const char* e = std::getenv("CAISSON_DEM_FILTER");
+    if (!e || !*e) return 0;
+    const std::string v(e);
+    if (v == "0" || v == "1") return std::atoi(e);
+    throw InputError(fmt::format("CAISSON_DEM_FILTER={}: expected 0 or 1", v));
   }
   // CAISSON_DEM_BATCH: 1: the functor lists a particle's touching candidates before it evaluates them
   // (ContactForces::batch); 0 (or unset): each at once. The same results bit for bit. Read once.
@@ -658,6 +680,8 @@ class DemSystemT final : public DemSystem {
   long long steps_ = 0;
   double rmax_ = 0;   // largest radius
   int wrapped_ = 0;   // 1 once a step has wrapped the positions into the periodic range
+  int contact_filter_ = 0;      // sorted_positions (contact_filter_from_env)
+  Buffer<PosRadius, Exec> xs_;  // sorted_positions' copy
   int contact_batch_ = 0;       // the functor's ContactForces::batch (contact_batch_from_env)
   int contact_min_blocks_ = 0;  // CUDA, the functor: its registers capped (contact_min_blocks_from_env; 0: not)
   int contact_lanes_ = 0;  // CUDA: lanes per particle of the contact kernel (0: one thread per particle)

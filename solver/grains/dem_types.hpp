@@ -92,6 +92,12 @@ struct GridGeom {
   }
 };
 
+// A particle's position (relative to the grid's corner) and radius in float, 16 bytes: the copy in cell order that the
+// contact kernel tests its candidates with before the exact test (ContactForces::sorted_xr).
+struct alignas(16) PosRadius {
+  float x, y, z, r;
+};
+
 // One contact, as data (the contact-force network the in-situ pipelines draw).
 struct ContactRecord {
   int i = -1, j = -1;  // j < 0: a wall (plane_partner / box_partner)

@@ -72,6 +72,20 @@ struct ReplaceHydro {
   }
 };
 
+// The particles' positions and radii in cell order, in float (PosRadius), after each sort.
+struct SortedPositions {
+  const int* sorted_ids;
+  const Vec3* x;
+  const double* radius;
+  Vec3 lo;
+  PosRadius* out;
+  CAISSON_HD void operator()(index_t q) const {
+    const int j = sorted_ids[q];
+    const Vec3 d = x[j] - lo;
+    out[q] = PosRadius{float(d.x), float(d.y), float(d.z), float(radius[j])};
+  }
+};
+
 struct CellKeys {  // keys without moving (initial force evaluation)
   const Vec3* x;
   GridGeom g;
@@ -203,6 +217,13 @@ struct ContactForces {
   // The per-particle evaluation (operator()): 0 each touching candidate at once; 1 listed first, then evaluated in
   // batches (the same results bit for bit).
   int batch = 0;
+  // When set: the particles in cell order in float (SortedPositions), and the candidates tested with them first, with
+  // a margin that keeps every contact (near_in_float), so that most candidates cost one 16-byte load in sorted order
+  // instead of an id and then the particle's position and radius; the exact test decides as before (the same contacts
+  // in the same order). Set only where every position lies in the periodic range and periodic axes have 6 cells or
+  // more (filter_allowed).
+  const PosRadius* sorted_xr = nullptr;
+  float period_f[3] = {0, 0, 0};  // float periods of the periodic axes (0: not periodic)
 
   // GridGeom::separation, bit for bit, without its division. Positions wrapped into the period differ by less
   // than a period, so rint(d / period) is k = +1 for d > period / 2, -1 for d < -period / 2, else 0 (a quotient
@@ -304,6 +325,39 @@ struct ContactForces {
     Vec3 n, u;
     double overlap, m_eff, lever, dmin;
   };
+  // Particle i in float for near_in_float: position relative to the grid's corner, radius, and the margin: the
+  // rounding of the coordinates to float is at most 2^-24 of their size (6e-8), taken 16 times over, plus that of the
+  // radii and the square (the factor on the bound).
+  struct SelfF {
+    float x, y, z, r, margin;
+  };
+  CAISSON_HD SelfF self_float(const Self& s) const {
+    const Vec3 d = s.x - g.lo;
+    const double big = ::fmax(::fmax(::fabs(d.x), ::fabs(d.y)), ::fabs(d.z)) + 4 * (s.r + max_radius);
+    return SelfF{float(d.x), float(d.y), float(d.z), float(s.r), float(1e-6 * big)};
+  }
+  // False only where sphere_near is false for the candidate at sorted position q: its float distance exceeds the sum
+  // of the radii by more than the margin. Positions in the periodic range differ by less than a period along a
+  // periodic axis, so one shift gives the nearest image (near half a period either image is far beyond a contact:
+  // 3 cells or more, a cell at least a diameter).
+  CAISSON_HD bool near_in_float(const SelfF& s, int q) const {
+    const PosRadius o = sorted_xr[q];
+    float d[3] = {o.x - s.x, o.y - s.y, o.z - s.z};
+    for (int a = 0; a < 3; ++a) {
+      const float P = period_f[a];
+      if (P > 0) d[a] = d[a] > 0.5f * P ? d[a] - P : (d[a] < -0.5f * P ? d[a] + P : d[a]);
+    }
+    const float rs = s.r + o.r + s.margin;
+    return d[0] * d[0] + d[1] * d[1] + d[2] * d[2] <= rs * rs * 1.00001f;
+  }
+  // Whether sorted_xr may be used: positions in the periodic range (wrapped), periodic axes of 6 cells or more.
+  CAISSON_HD bool filter_allowed() const {
+    if (!wrapped) return false;
+    for (int a = 0; a < 3; ++a)
+      if (g.periodic[a] && g.n[a] < 6) return false;
+    return true;
+  }
+
   // Sphere j (j != i): a contact when the centres are closer than the sum of the radii.
   CAISSON_HD bool sphere_near(const Self& s, int j) const {
     const Vec3 d = separation(s.x, p.x[j]);
@@ -472,8 +526,10 @@ struct ContactForces {
       }
       listed = 0;
     };
+    const SelfF sf = sorted_xr ? self_float(s) : SelfF{};
     auto candidates = [&](int from, int to) {  // the sorted particles from..to-1
       for (int q = from; q < to; ++q) {
+        if (sorted_xr && !near_in_float(sf, q)) continue;
         const int j = sorted_ids[q];
         if (j == i) continue;
         if (batch) {
