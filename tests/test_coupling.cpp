@@ -87,16 +87,19 @@ TEST(Coupling, MappedVolume) {
 }
 
 // More solids in a cell than slots is counted, never dropped silently.
-// The two sphere mappings (one thread per cell of the cube: the GPU's; by rows: the CPU's) map the same cells with the
-// same fractions, across periodic faces and next to walls: the same step, bit for bit.
+// The sphere mapping three ways: by rows (the CPU's), one thread per cell of the cube (the GPU's), and per cell with
+// several cells of a row a thread (CAISSON_MAP_CHUNK): the same cells with the same fractions, across periodic faces
+// and next to walls: the same step, bit for bit.
 TEST(Coupling, RowMappingIsThePerCellMapping) {
-  auto make = [](const char* per_cell) {
+  auto make = [](const char* per_cell, const char* chunk) {
     setenv("CAISSON_MAP_PER_CELL", per_cell, 1);
+    setenv("CAISSON_MAP_CHUNK", chunk, 1);
     FluidSetup s = make_box_setup(21, 13, 17, {true, false, true}, LatticeKind::D3Q27);
     s.tau = 0.6;
     s.initial_velocity = {0.01, 0.0, -0.005};
     auto f = FluidSolver::create(s, Backend::Cpu, Precision::Double);
     unsetenv("CAISSON_MAP_PER_CELL");
+    unsetenv("CAISSON_MAP_CHUNK");
     return f;
   };
   SolidSet set;  // radii 0.8 to 4.3 cells; across the periodic x and z faces, against the walls at y = 0 and 13
@@ -106,23 +109,28 @@ TEST(Coupling, RowMappingIsThePerCellMapping) {
   SolidBox b;
   b.lo[0] = 9.3, b.hi[0] = 11.6, b.lo[1] = -1, b.hi[1] = 14, b.lo[2] = 5.2, b.hi[2] = 17;
   set.boxes.push_back(b);
-  auto a = make("1"), c = make("0");
-  a->set_solids(set);
+  auto c = make("0", "1");
   c->set_solids(set);
-  const MappingStats ma = a->mapping_stats(), mc = c->mapping_stats();
-  EXPECT_GT(ma.covered_cells, 500);
-  EXPECT_EQ(ma.covered_cells, mc.covered_cells);
-  EXPECT_EQ(ma.max_per_cell, mc.max_per_cell);
-  EXPECT_NEAR(ma.volume, mc.volume, 1e-12 * ma.volume);  // the slots' order differs: the volume sums round apart
-  a->run(3);
+  const MappingStats mc = c->mapping_stats();
+  EXPECT_GT(mc.covered_cells, 500);
   c->run(3);
-  const SolidForces fa = a->solid_forces(), fc = c->solid_forces();
-  for (size_t k = 0; k < fa.force.size(); ++k)
-    for (int d = 0; d < 3; ++d) {
-      EXPECT_EQ(fa.force[k][d], fc.force[k][d]) << "solid " << k;
-      EXPECT_EQ(fa.torque[k][d], fc.torque[k][d]) << "solid " << k;
-    }
-  EXPECT_EQ(a->populations(), c->populations());
+  const SolidForces fc = c->solid_forces();
+  for (const char* chunk : {"1", "4", "7"}) {
+    auto a = make("1", chunk);
+    a->set_solids(set);
+    const MappingStats ma = a->mapping_stats();
+    EXPECT_EQ(ma.covered_cells, mc.covered_cells) << "chunk " << chunk;
+    EXPECT_EQ(ma.max_per_cell, mc.max_per_cell) << "chunk " << chunk;
+    EXPECT_NEAR(ma.volume, mc.volume, 1e-12 * ma.volume);  // the slots' order differs: the volume sums round apart
+    a->run(3);
+    const SolidForces fa = a->solid_forces();
+    for (size_t k = 0; k < fa.force.size(); ++k)
+      for (int d = 0; d < 3; ++d) {
+        EXPECT_EQ(fa.force[k][d], fc.force[k][d]) << "solid " << k << " chunk " << chunk;
+        EXPECT_EQ(fa.torque[k][d], fc.torque[k][d]) << "solid " << k << " chunk " << chunk;
+      }
+    EXPECT_EQ(a->populations(), c->populations()) << "chunk " << chunk;
+  }
 }
 
 namespace {

@@ -137,18 +137,28 @@ struct MapSpheres {
   int side;     // edge of the cube in cells, floor(2 R_max + 2) + 1 (the same for all spheres: the largest)
   int samples;  // 0: linear approximation; s > 0: s^3 sub-samples per cell (the reference)
   const int* only = nullptr;  // the spheres to map, when not all (a block of several: those whose cube reaches it)
+  int chunk = 1;  // cells of a row along x a thread maps, one after the other (chunks(): a row's threads)
+  CAISSON_HD int chunks() const { return (side + chunk - 1) / chunk; }
   CAISSON_HD void operator()(index_t k) const {
     // 32-bit division (64-bit division costs several times more on both backends); the launch checks the range.
-    const unsigned cube = unsigned(side) * unsigned(side) * unsigned(side);
-    const int p = only ? only[unsigned(k) / cube] : int(unsigned(k) / cube);
-    const int l = int(unsigned(k) % cube);
+    const unsigned per = unsigned(side) * unsigned(side) * unsigned(chunks());
+    const int p = only ? only[unsigned(k) / per] : int(unsigned(k) / per);
+    const unsigned l = unsigned(k) % per;
+    const int nch = chunks();
+    const int lx = int(l % unsigned(nch)) * chunk, ly = int(l / unsigned(nch) % unsigned(side)),
+              lz = int(l / unsigned(nch * side));
     const Vec3 xp = s.x[p];
     const double R = s.r[p];
+    const int end = lx + chunk < side ? lx + chunk : side;
+    for (int x = lx; x < end; ++x) cell(p, xp, R, x, ly, lz);
+  }
+  // Cell (lx, ly, lz) of sphere p's cube.
+  CAISSON_HD CAISSON_FORCEINLINE void cell(int p, const Vec3& xp, double R, int lx, int ly, int lz) const {
     // Cube starts at the first cell whose centre (integer + 1/2) is at least x_p - R - 1 along each axis: the cells
     // within R + 1 of the centre (all that can hold a fraction) lie in floor(2 R + 2) + 1 cells from there.
-    int cx = int(::ceil(xp.x - R - 1.5)) + l % side;
-    int cy = int(::ceil(xp.y - R - 1.5)) + (l / side) % side;
-    int cz = int(::ceil(xp.z - R - 1.5)) + l / (side * side);
+    int cx = int(::ceil(xp.x - R - 1.5)) + lx;
+    int cy = int(::ceil(xp.y - R - 1.5)) + ly;
+    int cz = int(::ceil(xp.z - R - 1.5)) + lz;
     const double dx = cx + 0.5 - xp.x, dy = cy + 0.5 - xp.y, dz = cz + 0.5 - xp.z;
     // About half the cube lies beyond R + 1: those cells leave before the square root (the margin keeps every cell
     // whose rounded distance could still pass the test below: the same cells as before).

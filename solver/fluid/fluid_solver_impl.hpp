@@ -395,12 +395,13 @@ class FluidSolverT final : public FluidSolver {
     const int* only = some ? map_only_.data() : nullptr;
     if (mapped > 0) {
       const int side = mapping_side();
-      if (double(mapped) * side * side * (map_per_cell_ ? side : 1) >= 4294967296.0)
+      MapSpheres per_cell{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples, only};
+      per_cell.chunk = std::min(map_chunk_, side);
+      if (double(mapped) * side * side * (map_per_cell_ ? per_cell.chunks() : 1) >= 4294967296.0)
         throw CapabilityError("coupling: " + std::to_string(mapped) + " spheres of radius " + std::to_string(rmax_) +
                               " cells are more than one mapping launch addresses");
-      if (map_per_cell_)  // one thread per cell of the cube (the GPU's default)
-        Exec::for_each(mapped * side * side * side,
-                       MapSpheres{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples, only});
+      if (map_per_cell_)  // one thread per cell of the cube, or per chunk of a row (the GPU's default)
+        Exec::for_each(mapped * side * side * per_cell.chunks(), per_cell);
       else {
         const MapSphereRows rows{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples, only};
 #if !defined(__CUDACC__)
@@ -584,6 +585,13 @@ class FluidSolverT final : public FluidSolver {
   bool map_per_cell_ = [] {
     const char* e = std::getenv("CAISSON_MAP_PER_CELL");
     return e && e[0] ? e[0] == '1' : Exec::backend == Backend::Cuda;
+  }();
+  // CAISSON_MAP_CHUNK=N: with the per-cell mapping, N cells of a row along x a thread (1, the default: one a thread).
+  int map_chunk_ = [] {
+    const char* e = std::getenv("CAISSON_MAP_CHUNK");
+    const int v = e && e[0] ? std::atoi(e) : 1;
+    if (v < 1 || v > 64) throw InputError(std::string("CAISSON_MAP_CHUNK=") + e + ": expected 1 to 64 cells");
+    return v;
   }();
   const double* source_r_ = nullptr;  // SolidSource: the radius array prepare_spheres last read
   index_t source_n_ = 0;
