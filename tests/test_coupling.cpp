@@ -88,7 +88,7 @@ TEST(Coupling, MappedVolume) {
 
 // More solids in a cell than slots is counted, never dropped silently.
 // The sphere mapping three ways: by rows (the CPU's), one thread per cell of the cube (the GPU's), and per cell with
-// several cells of a row a thread (CAISSON_MAP_CHUNK): the same cells with the same fractions, across periodic faces
+// several cells of a column a thread (CAISSON_MAP_CHUNK): the same cells with the same fractions, across periodic faces
 // and next to walls: the same step, bit for bit.
 TEST(Coupling, RowMappingIsThePerCellMapping) {
   auto make = [](const char* per_cell, const char* chunk) {

@@ -137,20 +137,21 @@ struct MapSpheres {
   int side;     // edge of the cube in cells, floor(2 R_max + 2) + 1 (the same for all spheres: the largest)
   int samples;  // 0: linear approximation; s > 0: s^3 sub-samples per cell (the reference)
   const int* only = nullptr;  // the spheres to map, when not all (a block of several: those whose cube reaches it)
-  int chunk = 1;  // cells of a row along x a thread maps, one after the other (chunks(): a row's threads)
+  // Cells of a column along z a thread maps, one after the other (chunks(): a column's threads); neighbouring threads
+  // keep neighbouring cells along x, so that a warp's stores stay together.
+  int chunk = 1;
   CAISSON_HD int chunks() const { return (side + chunk - 1) / chunk; }
   CAISSON_HD void operator()(index_t k) const {
     // 32-bit division (64-bit division costs several times more on both backends); the launch checks the range.
-    const unsigned per = unsigned(side) * unsigned(side) * unsigned(chunks());
+    const unsigned plane = unsigned(side) * unsigned(side), per = plane * unsigned(chunks());
     const int p = only ? only[unsigned(k) / per] : int(unsigned(k) / per);
     const unsigned l = unsigned(k) % per;
-    const int nch = chunks();
-    const int lx = int(l % unsigned(nch)) * chunk, ly = int(l / unsigned(nch) % unsigned(side)),
-              lz = int(l / unsigned(nch * side));
+    const int lx = int(l % unsigned(side)), ly = int(l / unsigned(side) % unsigned(side)),
+              lz = int(l / plane) * chunk;
     const Vec3 xp = s.x[p];
     const double R = s.r[p];
-    const int end = lx + chunk < side ? lx + chunk : side;
-    for (int x = lx; x < end; ++x) cell(p, xp, R, x, ly, lz);
+    const int end = lz + chunk < side ? lz + chunk : side;
+    for (int z = lz; z < end; ++z) cell(p, xp, R, lx, ly, z);
   }
   // Cell (lx, ly, lz) of sphere p's cube.
   CAISSON_HD CAISSON_FORCEINLINE void cell(int p, const Vec3& xp, double R, int lx, int ly, int lz) const {

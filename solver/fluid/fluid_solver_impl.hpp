@@ -586,7 +586,7 @@ class FluidSolverT final : public FluidSolver {
     const char* e = std::getenv("CAISSON_MAP_PER_CELL");
     return e && e[0] ? e[0] == '1' : Exec::backend == Backend::Cuda;
   }();
-  // CAISSON_MAP_CHUNK=N: with the per-cell mapping, N cells of a row along x a thread (1, the default: one a thread).
+  // CAISSON_MAP_CHUNK=N: with the per-cell mapping, N cells of a column along z a thread (1, the default: one a thread).
   int map_chunk_ = [] {
     const char* e = std::getenv("CAISSON_MAP_CHUNK");
     const int v = e && e[0] ? std::atoi(e) : 1;
