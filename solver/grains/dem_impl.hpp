@@ -577,24 +577,19 @@ class DemSystemT final : public DemSystem {
     k.sorted_xr = xs_.data();
     for (int a = 0; a < 3; ++a) k.period_f[a] = grid_.periodic[a] ? float(grid_.period[a]) : 0.0f;
   }
-  // CAISSON_DEM_FILTER: 1: the candidates tested in float first (sorted_positions); 0 (or unset): not. The same
-  // results bit for bit. Read once.
-  static int contact_filter_from_env() {
-    const char* e = std::getenv("CAISSON_DEM_FILTER");
+  // A switch NAME of 0 or 1 (unset: 0), read once at construction.
+  static int off_on_from_env(const char* name) {
+    const char* e = std::getenv(name);
     if (!e || !*e) return 0;
     const std::string v(e);
-    if (v == "0" || v == "1") return std::atoi(e);
-    throw InputError(fmt::format("CAISSON_DEM_FILTER={}: expected 0 or 1", v));
+    if (v == "0" || v == "1") return v == "1";
+    throw InputError(fmt::format("{}={}: expected 0 or 1", name, v));
   }
-  // CAISSON_DEM_BATCH: 1: the functor lists a particle's touching candidates before it evaluates them
-  // (ContactForces::batch); 0 (or unset): each at once. The same results bit for bit. Read once.
-  static int contact_batch_from_env() {
-    const char* e = std::getenv("CAISSON_DEM_BATCH");
-    if (!e || !*e) return 0;
-    const std::string v(e);
-    if (v == "0" || v == "1") return std::atoi(e);
-    throw InputError(fmt::format("CAISSON_DEM_BATCH={}: expected 0 or 1", v));
-  }
+  // CAISSON_DEM_FILTER=1: the candidates tested in float first (sorted_positions). CAISSON_DEM_BATCH=1: the functor
+  // lists a particle's touching candidates before it evaluates them (ContactForces::batch). The same results bit for
+  // bit either way.
+  static int contact_filter_from_env() { return off_on_from_env("CAISSON_DEM_FILTER"); }
+  static int contact_batch_from_env() { return off_on_from_env("CAISSON_DEM_BATCH"); }
   // CAISSON_DEM_GRAPH: 1 (or unset): run_steps replays pairs of steps as a CUDA graph where it can (replay_pairs);
   // 0: every kernel launched one by one, as before graphs (the same results bit for bit: the same kernels, the same
   // arguments, the same order). Read once, at construction.
