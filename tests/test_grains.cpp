@@ -9,6 +9,7 @@
 #include "core/scene.hpp"
 #include "grains/bed.hpp"
 #include "grains/dem_system.hpp"
+#include "grains/kernels.hpp"
 #include "validate/cases.hpp"
 
 using namespace caisson;
@@ -138,6 +139,45 @@ TEST(Grains, ContactVariantsGiveTheSameStateBitForBit) {
                   st.angular_velocity[i][a] != ref.angular_velocity[i][a];
     EXPECT_EQ(differ, 0) << "filter " << f << " batch " << b;
   }
+}
+
+// The float test keeps every contact, also across a wide periodic axis, where a partner's coordinates are a period
+// larger than the particle's: pairs 1e-9 m inside contact (spheres of 1.35 to 1.65 mm) across the periodic x face of a
+// 1.2 m box, and inside it, far from the corner, all pass; pairs 1e-5 m apart do not.
+TEST(Grains, FloatCandidateTestKeepsEveryContact) {
+  ContactForces k{};
+  k.g.lo = {-0.2, 0, 0};
+  k.g.n[0] = 360, k.g.n[1] = 10, k.g.n[2] = 10;
+  k.g.inv_cell[0] = k.g.inv_cell[1] = k.g.inv_cell[2] = 300;
+  k.g.periodic[0] = 1, k.g.period[0] = 1.2;
+  k.period_f[0] = 1.2f;
+  k.max_radius = 1.65e-3;
+  k.wrapped = 1;
+  ASSERT_TRUE(k.filter_allowed());
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(0, 1);
+  int kept = 0, apart = 0;
+  const int pairs = 20000;
+  for (int t = 0; t < pairs; ++t) {
+    const double ri = 1.35e-3 + 3e-4 * u(rng), rj = 1.35e-3 + 3e-4 * u(rng);
+    const bool across = t % 2 == 0;  // i just inside the lower x face, j across it (near x = lo + 1.2)
+    const Vec3 xi{across ? -0.2 + 1e-3 * u(rng) : 0.3 + 0.5 * u(rng), 0.01 + 0.01 * u(rng), 0.01 + 0.01 * u(rng)};
+    const double th = kPi * u(rng), ph = 2 * kPi * u(rng);
+    const Vec3 n{-std::fabs(std::sin(th) * std::cos(ph)), std::sin(th) * std::sin(ph), std::cos(th)};
+    for (double gap : {-1e-9, 1e-5}) {  // centre distance ri + rj + gap
+      Vec3 xj = xi + (ri + rj + gap) * n;
+      if (across && xj.x < -0.2) xj.x += 1.2;
+      const Vec3 dj = xj - k.g.lo;
+      const PosRadius o{float(dj.x), float(dj.y), float(dj.z), float(rj)};
+      k.sorted_xr = &o;
+      const ContactForces::Self si{xi, {}, {}, ri, 1.0};
+      const bool near = k.near_in_float(k.self_float(si), 0);
+      if (gap < 0) kept += near;
+      else apart += near;
+    }
+  }
+  EXPECT_EQ(kept, pairs);
+  EXPECT_EQ(apart, 0);
 }
 
 // An elastic (e = 1) frictionless gas: no energy gained over 1e5 steps beyond 1e-3 relative. The energy is

@@ -325,15 +325,19 @@ struct ContactForces {
     Vec3 n, u;
     double overlap, m_eff, lever, dmin;
   };
-  // Particle i in float for near_in_float: position relative to the grid's corner, radius, and the margin: the
-  // rounding of the coordinates to float is at most 2^-24 of their size (6e-8), taken 16 times over, plus that of the
-  // radii and the square (the factor on the bound).
+  // Particle i in float for near_in_float: position relative to the grid's corner, radius, and the margin. The float
+  // rounding of a coordinate, of a period and of their differences is at most 2^-24 (6e-8) of their size; a partner in
+  // contact lies within 2 (r + max radius) of i, or a period further across a periodic axis, so its coordinates are
+  // at most i's plus that plus the periods. The margin takes 1e-6 of that size, 16 times the rounding; the factor on
+  // the bound covers the rounding of the radii and the squares.
   struct SelfF {
     float x, y, z, r, margin;
   };
   CAISSON_HD SelfF self_float(const Self& s) const {
     const Vec3 d = s.x - g.lo;
-    const double big = ::fmax(::fmax(::fabs(d.x), ::fabs(d.y)), ::fabs(d.z)) + 4 * (s.r + max_radius);
+    double big = ::fmax(::fmax(::fabs(d.x), ::fabs(d.y)), ::fabs(d.z)) + 4 * (s.r + max_radius);
+    for (int a = 0; a < 3; ++a)
+      if (g.periodic[a]) big += g.period[a];
     return SelfF{float(d.x), float(d.y), float(d.z), float(s.r), float(1e-6 * big)};
   }
   // False only where sphere_near is false for the candidate at sorted position q: its float distance exceeds the sum
