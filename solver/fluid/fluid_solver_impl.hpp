@@ -400,7 +400,7 @@ class FluidSolverT final : public FluidSolver {
       if (double(mapped) * side * side * (map_per_cell_ ? per_cell.chunks() : 1) >= 4294967296.0)
         throw CapabilityError("coupling: " + std::to_string(mapped) + " spheres of radius " + std::to_string(rmax_) +
                               " cells are more than one mapping launch addresses");
-      if (map_per_cell_)  // one thread per cell of the cube, or per chunk of a row (the GPU's default)
+      if (map_per_cell_)  // one thread per cell of the cube, or per chunk of a column (the GPU's default)
         Exec::for_each(mapped * side * side * per_cell.chunks(), per_cell);
       else {
         const MapSphereRows rows{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples, only};
