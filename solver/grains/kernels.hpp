@@ -494,7 +494,14 @@ struct ContactForces {
   // All contacts of particle i, in the order: spheres of the 27 neighbouring cells (oz, oy, ox from -1 to 1, the
   // cell's particles in sorted order; the same order on every backend), planes, boxes. The group kernel gives
   // the same contacts in the same slots, and the same sums in the same order.
+  // The ways through the candidates (batch, sorted_xr) chosen at run time; particle<BATCH, FILTER> has one way's code
+  // only (the CUDA launch of the functor takes it: ContactPath, contact_groups.cuh).
   CAISSON_HD void operator()(index_t i) const {
+    if (batch) sorted_xr ? particle<true, true>(i) : particle<true, false>(i);
+    else sorted_xr ? particle<false, true>(i) : particle<false, false>(i);
+  }
+  template <bool BATCH, bool FILTER>
+  CAISSON_HD CAISSON_FORCEINLINE void particle(index_t i) const {
     const Self s = self(i);
     const int* hp = hist_partner_old + i * kHistorySlots;
     Vec3 F{}, T{};
@@ -519,33 +526,36 @@ struct ContactForces {
     // a full list and the last one are then evaluated in their order: the same contacts, slots and sums. On the GPU
     // the lanes of a warp then run the contacts' arithmetic side by side (about 7 of some 30 candidates touch, and
     // unlisted a warp steps through the contact path at nearly every candidate that touches in any of its lanes).
-    int touching[kTouchBatch];
+    int touching[BATCH ? kTouchBatch : 1];
     int listed = 0;
     auto evaluate = [&] {
-      for (int k = 0; k < listed; ++k) {
-        Touch t;
-        if (!sphere_touch(s, touching[k], t)) continue;  // passes: sphere_near's test, the same expressions
-        add(t);
-        ++spheres;
+      if constexpr (BATCH) {
+        for (int k = 0; k < listed; ++k) {
+          Touch t;
+          if (!sphere_touch(s, touching[k], t)) continue;  // passes: sphere_near's test, the same expressions
+          add(t);
+          ++spheres;
+        }
+        listed = 0;
       }
-      listed = 0;
     };
-    const SelfF sf = sorted_xr ? self_float(s) : SelfF{};
+    const SelfF sf = FILTER ? self_float(s) : SelfF{};
     auto candidates = [&](int from, int to) {  // the sorted particles from..to-1
       for (int q = from; q < to; ++q) {
-        if (sorted_xr && !near_in_float(sf, q)) continue;
+        if constexpr (FILTER)
+          if (!near_in_float(sf, q)) continue;
         const int j = sorted_ids[q];
         if (j == i) continue;
-        if (batch) {
+        if constexpr (BATCH) {
           if (!sphere_near(s, j)) continue;
           touching[listed++] = j;
           if (listed == kTouchBatch) evaluate();
-          continue;
+        } else {
+          Touch t;
+          if (!sphere_touch(s, j, t)) continue;
+          add(t);
+          ++spheres;
         }
-        Touch t;
-        if (!sphere_touch(s, j, t)) continue;
-        add(t);
-        ++spheres;
       }
     };
     const Neighbourhood h = neighbourhood(s);
@@ -580,6 +590,14 @@ struct ContactForces {
     for (int k = walls.nboxes; k < kMaxBoxes; ++k) box_force[i * kMaxBoxes + k] = Vec3{};
     finish(i, s, F, T, fsum, worst, spheres);
   }
+};
+
+// The functor with one way through the candidates compiled in (ContactForces::particle): the CUDA launch's kernel
+// then holds that way's code and registers only.
+template <bool BATCH, bool FILTER>
+struct ContactPath {
+  ContactForces k;
+  CAISSON_HD void operator()(index_t i) const { k.template particle<BATCH, FILTER>(i); }
 };
 
 struct SumParticles {
