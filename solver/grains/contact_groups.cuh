@@ -186,8 +186,8 @@ inline void launch_contact_groups(const ContactForces& k, index_t n, int G, cuda
 
 // The functor (one thread per particle) in blocks of 64 with its registers capped for MIN_BLOCKS (8, 10 or 12) such
 // blocks a multiprocessor: the same code as for_each's launch of it, more warps to hide the loads' latency
-// (CAISSON_DEM_MIN_BLOCKS). On the current stream (CudaExec::stream).
-// One kernel for each way through the candidates (ContactPath), so that the default way carries no other's code.
+// (CAISSON_DEM_MIN_BLOCKS). On the current stream (CudaExec::stream). One kernel for each way through the candidates
+// (ContactPath), so that the default way carries no other's code.
 template <class F>
 inline void launch_bounded_functor(const F& f, index_t n, int min_blocks) {
   if (min_blocks == 8) CudaExec::for_each_bounded<8, 64>(n, f);

@@ -362,16 +362,24 @@ struct ContactForces {
     return true;
   }
 
-  // Sphere j (j != i): a contact when the centres are closer than the sum of the radii.
+  // Sphere j (j != i): a contact when the centres are closer than the sum of the radii (d: the separation, rs: the
+  // sum, d2: |d|^2). The one test that the batch's listing and the evaluation both take.
+  CAISSON_HD bool sphere_near(const Self& s, int j, Vec3& d, double& rs, double& d2) const {
+    d = separation(s.x, p.x[j]);
+    rs = s.r + p.radius[j];
+    d2 = dot(d, d);
+    return !(d2 >= rs * rs);
+  }
   CAISSON_HD bool sphere_near(const Self& s, int j) const {
-    const Vec3 d = separation(s.x, p.x[j]);
-    const double rs = s.r + p.radius[j];
-    return dot(d, d) < rs * rs;
+    Vec3 d;
+    double rs, d2;
+    return sphere_near(s, j, d, rs, d2);
   }
   CAISSON_HD bool sphere_touch(const Self& s, int j, Touch& t) const {
-    const Vec3 d = separation(s.x, p.x[j]);
-    const double rj = p.radius[j], rs = s.r + rj, d2 = dot(d, d);
-    if (d2 >= rs * rs) return false;  // sphere_near's test
+    Vec3 d;
+    double rs, d2;
+    if (!sphere_near(s, j, d, rs, d2)) return false;
+    const double rj = p.radius[j];
     const double dist = ::sqrt(d2);
     const Vec3 n = (1.0 / dist) * d;
     const double overlap = rs - dist;
@@ -532,7 +540,7 @@ struct ContactForces {
       if constexpr (BATCH) {
         for (int k = 0; k < listed; ++k) {
           Touch t;
-          if (!sphere_touch(s, touching[k], t)) continue;  // passes: sphere_near's test, the same expressions
+          if (!sphere_touch(s, touching[k], t)) continue;  // passes: sphere_near, as listed
           add(t);
           ++spheres;
         }
