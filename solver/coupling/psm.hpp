@@ -320,6 +320,8 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   using Base = StreamCollide<L, T, LES, FORCE>;
   using R = typename Base::R;
   using Base::f, Base::flags, Base::g, Base::n, Base::odd, Base::p, Base::bt;
+  using Lattice = L;
+  static constexpr bool kLes = LES, kForce = FORCE;
   CellSolids c;
   SolidArrays s;
   int weighting;  // PsmWeighting
@@ -381,9 +383,25 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   // fluid share and given the solids' terms at once, so that no second copy of the populations is kept (the copy
   // doubled the registers of the D3Q27 kernel, 174 instead of about 100, and the GPU ran a quarter of the threads).
   CAISSON_HD CAISSON_FORCEINLINE void collide(index_t i, int nc, R* fq, Covered& cv) const {
+    const R Bsum = solid_weights(i, nc, cv);
+    // The moments with the half shift of the force that acts here, (1 - B) F; the collision's rates.
+    const TrtState<R> st = trt_state<L, R, LES, FORCE>(fq, p, R(1) - Bsum);
+    SolidSums<R> m;
+    solid_sums(nc, cv, m);
+    solid_collision(fq, p, st, Bsum, m, cv.gx, cv.gy, cv.gz);
+    cv.rho = st.rho;
+  }
+
+  // The sums over the solids of a cell that the collision needs (the moment form above).
+  template <class W>
+  struct SolidSums {
+    W Vx, Vy, Vz, Mxx, Myy, Mzz, Mxy, Mxz, Myz;
+  };
+
+  // The covered cell's solids in cv (ids ascending, their weights B_k after the weighting rule) and their summed
+  // weight B (returned; at most 1: the weights scaled down where the solids' fractions add up to more).
+  CAISSON_HD CAISSON_FORCEINLINE R solid_weights(index_t i, int nc, Covered& cv) const {
     static_assert(kCellSolidSlots == 4, "the sorting network below is for four slots");
-    constexpr int Q = L::Q;
-    const int op = this->op();
     int* id = cv.id;
     R* B = cv.B;
 CAISSON_UNROLL
@@ -405,78 +423,86 @@ CAISSON_UNROLL
       for (int k = 0; k < kCellSolidSlots; ++k) B[k] /= Bsum;
       Bsum = R(1);
     }
-    // The moments with the half shift of the force that acts here, (1 - B) F; the collision's rates.
-    const R fluid = R(1) - Bsum;
-    const TrtState<R> st = trt_state<L, R, LES, FORCE>(fq, p, fluid);
-    const R rho = st.rho, ux = st.ux, uy = st.uy, uz = st.uz, drho = st.drho, usq = st.usq;
+    return Bsum;
+  }
 
-    // V and M of the solids' velocities at the cell centre.
+  // V = sum B_k v_k and M = sum B_k v_k v_k^T of the solids' velocities at the cell centre.
+  CAISSON_HD CAISSON_FORCEINLINE void solid_sums(int nc, const Covered& cv, SolidSums<R>& m) const {
     R Vx = 0, Vy = 0, Vz = 0, Mxx = 0, Myy = 0, Mzz = 0, Mxy = 0, Mxz = 0, Myz = 0;
-    {
-      double xc, yc, zc;
-      centre(cv, xc, yc, zc);
-      for (int k = 0; k < kCellSolidSlots; ++k) {  // not unrolled: its code once (slot_of)
-        if (k >= nc) break;
-        R vx, vy, vz;
-        solid_velocity(slot_of(id, k), xc, yc, zc, vx, vy, vz);
-        const R Bk = slot_of(B, k);
-        const R bx = Bk * vx, by = Bk * vy, bz = Bk * vz;
-        Vx += bx; Vy += by; Vz += bz;
-        Mxx += bx * vx; Myy += by * vy; Mzz += bz * vz;
-        Mxy += bx * vy; Mxz += bx * vz; Myz += by * vz;
-      }
+    double xc, yc, zc;
+    centre(cv, xc, yc, zc);
+    for (int k = 0; k < kCellSolidSlots; ++k) {  // not unrolled: its code once (slot_of)
+      if (k >= nc) break;
+      R vx, vy, vz;
+      solid_velocity(slot_of(cv.id, k), xc, yc, zc, vx, vy, vz);
+      const R Bk = slot_of(cv.B, k);
+      const R bx = Bk * vx, by = Bk * vy, bz = Bk * vz;
+      Vx += bx; Vy += by; Vz += bz;
+      Mxx += bx * vx; Myy += by * vy; Mzz += bz * vz;
+      Mxy += bx * vy; Mxz += bx * vz; Myz += by * vz;
     }
-    const R trM = Mxx + Myy + Mzz;
-    const R relax = R(1) + R(-1) / p.tau;  // 1 - 1/tau
+    m = SolidSums<R>{Vx, Vy, Vz, Mxx, Myy, Mzz, Mxy, Mxz, Myz};
+  }
+
+  // The collision with the solids' terms, from the cell's TRT state st, summed weight B and sums m, in the arithmetic
+  // W: R for one cell, or on the CPU's row path (fluid/cpu_rows.hpp) a vector of cells' lanes (a cell no solid covers
+  // has B = 0 and m = 0: the plain collision). G, the populations' part of the momentum the solids take, in gx, gy, gz.
+  template <class W>
+  CAISSON_HD CAISSON_FORCEINLINE void solid_collision(W* fq, const CollisionParams<W>& p, const TrtState<W>& st, W Bsum,
+                                                      const SolidSums<W>& m, W& gx, W& gy, W& gz) const {
+    constexpr int Q = L::Q;
+    const int op = this->op();
+    const W rho = st.rho, ux = st.ux, uy = st.uy, uz = st.uz, drho = st.drho, usq = st.usq;
+    const W trM = m.Mxx + m.Myy + m.Mzz;
+    const W relax = W(1) + W(-1) / p.tau;  // 1 - 1/tau
     {  // the rest population
-      const R f0 = fq[0];
-      const R t = f0 + trt_rest<L, R, FORCE>(f0, st);
-      R out = t - Bsum * (t - f0);  // f0 + (1 - B) (t - f0), exactly t where B = 0
-      const R w0 = R(L::w(0));
-      const R eq_f = w0 * (drho - R(1.5) * rho * usq);
-      const R es = w0 * (Bsum * drho - R(1.5) * rho * trM);  // sum_k B_k feq_0(v_k)
+      const W f0 = fq[0];
+      const W t = f0 + trt_rest<L, W, FORCE>(f0, st);
+      W out = t - Bsum * (t - f0);  // f0 + (1 - B) (t - f0), exactly t where B = 0
+      const W w0 = W(L::w(0));
+      const W eq_f = w0 * (drho - W(1.5) * rho * usq);
+      const W es = w0 * (Bsum * drho - W(1.5) * rho * trM);  // sum_k B_k feq_0(v_k)
       if (op == int(SolidOperator::Superposition)) out += es - Bsum * f0 + Bsum * relax * (f0 - eq_f);
       else if (op == int(SolidOperator::NobleTorczynski)) out += es - Bsum * eq_f;
       fq[0] = out;
     }
-    R gx = 0, gy = 0, gz = 0;
+    gx = W(0), gy = W(0), gz = W(0);
 CAISSON_UNROLL
     for (int q = 1; q < Q; q += 2) {
       const int qb = q + 1;
       const int cx = L::cx(q), cy = L::cy(q), cz = L::cz(q);
-      const R f0q = fq[q], f0b = fq[qb];
-      R sym, anti;
-      trt_pair<L, R, FORCE>(q, f0q, f0b, st, sym, anti);
-      const R tq = f0q + (sym + anti), tb = f0b + (sym - anti);
-      R oq = tq - Bsum * (tq - f0q), ob = tb - Bsum * (tb - f0b);  // as the rest population
-      const R w = R(L::w(q));
-      const R cu = cdot(cx, cy, cz, ux, uy, uz);
+      const W f0q = fq[q], f0b = fq[qb];
+      W sym, anti;
+      trt_pair<L, W, FORCE>(q, f0q, f0b, st, sym, anti);
+      const W tq = f0q + (sym + anti), tb = f0b + (sym - anti);
+      W oq = tq - Bsum * (tq - f0q), ob = tb - Bsum * (tb - f0b);  // as the rest population
+      const W w = W(L::w(q));
+      const W cu = cdot(cx, cy, cz, ux, uy, uz);
       // The fluid's equilibrium along q and its opposite (symmetric and antisymmetric parts, shifted storage), and
       // the solids' summed: c.M.c from M's components (c's components are -1, 0, 1).
-      const R fs = w * (drho + rho * (R(4.5) * cu * cu - R(1.5) * usq)), fa = w * rho * R(3) * cu;
-      const R cV = cdot(cx, cy, cz, Vx, Vy, Vz);
-      R cMc = add_c(add_c(add_c(R(0), cx * cx, Mxx), cy * cy, Myy), cz * cz, Mzz);
-      cMc = cMc + R(2) * cdot(cx * cy, cx * cz, cy * cz, Mxy, Mxz, Myz);
-      const R es = w * (Bsum * drho + rho * (R(4.5) * cMc - R(1.5) * trM)), ea = w * rho * R(3) * cV;
-      R gq;  // this pair's part of G (along c_q)
+      const W fs = w * (drho + rho * (W(4.5) * cu * cu - W(1.5) * usq)), fa = w * rho * W(3) * cu;
+      const W cV = cdot(cx, cy, cz, m.Vx, m.Vy, m.Vz);
+      W cMc = add_c(add_c(add_c(W(0), cx * cx, m.Mxx), cy * cy, m.Myy), cz * cz, m.Mzz);
+      cMc = cMc + W(2) * cdot(cx * cy, cx * cz, cy * cz, m.Mxy, m.Mxz, m.Myz);
+      const W es = w * (Bsum * drho + rho * (W(4.5) * cMc - W(1.5) * trM)), ea = w * rho * W(3) * cV;
+      W gq;  // this pair's part of G (along c_q)
       if (op == int(SolidOperator::Superposition)) {
         oq += (es + ea) - Bsum * f0q + Bsum * relax * (f0q - (fs + fa));
         ob += (es - ea) - Bsum * f0b + Bsum * relax * (f0b - (fs - fa));
-        gq = (relax - R(1)) * (f0q - f0b) - R(2) * relax * fa;
+        gq = (relax - W(1)) * (f0q - f0b) - W(2) * relax * fa;
       } else if (op == int(SolidOperator::NobleTorczynski)) {
         oq += Bsum * (f0b - f0q - (fs - fa)) + (es + ea);
         ob += Bsum * (f0q - f0b - (fs + fa)) + (es - ea);
-        gq = R(2) * (f0b - f0q + fa);
+        gq = W(2) * (f0b - f0q + fa);
       } else {
-        oq += Bsum * (f0b - f0q) + R(2) * ea;
-        ob += Bsum * (f0q - f0b) - R(2) * ea;
-        gq = R(2) * (f0b - f0q);
+        oq += Bsum * (f0b - f0q) + W(2) * ea;
+        ob += Bsum * (f0q - f0b) - W(2) * ea;
+        gq = W(2) * (f0b - f0q);
       }
       gx = add_c(gx, cx, gq); gy = add_c(gy, cy, gq); gz = add_c(gz, cz, gq);
       fq[q] = oq;
       fq[qb] = ob;
     }
-    cv.gx = gx, cv.gy = gy, cv.gz = gz, cv.rho = rho;
   }
 
   // The momentum the cell gives to each of its solids, -B_k (G + a rho v_k), and its torque about the sphere's centre,

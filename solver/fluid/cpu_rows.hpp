@@ -91,19 +91,16 @@ inline bool cpu_prefetch_enabled() {
   return !(e && *e == '0');
 }
 
-// One chunk of V plain fluid cells starting at cell i0: load, collide_trt, store, as StreamCollide does per cell.
+// The populations of the V cells of a chunk starting at cell i0 into fq (fq[q].v[lane]), as StreamCollide loads
+// those of one cell, and back.
 template <int V, bool ODD, bool PREFETCH, class L, class T, bool LES, bool FORCE>
-CAISSON_FORCEINLINE void stream_collide_chunk(const StreamCollide<L, T, LES, FORCE>& k,
-                                              const CollisionParams<Lanes<typename Arith<T>::type, V>>& p,
-                                              index_t i0) {
+CAISSON_FORCEINLINE void load_chunk(const StreamCollide<L, T, LES, FORCE>& k, index_t i0,
+                                    Lanes<typename Arith<T>::type, V>* fq) {
   using R = typename Arith<T>::type;
-  using W = Lanes<R, V>;
-  constexpr int Q = L::Q;
-  T* const f = k.f;
+  const T* const f = k.f;
   const index_t n = k.n;
-  W fq[Q];  // fq[q].v[lane]
 CAISSON_UNROLL
-  for (int q = 0; q < Q; ++q) {
+  for (int q = 0; q < L::Q; ++q) {
     const T* src = ODD ? f + L::opposite(q) * n + i0 - k.g.offset(L::cx(q), L::cy(q), L::cz(q)) : f + q * n + i0;
     // The same slot a few chunks on (the next rows follow in memory): Q streams in and out at once are more than
     // the hardware prefetcher follows. Read for writing: the AA step writes back exactly the slots it reads.
@@ -114,12 +111,18 @@ CAISSON_UNROLL
       for (int l = 0; l < V; ++l) fq[q].v[l] = R(src[l]);
     }
   }
-  collide_trt<L, W, LES, FORCE>(fq, p);
+}
+template <int V, bool ODD, class L, class T, bool LES, bool FORCE>
+CAISSON_FORCEINLINE void store_chunk(const StreamCollide<L, T, LES, FORCE>& k, index_t i0,
+                                     const Lanes<typename Arith<T>::type, V>* fq) {
+  using R = typename Arith<T>::type;
+  T* const f = k.f;
+  const index_t n = k.n;
   std::uint32_t key[V];  // half storage's random bits (StoreAs): one key a cell
   if constexpr (!std::is_same_v<T, R>)
     for (int l = 0; l < V; ++l) key[l] = StoreAs<T>::key(i0 + l, k.p.step);
 CAISSON_UNROLL
-  for (int q = 0; q < Q; ++q) {
+  for (int q = 0; q < L::Q; ++q) {
     T* dst = ODD ? f + q * n + i0 + k.g.offset(L::cx(q), L::cy(q), L::cz(q)) : f + L::opposite(q) * n + i0;
     if constexpr (std::is_same_v<T, R>) {
       std::memcpy(dst, &fq[q].v, sizeof(fq[q].v));
@@ -127,6 +130,73 @@ CAISSON_UNROLL
       for (int l = 0; l < V; ++l) dst[l] = StoreAs<T>::make(fq[q].v[l], key[l], q);
     }
   }
+}
+
+// One chunk of V plain fluid cells starting at cell i0: load, collide_trt, store, as StreamCollide does per cell.
+template <int V, bool ODD, bool PREFETCH, class L, class T, bool LES, bool FORCE>
+CAISSON_FORCEINLINE void stream_collide_chunk(const StreamCollide<L, T, LES, FORCE>& k,
+                                              const CollisionParams<Lanes<typename Arith<T>::type, V>>& p,
+                                              index_t i0) {
+  Lanes<typename Arith<T>::type, V> fq[L::Q];
+  load_chunk<V, ODD, PREFETCH>(k, i0, fq);
+  collide_trt<L, Lanes<typename Arith<T>::type, V>, LES, FORCE>(fq, p);
+  store_chunk<V, ODD>(k, i0, fq);
+}
+
+// One chunk of V fluid cells of the coupled step (a StreamCollidePsm, coupling/psm.hpp), some of them covered: each
+// covered cell's solids (weights and the sums over its solids) gathered lane by lane, then the covered collision on all
+// V lanes at once (a lane no solid covers has B = 0: the plain collision), then each covered cell's force sums in
+// the order of the cells, as the functor does them cell by cell (the same order into the thread's slice).
+template <int V, bool ODD, bool PREFETCH, class Psm>
+CAISSON_FORCEINLINE void stream_collide_chunk_covered(const Psm& k, const CollisionParams<Lanes<typename Psm::R, V>>& p,
+                                                      index_t i0) {
+  using R = typename Psm::R;
+  using W = Lanes<R, V>;
+  using L = typename Psm::Lattice;
+  const auto& base = static_cast<const typename Psm::Base&>(k);
+  W fq[L::Q];
+  load_chunk<V, ODD, PREFETCH>(base, i0, fq);
+  typename Psm::Covered cv[V];
+  typename Psm::template SolidSums<R> one;
+  typename Psm::template SolidSums<W> m;
+  W Bsum;
+  int nc[V];
+  for (int l = 0; l < V; ++l) {
+    const index_t i = i0 + l;
+    nc[l] = k.c.count[i];
+    one = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+    R B = 0;
+    if (nc[l] != 0) {
+      k.g.coords32(i, cv[l].x, cv[l].y, cv[l].z);
+      B = k.solid_weights(i, nc[l], cv[l]);
+      k.solid_sums(nc[l], cv[l], one);
+    }
+    Bsum.v[l] = B;
+    m.Vx.v[l] = one.Vx, m.Vy.v[l] = one.Vy, m.Vz.v[l] = one.Vz;
+    m.Mxx.v[l] = one.Mxx, m.Myy.v[l] = one.Myy, m.Mzz.v[l] = one.Mzz;
+    m.Mxy.v[l] = one.Mxy, m.Mxz.v[l] = one.Mxz, m.Myz.v[l] = one.Myz;
+  }
+  const TrtState<W> st = trt_state<L, W, Psm::kLes, Psm::kForce>(fq, p, W(1) - Bsum);
+  W gx, gy, gz;
+  k.solid_collision(fq, p, st, Bsum, m, gx, gy, gz);
+  store_chunk<V, ODD>(base, i0, fq);
+  for (int l = 0; l < V; ++l) {
+    if (nc[l] == 0) continue;
+    cv[l].gx = gx.v[l], cv[l].gy = gy.v[l], cv[l].gz = gz.v[l], cv[l].rho = st.rho.v[l];
+    k.add_forces(nc[l], cv[l]);
+  }
+}
+
+// The chunk at i0: plain, or with covered cells (psm: the coupled step's functor, or nullptr) when a solid covers any.
+template <int V, bool ODD, bool PREFETCH, class L, class T, bool LES, bool FORCE, class Psm>
+CAISSON_FORCEINLINE void run_chunk(const StreamCollide<L, T, LES, FORCE>& k, const Psm* psm,
+                                   const CollisionParams<Lanes<typename Arith<T>::type, V>>& p, index_t i0) {
+  if constexpr (!std::is_void_v<Psm>) {
+    bool any = false;
+    for (int l = 0; l < V; ++l) any |= psm->c.count[i0 + l] != 0;
+    if (any) return stream_collide_chunk_covered<V, ODD, PREFETCH>(*psm, p, i0);
+  }
+  stream_collide_chunk<V, ODD, PREFETCH>(k, p, i0);
 }
 
 // The halo exchange done inside the step, row by row, while the rows are in cache. Each copy of a population
@@ -196,12 +266,12 @@ CAISSON_FORCEINLINE void do_row_copies(T* f, index_t n, const RowCopies& c, inde
   }
 }
 
-// `cell(i)`: the step of one cell that is not in a run (k itself for the plain step; the coupled step's functor,
-// whose covered cells are never plain); `plain(i)`: whether cell i may go in a run (plain_fluid, and for the coupled
-// step no solid in the cell).
-template <bool ODD, class L, class T, bool LES, bool FORCE, class Cell, class Plain>
+// `cell(i)`: the step of one cell that is not in a run (k itself for the plain step; the coupled step's functor);
+// `plain(i)`: whether cell i may go in a run (plain_fluid); `psm`: the coupled step's functor, whose chunks with
+// covered cells go through stream_collide_chunk_covered, or nullptr (Psm void) for the plain step.
+template <bool ODD, class L, class T, bool LES, bool FORCE, class Cell, class Plain, class Psm = void>
 void stream_collide_rows_parity(const StreamCollide<L, T, LES, FORCE>& k, const RowCopies* halo, const Cell& cell,
-                                const Plain& plain) {
+                                const Plain& plain, const Psm* psm = nullptr) {
   using R = typename Arith<T>::type;
   constexpr int V = int(kRowBytes / sizeof(R));
   const index_t sx = k.g.sx(), rows = k.n / sx;
@@ -222,10 +292,10 @@ void stream_collide_rows_parity(const StreamCollide<L, T, LES, FORCE>& k, const 
       index_t j = i + 1;
       while (j < end && plain(j)) ++j;
       if (prefetch)
-        for (; i + V <= j; i += V) stream_collide_chunk<V, ODD, true>(k, pv, i);
+        for (; i + V <= j; i += V) run_chunk<V, ODD, true>(k, psm, pv, i);
       else
-        for (; i + V <= j; i += V) stream_collide_chunk<V, ODD, false>(k, pv, i);
-      for (; i + V / 2 <= j; i += V / 2) stream_collide_chunk<V / 2, ODD, false>(k, ph, i);
+        for (; i + V <= j; i += V) run_chunk<V, ODD, false>(k, psm, pv, i);
+      for (; i + V / 2 <= j; i += V / 2) run_chunk<V / 2, ODD, false>(k, psm, ph, i);
       for (; i < j; ++i) cell(i);
     }
     if (halo) do_row_copies<L, T>(k.f, k.n, *halo, r);
@@ -242,17 +312,17 @@ void stream_collide_rows(const StreamCollide<L, T, LES, FORCE>& k, const RowCopi
   else stream_collide_rows_parity<false>(k, halo, k, plain);
 }
 
-// The coupled step (a StreamCollidePsm, coupling/psm.hpp) the same way: runs of plain fluid cells that no solid
-// covers in chunks, every other cell through the coupled functor (its force sums into the thread's slice). No halo
-// copies here: the coupled step does them in a pass of their own.
+// The coupled step (a StreamCollidePsm, coupling/psm.hpp) the same way: runs of plain fluid cells in chunks, those
+// with covered cells through the covered collision on all lanes, every other cell through the coupled functor (the
+// force sums into the thread's slice, in the order of the cells either way). No halo copies here: the coupled step
+// does them in a pass of their own.
 template <class Psm>
 void stream_collide_rows_coupled(const Psm& k) {
   const std::uint8_t* flags = k.flags;
-  const int* count = k.c.count;
-  const auto plain = [flags, count](index_t i) { return count[i] == 0 && plain_fluid(flags[i]); };
+  const auto plain = [flags](index_t i) { return plain_fluid(flags[i]); };
   const auto& base = static_cast<const typename Psm::Base&>(k);
-  if (k.odd) stream_collide_rows_parity<true>(base, nullptr, k, plain);
-  else stream_collide_rows_parity<false>(base, nullptr, k, plain);
+  if (k.odd) stream_collide_rows_parity<true>(base, nullptr, k, plain, &k);
+  else stream_collide_rows_parity<false>(base, nullptr, k, plain, &k);
 }
 
 }  // namespace caisson
