@@ -187,14 +187,14 @@ CAISSON_FORCEINLINE void stream_collide_chunk_covered(const Psm& k, const Collis
   }
 }
 
-// The chunk at i0: plain, or with covered cells (psm: the coupled step's functor, or nullptr) when a solid covers any.
-template <int V, bool ODD, bool PREFETCH, class L, class T, bool LES, bool FORCE, class Psm>
-CAISSON_FORCEINLINE void run_chunk(const StreamCollide<L, T, LES, FORCE>& k, const Psm* psm,
+// The chunk at i0: plain, or (COUPLED: cell is the coupled step's functor) with covered cells when a solid covers any.
+template <int V, bool ODD, bool PREFETCH, bool COUPLED, class L, class T, bool LES, bool FORCE, class Cell>
+CAISSON_FORCEINLINE void run_chunk(const StreamCollide<L, T, LES, FORCE>& k, const Cell& cell,
                                    const CollisionParams<Lanes<typename Arith<T>::type, V>>& p, index_t i0) {
-  if constexpr (!std::is_void_v<Psm>) {
+  if constexpr (COUPLED) {
     bool any = false;
-    for (int l = 0; l < V; ++l) any |= psm->c.count[i0 + l] != 0;
-    if (any) return stream_collide_chunk_covered<V, ODD, PREFETCH>(*psm, p, i0);
+    for (int l = 0; l < V; ++l) any |= cell.c.count[i0 + l] != 0;
+    if (any) return stream_collide_chunk_covered<V, ODD, PREFETCH>(cell, p, i0);
   }
   stream_collide_chunk<V, ODD, PREFETCH>(k, p, i0);
 }
@@ -266,18 +266,19 @@ CAISSON_FORCEINLINE void do_row_copies(T* f, index_t n, const RowCopies& c, inde
   }
 }
 
-// `cell(i)`: the step of one cell that is not in a run (k itself for the plain step; the coupled step's functor);
-// `plain(i)`: whether cell i may go in a run (plain_fluid); `psm`: the coupled step's functor, whose chunks with
-// covered cells go through stream_collide_chunk_covered, or nullptr (Psm void) for the plain step.
-template <bool ODD, class L, class T, bool LES, bool FORCE, class Cell, class Plain, class Psm = void>
-void stream_collide_rows_parity(const StreamCollide<L, T, LES, FORCE>& k, const RowCopies* halo, const Cell& cell,
-                                const Plain& plain, const Psm* psm = nullptr) {
+// Runs of plain_fluid cells in chunks. `cell(i)`: the step of one cell that is not in a chunk (k itself for the plain
+// step; with COUPLED the coupled step's functor, whose chunks with covered cells go through
+// stream_collide_chunk_covered).
+template <bool ODD, bool COUPLED, class L, class T, bool LES, bool FORCE, class Cell>
+void stream_collide_rows_parity(const StreamCollide<L, T, LES, FORCE>& k, const RowCopies* halo, const Cell& cell) {
   using R = typename Arith<T>::type;
   constexpr int V = int(kRowBytes / sizeof(R));
   const index_t sx = k.g.sx(), rows = k.n / sx;
   const CollisionParams<Lanes<R, V>> pv = broadcast<Lanes<R, V>>(k.p);
   const CollisionParams<Lanes<R, V / 2>> ph = broadcast<Lanes<R, V / 2>>(k.p);
   if (halo && halo->empty()) halo = nullptr;
+  const std::uint8_t* flags = k.flags;
+  const auto plain = [flags](index_t i) { return plain_fluid(flags[i]); };
   static const bool prefetch = cpu_prefetch_enabled();
 #pragma omp parallel for schedule(static)
   for (index_t r = 0; r < rows; ++r) {
@@ -292,10 +293,10 @@ void stream_collide_rows_parity(const StreamCollide<L, T, LES, FORCE>& k, const 
       index_t j = i + 1;
       while (j < end && plain(j)) ++j;
       if (prefetch)
-        for (; i + V <= j; i += V) run_chunk<V, ODD, true>(k, psm, pv, i);
+        for (; i + V <= j; i += V) run_chunk<V, ODD, true, COUPLED>(k, cell, pv, i);
       else
-        for (; i + V <= j; i += V) run_chunk<V, ODD, false>(k, psm, pv, i);
-      for (; i + V / 2 <= j; i += V / 2) run_chunk<V / 2, ODD, false>(k, psm, ph, i);
+        for (; i + V <= j; i += V) run_chunk<V, ODD, false, COUPLED>(k, cell, pv, i);
+      for (; i + V / 2 <= j; i += V / 2) run_chunk<V / 2, ODD, false, COUPLED>(k, cell, ph, i);
       for (; i < j; ++i) cell(i);
     }
     if (halo) do_row_copies<L, T>(k.f, k.n, *halo, r);
@@ -306,10 +307,8 @@ void stream_collide_rows_parity(const StreamCollide<L, T, LES, FORCE>& k, const 
 // copies of this parity (`halo`: the fill list's copies after an even step, the give-back list's after an odd one).
 template <class L, class T, bool LES, bool FORCE>
 void stream_collide_rows(const StreamCollide<L, T, LES, FORCE>& k, const RowCopies* halo) {
-  const std::uint8_t* flags = k.flags;
-  const auto plain = [flags](index_t i) { return plain_fluid(flags[i]); };
-  if (k.odd) stream_collide_rows_parity<true>(k, halo, k, plain);
-  else stream_collide_rows_parity<false>(k, halo, k, plain);
+  if (k.odd) stream_collide_rows_parity<true, false>(k, halo, k);
+  else stream_collide_rows_parity<false, false>(k, halo, k);
 }
 
 // The coupled step (a StreamCollidePsm, coupling/psm.hpp) the same way: runs of plain fluid cells in chunks, those
@@ -318,11 +317,9 @@ void stream_collide_rows(const StreamCollide<L, T, LES, FORCE>& k, const RowCopi
 // does them in a pass of their own.
 template <class Psm>
 void stream_collide_rows_coupled(const Psm& k) {
-  const std::uint8_t* flags = k.flags;
-  const auto plain = [flags](index_t i) { return plain_fluid(flags[i]); };
   const auto& base = static_cast<const typename Psm::Base&>(k);
-  if (k.odd) stream_collide_rows_parity<true>(base, nullptr, k, plain, &k);
-  else stream_collide_rows_parity<false>(base, nullptr, k, plain, &k);
+  if (k.odd) stream_collide_rows_parity<true, true>(base, nullptr, k);
+  else stream_collide_rows_parity<false, true>(base, nullptr, k);
 }
 
 }  // namespace caisson
