@@ -61,6 +61,7 @@ class ThreadCommunicator final : public Communicator {
     max(&x, 1);
     return x > 0;
   }
+  bool any_failed(bool failed, double, int, const std::string&) const override { return any(failed); }
   void broadcast(std::string&, int) const override { throw std::logic_error("not used by these tests"); }
   std::vector<std::string> gather(const std::string&, int) const override {
     throw std::logic_error("not used by these tests");

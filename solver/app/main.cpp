@@ -32,6 +32,17 @@ int caisson_main(int argc, char** argv, const Communicator& comm);
 
 namespace {
 
+// Set where every rank stops at the same point with the same exit code (the watchdog, a failed pipeline): they then
+// return and finalise together, and no rank aborts the others before their last lines (a traceback) are out.
+bool g_ranks_stopped_together = false;
+
+// How long a rank whose pipeline failed waits for the others to learn of it before it ends them all (they may be
+// held in a collective of ParaView's that it left). CAISSON_MPI_FAILURE_WAIT_S (seconds) overrides it for tests.
+const double kFailureWait = [] {
+  const char* v = std::getenv("CAISSON_MPI_FAILURE_WAIT_S");
+  return v && *v ? std::atof(v) : 60.0;
+}();
+
 struct RunArgs {
   std::string scene, backend = "cpu", precision = "double", out;
   long long steps = 0;
@@ -244,8 +255,20 @@ int cmd_run(const RunArgs& a, const Communicator& comm) {
 #ifdef CAISSON_HAVE_CATALYST
     std::unique_ptr<catalyst::Adaptor> insitu;
     if (!a.catalyst.empty()) {
-      insitu = catalyst::load_adaptor(catalyst::AdaptorOptions{a.catalyst, tmp.string()}, sim);
-      sim.add_observer(a.catalyst_every, [&](const StepView& v) {
+      // The scripts load and run on the initial state on every rank; if they fail on any, every rank stops here.
+      std::string load_error;
+      try {
+        insitu = catalyst::load_adaptor(catalyst::AdaptorOptions{a.catalyst, tmp.string()}, sim);
+      } catch (const catalyst::PipelineError& e) {
+        load_error = e.what();
+      }
+      if (comm.size() > 1 && comm.any_failed(!load_error.empty(), kFailureWait, 2, "")) {
+        g_ranks_stopped_together = true;
+        if (load_error.empty()) load_error = "catalyst: a pipeline failed on another rank (its error is shown above)";
+      }
+      if (!load_error.empty()) throw catalyst::PipelineError(load_error);
+      const std::string outputs_note = "the outputs so far are in " + tmp.string();
+      sim.add_observer(a.catalyst_every, [&, outputs_note](const StepView& v) {
         if (!insitu_error.empty()) return;
         try {
           insitu->coprocess(v.sim);
@@ -253,7 +276,8 @@ int cmd_run(const RunArgs& a, const Communicator& comm) {
           insitu_error = e.what();
         }
         // Under mpirun a pipeline may fail on some ranks only: every rank stops at the same step.
-        if (comm.size() > 1 && comm.any(!insitu_error.empty()) && insitu_error.empty())
+        const bool failed_here = !insitu_error.empty();
+        if (comm.size() > 1 && comm.any_failed(failed_here, kFailureWait, 2, outputs_note) && !failed_here)
           insitu_error = "catalyst: a pipeline failed on another rank (its error is shown above)";
       });
     }
@@ -294,6 +318,7 @@ int cmd_run(const RunArgs& a, const Communicator& comm) {
         steer.close();
         finish_insitu();
         comm.barrier();
+        g_ranks_stopped_together = true;
         if (!root) return 3;
         if (fs::exists(out)) fs::remove_all(out);
         fs::rename(tmp, out);
@@ -319,6 +344,7 @@ int cmd_run(const RunArgs& a, const Communicator& comm) {
       mon.close();
       steer.close();
       comm.barrier();
+      g_ranks_stopped_together = true;
       if (!root) return 2;
       if (fs::exists(out)) fs::remove_all(out);
       fs::rename(tmp, out);
@@ -441,8 +467,9 @@ int main(int argc, char** argv) {
   const Communicator& comm = world_communicator(&argc, &argv);
   struct Finalize { ~Finalize() { finalize_world(); } } finalize_at_exit;
   const int rc = caisson_main(argc, argv, comm);
-  // A rank that failed alone would leave the others waiting (the watchdog, exit 3, stops every rank together).
-  if (rc != 0 && rc != 3 && comm.size() > 1) comm.abort(rc);
+  // A rank that failed alone would leave the others waiting; ranks that stopped together finalise instead (an abort
+  // by the first of them could kill the others before their messages reach mpirun's output).
+  if (rc != 0 && !g_ranks_stopped_together && comm.size() > 1) comm.abort(rc);
   return rc;
 }
 

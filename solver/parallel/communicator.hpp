@@ -27,6 +27,11 @@ class Communicator {
   double max(double v) const { max(&v, 1); return v; }
   // Logical or over ranks (an error on one rank stops all of them at the same point).
   virtual bool any(bool v) const = 0;
+  // any() after a failure that may be this rank's alone (a Catalyst pipeline that raised): a rank with `failed`
+  // waits at most wait_s seconds for the others to join; they may be held in a collective of their own that this
+  // rank left (ParaView's compositing), and then every rank is ended with exit_code and `note` (where the outputs
+  // are) is printed. The others wait as in any().
+  virtual bool any_failed(bool failed, double wait_s, int exit_code, const std::string& note) const = 0;
   // Bytes of root to every rank.
   virtual void broadcast(std::string& bytes, int root) const = 0;
   // Every rank's bytes at root (in rank order); the other ranks get an empty list.

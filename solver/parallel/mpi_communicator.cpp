@@ -1,6 +1,9 @@
 // MPI_COMM_WORLD behind the Communicator interface (built only with CAISSON_ENABLE_MPI).
 #include <mpi.h>
+#include <chrono>
+#include <cstdio>
 #include <cstdlib>
+#include <thread>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -35,6 +38,28 @@ class MpiCommunicator final : public Communicator {
     int x = v ? 1 : 0;
     check(MPI_Allreduce(MPI_IN_PLACE, &x, 1, MPI_INT, MPI_LOR, MPI_COMM_WORLD), "MPI_Allreduce");
     return x != 0;
+  }
+  bool any_failed(bool failed, double wait_s, int exit_code, const std::string& note) const override {
+    int x = failed ? 1 : 0;
+    MPI_Request req;
+    check(MPI_Iallreduce(MPI_IN_PLACE, &x, 1, MPI_INT, MPI_LOR, MPI_COMM_WORLD, &req), "MPI_Iallreduce");
+    if (!failed) {
+      check(MPI_Wait(&req, MPI_STATUS_IGNORE), "MPI_Wait");
+      return x != 0;
+    }
+    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(wait_s);
+    for (int done = 0;;) {
+      check(MPI_Test(&req, &done, MPI_STATUS_IGNORE), "MPI_Test");
+      if (done) return true;
+      if (std::chrono::steady_clock::now() > end) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    std::fprintf(stderr,
+                 "caisson: rank %d: after this rank's failure the other ranks did not reach the agreement within %g s "
+                 "(held in a collective this rank left); ending every rank%s%s\n",
+                 rank_, wait_s, note.empty() ? "" : "; ", note.c_str());
+    std::fflush(stderr);
+    abort(exit_code);
   }
   void broadcast(std::string& bytes, int root) const override {
     long long n = (long long)bytes.size();

@@ -15,6 +15,7 @@ class SerialCommunicator final : public Communicator {
   void max(double*, size_t) const override {}
   void min(double*, size_t) const override {}
   bool any(bool v) const override { return v; }
+  bool any_failed(bool failed, double, int, const std::string&) const override { return failed; }
   void broadcast(std::string&, int) const override {}
   std::vector<std::string> gather(const std::string& mine, int) const override { return {mine}; }
   void barrier() const override {}

@@ -34,6 +34,6 @@ if(CAISSON_HAVE_MPI)
   string(REPLACE ";" " " _caisson_mpirun_line "${CAISSON_MPIRUN}")
   add_test(NAME catalyst_mpi_pieces COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/mpi_pieces_test.sh
            $<TARGET_FILE:caisson> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/mpi_pieces "${_caisson_mpirun_line}")
-  set_tests_properties(catalyst_mpi_pieces PROPERTIES LABELS "unit;validation" PROCESSORS 2 TIMEOUT 300
+  set_tests_properties(catalyst_mpi_pieces PROPERTIES LABELS "unit;validation" PROCESSORS 2 TIMEOUT 900
                        RESOURCE_LOCK xvfb ENVIRONMENT "OMP_NUM_THREADS=1;OMP_WAIT_POLICY=PASSIVE")
 endif()

@@ -162,3 +162,8 @@ def catalyst_execute(info):
         print("mpi_pieces: rank %d step %d: %s" % (rank, info.timestep, m))
     if failed:
         raise RuntimeError("mpi_pieces: %d problem(s) over the ranks at step %d" % (failed, info.timestep))
+    # CAISSON_TEST_FAIL_ALONE="<rank> <step>": that rank alone raises at that step, after the collectives above (caisson
+    # must stop every rank: the others learn of it from the run's own agreement, not from the script).
+    alone = os.environ.get("CAISSON_TEST_FAIL_ALONE", "").split()
+    if alone and rank == int(alone[0]) and info.timestep == int(alone[1]):
+        raise RuntimeError("mpi_pieces: rank %d fails alone at step %d" % (rank, info.timestep))

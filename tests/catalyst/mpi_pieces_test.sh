@@ -5,7 +5,8 @@
 # extent, that the pieces' points add up to the single run's and the grains to the DEM's count (each id once), and
 # stops the run (exit 2) when not. Here: the same figures again from what each rank wrote, the contacts and the wall
 # against the single run, rank 0's composited image (not blank, Viridis over the slice) against the single run's;
-# then a pipeline whose check must fail (a wrong grain count: exit 2 on both ranks), and mpirun without a display
+# then a pipeline whose check must fail (a wrong grain count: exit 2 on both ranks, which stop together), one that
+# fails on rank 1 alone (exit 2: rank 1 ends both after a wait), and mpirun without a display
 # (exit 2, one line from caisson; Open MPI adds its MPI_Abort notice). Also on 2 ranks with every grain on every
 # rank (CAISSON_MPI_REPLICATED_GRAINS=1, the scheme of --backend cuda): rank 0 gives them all.
 set -u
@@ -15,7 +16,8 @@ SCENE="$SRC/tests/catalyst/small_coupled.toml"
 PIPE="$SRC/tests/catalyst/mpi_pieces.py"
 fail() { echo "FAIL: $*"; exit 1; }
 . "$SRC/tests/catalyst/xretry.sh"
-xvfb() { xvfb-run -a -n $((100 + RANDOM % 20000)) -s "-ac -screen 0 1280x1024x24" "$@"; }
+# Each 2-rank run takes 5-25 s; 120 s stops one that hangs (xretry.sh retries a hang in the image capture).
+xvfb() { xvfb-run -a -n $((100 + RANDOM % 20000)) -s "-ac -screen 0 1280x1024x24" timeout -s TERM -k 15 120 "$@"; }
 export CAISSON_TEST_GRID="24 8 40" OMP_NUM_THREADS=1 OMP_WAIT_POLICY=PASSIVE
 rm -rf "$WORK" && mkdir -p "$WORK"
 
@@ -121,6 +123,25 @@ grep -q 'grains over the ranks 345, the DEM has 344' "$WORK/mpi_wrong.log" || fa
 raised=$(grep -o 'RuntimeError: mpi_pieces: 1 problem(s) over the ranks at step 0' "$WORK/mpi_wrong.log" | wc -l)
 [ "$raised" = 2 ] || fail "a failing check: $raised ranks raised, expected both"
 echo "a wrong grain count: exit 2, both ranks raised"
+
+# 4b. A pipeline that fails on rank 1 alone, after its own collectives: rank 0 then renders (a collective) that rank 1
+#     left, so rank 1 waits CAISSON_MPI_FAILURE_WAIT_S for the agreement and ends both ranks with exit 2, naming the
+#     partial run directory; at the initial state (the load) the same. Rank 0 is never left waiting.
+for at in 0 10; do
+  run_logged "$WORK/mpi_alone$at.log" xvfb env CAISSON_TEST_FAIL_ALONE="1 $at" CAISSON_MPI_FAILURE_WAIT_S=4 \
+    $MPIRUN -np 2 "$CAISSON" run "$SCENE" --steps 20 --out "$WORK/mpi_alone$at" --force --catalyst "$PIPE" \
+    --catalyst-every 10
+  [ $rc -eq 2 ] || { tail -20 "$WORK/mpi_alone$at.log"; fail "rank 1 failing alone at step $at exited $rc, expected 2"; }
+  grep -q "RuntimeError: mpi_pieces: rank 1 fails alone at step $at" "$WORK/mpi_alone$at.log" \
+    || fail "rank 1 failing alone at step $at: its error is missing"
+  grep -q '^caisson: rank 1: after this rank.s failure the other ranks did not reach the agreement within 4 s' \
+    "$WORK/mpi_alone$at.log" || { tail -20 "$WORK/mpi_alone$at.log"; fail "rank 1 failing alone at step $at: no line"; }
+  if [ $at = 10 ]; then
+    grep -q "the outputs so far are in $WORK/mpi_alone10.partial-" "$WORK/mpi_alone10.log" \
+      && ls "$WORK"/mpi_alone10.partial-*/monitors.csv > /dev/null || fail "rank 1 failing alone: the outputs are not named"
+  fi
+  echo "rank 1 failing alone at step $at: exit 2, $(grep -o 'within 4 s.*' "$WORK/mpi_alone$at.log" | head -1)"
+done
 
 # 5. No display under mpirun: exit 2 and one line (rank 0's).
 env -u DISPLAY $MPIRUN -np 2 "$CAISSON" run "$SCENE" --steps 10 --out "$WORK/nodisplay" --force --catalyst "$PIPE" \

@@ -5,6 +5,11 @@
 #    one full-suite run in three, and once in three consecutive tests while the machine was at a load of 6-10);
 #  - xvfb-run exiting 5 because it could not remove its temporary directory after the run (its own cleanup, after
 #    caisson finished; the run's exit code is lost then; 2 of about 15 runs of catalyst_errors under load).
+#  - a 2-rank run that hangs in ParaView's image capture of the initial state (both ranks in
+#    vtkSMViewProxy::CaptureWindow, after "New time step is not after last time step"; seen in about one full-suite
+#    run in ten in session 13, never in 36 runs of the same command alone or beside other loads): the callers that
+#    render on 2 ranks give each run a time limit (timeout -s TERM, exit 124: Loguru then prints the ranks' stacks
+#    into the log, which is kept), and only a hang whose stack shows the capture is retried;
 # On a fresh machine (session 9) the X connection failed for about two minutes on end, seven attempts of
 # catalyst_mpi_pieces in a row (rank 1 each time), and then passed again without any change: hence the longer pauses.
 run_logged() {
@@ -15,6 +20,10 @@ run_logged() {
     rc=$?
     if [ $rc -eq 134 ] && grep -q 'bad X server connection' "$log"; then
       echo "note: attempt $attempt: the virtual X server could not be reached"
+    elif [ $rc -eq 124 ] && grep -q 'Signal: SIGTERM' "$log" && grep -q 'vtkSMViewProxy::CaptureWindow' "$log"; then
+      cp "$log" "$log.hung$attempt"
+      echo "note: attempt $attempt: the run hung in ParaView's image capture (vtkSMViewProxy::CaptureWindow) and was" \
+           "stopped by its time limit; its log with the ranks' stacks: $log.hung$attempt"
     elif [ $rc -eq 5 ] && grep -q 'problem while cleaning up temporary directory' "$log"; then
       echo "note: attempt $attempt: xvfb-run could not clean up its temporary directory (the run's exit code is lost)"
     else
