@@ -110,8 +110,12 @@ CAISSON_HD CAISSON_FORCEINLINE void add_cell_solid(const CellSolids& c, index_t 
 // Wraps a cell coordinate along a periodic axis; returns false when it lies outside a closed one.
 CAISSON_HD inline bool wrap_cell(int& c, int n, int periodic) {
   if (periodic) {
-    c %= n;
-    if (c < 0) c += n;
+    if (c < 0) c += n;  // one period off (every mapping's case) without the division
+    else if (c >= n) c -= n;
+    if (c < 0 || c >= n) {
+      c %= n;
+      if (c < 0) c += n;
+    }
     return true;
   }
   return c >= 0 && c < n;
@@ -195,41 +199,59 @@ struct MapSphereRows {
     const int p = only ? only[unsigned(k) / rows] : int(unsigned(k) / rows);
     row<false>(p, int(unsigned(k) % rows));
   }
-  // Row l of sphere p's cube (y offset l % side, z offset l / side). OWNED: no other thread writes the row's cells.
-  template <bool OWNED>
-  CAISSON_HD CAISSON_FORCEINLINE void row(int p, int l) const {
-    const Vec3 xp = s.x[p];
-    const double R = s.r[p];
+  // The cells of row l of sphere p's cube (y offset l % side, z offset l / side) that may lie within R + reach of
+  // the centre: x from lo to hi (global x, not yet wrapped), at block (y, z) = (cy, cz); false when none.
+  struct Span {
+    Vec3 xp;
+    double R, dy, dz;
+    int cy, cz, lo, hi;
+  };
+  CAISSON_HD CAISSON_FORCEINLINE bool span(int p, int l, Span& w) const {
+    w.xp = s.x[p];
+    w.R = s.r[p];
+    const Vec3& xp = w.xp;
+    const double R = w.R;
     int cy = int(::ceil(xp.y - R - 1.5)) + l % side;
     int cz = int(::ceil(xp.z - R - 1.5)) + l / side;
-    const double dy = cy + 0.5 - xp.y, dz = cz + 0.5 - xp.z;
+    w.dy = cy + 0.5 - xp.y, w.dz = cz + 0.5 - xp.z;
     // The cells that can take a fraction lie within R + reach of the centre: R + 1 (the cube's bound), and with the
     // linear approximation, whose fraction is zero from |x - x_p| >= R + f_r on (f_r about 0.4 cells), within
     // R + f_r + 1e-6 (the margin far above the rounding of the distance). Only cells whose fraction is zero are
     // left out: the cells mapped, their fractions and their order are those of the whole R + 1.
     const double reach = samples > 0 ? 1.0 : ::fmin(1.0, s.offset[p] + 1e-6);
-    const double h2 = (R + reach) * (R + reach) - dy * dy - dz * dz;
-    if (h2 < 0) return;
+    const double h2 = (R + reach) * (R + reach) - w.dy * w.dy - w.dz * w.dz;
+    if (h2 < 0) return false;
     // Wrapped in the global grid, then this block's cells only (as MapSpheres).
-    if (!wrap_cell(cy, s.ny, s.periodic[1]) || !wrap_cell(cz, s.nz, s.periodic[2])) return;
+    if (!wrap_cell(cy, s.ny, s.periodic[1]) || !wrap_cell(cz, s.nz, s.periodic[2])) return false;
     cy -= g.oy, cz -= g.oz;
-    if (cy < 0 || cy >= g.ny || cz < 0 || cz >= g.nz) return;
+    if (cy < 0 || cy >= g.ny || cz < 0 || cz >= g.nz) return false;
+    w.cy = cy, w.cz = cz;
     // Cells of the cube's row whose centre may lie within R + 1: |x + 1/2 - x_p| <= sqrt(h2), one cell of margin for
-    // the rounding of the root; the distance test below decides, as in MapSpheres.
+    // the rounding of the root; the distance test of cell() decides, as in MapSpheres.
     const int x_first = int(::ceil(xp.x - R - 1.5));
     const double hx = ::sqrt(h2);
-    const int lo = max_int(x_first, int(::floor(xp.x - hx - 0.5)));
-    const int hi = min_int(x_first + side - 1, int(::ceil(xp.x + hx - 0.5)));
-    for (int x = lo; x <= hi; ++x) {
-      const double dx = x + 0.5 - xp.x;
-      const double dist = ::sqrt(dx * dx + dy * dy + dz * dz);  // MapSpheres' expression: the same rounding
-      if (dist > R + 1.0) continue;
-      int cx = x;
-      if (!wrap_cell(cx, s.nx, s.periodic[0])) continue;
-      cx -= g.ox;
-      if (cx < 0 || cx >= g.nx) continue;
-      map_sphere_cell<OWNED>(s, c, flags, samples, g.index(cx, cy, cz), p, R, dx, dy, dz, dist);
-    }
+    w.lo = max_int(x_first, int(::floor(xp.x - hx - 0.5)));
+    w.hi = min_int(x_first + side - 1, int(::ceil(xp.x + hx - 0.5)));
+    return true;
+  }
+  // Cell x (global, not yet wrapped) of the row: dist is MapSpheres' expression (the same rounding).
+  template <bool OWNED>
+  CAISSON_HD CAISSON_FORCEINLINE void cell(int p, const Span& w, int x) const {
+    const double dx = x + 0.5 - w.xp.x;
+    const double dist = ::sqrt(dx * dx + w.dy * w.dy + w.dz * w.dz);
+    if (dist > w.R + 1.0) return;
+    int cx = x;
+    if (!wrap_cell(cx, s.nx, s.periodic[0])) return;
+    cx -= g.ox;
+    if (cx < 0 || cx >= g.nx) return;
+    map_sphere_cell<OWNED>(s, c, flags, samples, g.index(cx, w.cy, w.cz), p, w.R, dx, w.dy, w.dz, dist);
+  }
+  // Row l of sphere p's cube. OWNED: no other thread writes the row's cells.
+  template <bool OWNED>
+  CAISSON_HD CAISSON_FORCEINLINE void row(int p, int l) const {
+    Span w;
+    if (!span(p, l, w)) return;
+    for (int x = w.lo; x <= w.hi; ++x) cell<OWNED>(p, w, x);
   }
   CAISSON_HD static int max_int(int a, int b) { return a > b ? a : b; }
   CAISSON_HD static int min_int(int a, int b) { return a < b ? a : b; }
