@@ -114,33 +114,41 @@ print("replicated grains, step %d: grains %s, contacts %s (single %d, %d)" % (ro
 sys.exit(0 if g == [s["grains"], 0] and c == [s["contacts"], 0] and not any(r["problems"] for r in rows) else 1)
 PY
 
-# 4. The check can fail: told the DEM has 344 grains, the pipeline raises on both ranks and the run exits 2.
+# 4. The check can fail: told the DEM has 344 grains, the pipeline raises on both ranks and the run exits 2. Each rank's
+#    output goes to a file of its own (--output-filename): in one stream the two tracebacks interleave, and Python
+#    writes a traceback's last line in pieces (seen in CI: "RuntimeError" of one rank, then the other's line).
+rm -rf "$WORK/mpi_wrong_out"
 run_logged "$WORK/mpi_wrong.log" xvfb env CAISSON_TEST_POINTS=$POINTS CAISSON_TEST_GRAINS=344 \
-  $MPIRUN -np 2 "$CAISSON" run "$SCENE" --steps 10 --out "$WORK/mpi_wrong" --force --catalyst "$PIPE" --catalyst-every 10
+  $MPIRUN --output-filename "$WORK/mpi_wrong_out" -np 2 "$CAISSON" run "$SCENE" --steps 10 --out "$WORK/mpi_wrong" \
+  --force --catalyst "$PIPE" --catalyst-every 10
 [ $rc -eq 2 ] || { tail -20 "$WORK/mpi_wrong.log"; fail "a failing check under mpirun exited $rc, expected 2"; }
-grep -q 'grains over the ranks 345, the DEM has 344' "$WORK/mpi_wrong.log" || fail "the failing check's message is missing"
-# counted as occurrences, not lines: the two ranks write into one log, and a line of one may run into the other's
-raised=$(grep -o 'RuntimeError: mpi_pieces: 1 problem(s) over the ranks at step 0' "$WORK/mpi_wrong.log" | wc -l)
-[ "$raised" = 2 ] || fail "a failing check: $raised ranks raised, expected both"
+grep -q 'grains over the ranks 345, the DEM has 344' "$WORK"/mpi_wrong_out/*/rank.0/stdout \
+  || fail "the failing check's message is missing from rank 0's output"
+for r in 0 1; do
+  grep -q 'RuntimeError: mpi_pieces: 1 problem(s) over the ranks at step 0' "$WORK"/mpi_wrong_out/*/rank.$r/stderr \
+    || { cat "$WORK"/mpi_wrong_out/*/rank.$r/stderr; fail "a failing check: rank $r did not raise"; }
+done
 echo "a wrong grain count: exit 2, both ranks raised"
 
 # 4b. A pipeline that fails on rank 1 alone, after its own collectives: rank 0 then renders (a collective) that rank 1
 #     left, so rank 1 waits CAISSON_MPI_FAILURE_WAIT_S for the agreement and ends both ranks with exit 2, naming the
 #     partial run directory; at the initial state (the load) the same. Rank 0 is never left waiting.
 for at in 0 10; do
+  rm -rf "$WORK/mpi_alone${at}_out"
   run_logged "$WORK/mpi_alone$at.log" xvfb env CAISSON_TEST_FAIL_ALONE="1 $at" CAISSON_MPI_FAILURE_WAIT_S=4 \
-    $MPIRUN -np 2 "$CAISSON" run "$SCENE" --steps 20 --out "$WORK/mpi_alone$at" --force --catalyst "$PIPE" \
-    --catalyst-every 10
+    $MPIRUN --output-filename "$WORK/mpi_alone${at}_out" -np 2 "$CAISSON" run "$SCENE" --steps 20 \
+    --out "$WORK/mpi_alone$at" --force --catalyst "$PIPE" --catalyst-every 10
+  err=$(cat "$WORK"/mpi_alone${at}_out/*/rank.1/stderr 2>/dev/null)
   [ $rc -eq 2 ] || { tail -20 "$WORK/mpi_alone$at.log"; fail "rank 1 failing alone at step $at exited $rc, expected 2"; }
-  grep -q "RuntimeError: mpi_pieces: rank 1 fails alone at step $at" "$WORK/mpi_alone$at.log" \
-    || fail "rank 1 failing alone at step $at: its error is missing"
-  grep -q '^caisson: rank 1: after this rank.s failure the other ranks did not reach the agreement within 4 s' \
-    "$WORK/mpi_alone$at.log" || { tail -20 "$WORK/mpi_alone$at.log"; fail "rank 1 failing alone at step $at: no line"; }
+  grep -q "RuntimeError: mpi_pieces: rank 1 fails alone at step $at" <<< "$err" \
+    || { echo "$err" | tail -20; fail "rank 1 failing alone at step $at: its error is missing"; }
+  grep -q '^caisson: rank 1: after this rank.s failure the other ranks did not reach the agreement within 4 s' <<< "$err" \
+    || { echo "$err" | tail -20; fail "rank 1 failing alone at step $at: no line of its wait"; }
   if [ $at = 10 ]; then
-    grep -q "the outputs so far are in $WORK/mpi_alone10.partial-" "$WORK/mpi_alone10.log" \
+    grep -q "the outputs so far are in $WORK/mpi_alone10.partial-" <<< "$err" \
       && ls "$WORK"/mpi_alone10.partial-*/monitors.csv > /dev/null || fail "rank 1 failing alone: the outputs are not named"
   fi
-  echo "rank 1 failing alone at step $at: exit 2, $(grep -o 'within 4 s.*' "$WORK/mpi_alone$at.log" | head -1)"
+  echo "rank 1 failing alone at step $at: exit 2, $(grep -o 'within 4 s.*' <<< "$err" | head -1)"
 done
 
 # 5. No display under mpirun: exit 2 and one line (rank 0's).
