@@ -8,7 +8,6 @@
 // mapping on the CPU). The cells mapped and their fractions are MapSphereRows' own; a cell's slots now come in
 // ascending sphere id order whatever the number of threads, and the collision sorts them by id as before: the
 // same step bit for bit.
-#include <algorithm>
 #include <cmath>
 #include <vector>
 #include "coupling/psm.hpp"
@@ -22,40 +21,6 @@ struct LayerRows {  // the (sphere, z offset in its cube) pairs of every layer: 
   std::vector<index_t> start;
   std::vector<Entry> list;
 };
-
-// Rows ly = 0 .. side - 1 of layer lz of sphere p's cube on the CPU (OWNED), as MapSphereRows::row(p, lz * side + ly)
-// one after the other, with the same expressions: the same cells, fractions and order. The sphere's and the layer's
-// terms are taken once (a row has 5 to 7 cells at 4.4 cells a diameter, and its two divisions, ceilings and wraps
-// cost about as much as they do).
-inline void map_layer_rows_cpu(const MapSphereRows& m, int p, int lz) {
-  MapSphereRows::Span w;
-  w.xp = m.s.x[p];
-  w.R = m.s.r[p];
-  const Vec3& xp = w.xp;
-  const double R = w.R;
-  int cz = int(std::ceil(xp.z - R - 1.5)) + lz;
-  w.dz = cz + 0.5 - xp.z;
-  if (!wrap_cell(cz, m.s.nz, m.s.periodic[2])) return;
-  cz -= m.g.oz;
-  if (cz < 0 || cz >= m.g.nz) return;
-  w.cz = cz;
-  const double reach = m.samples > 0 ? 1.0 : std::fmin(1.0, m.s.offset[p] + 1e-6);
-  const int y_first = int(std::ceil(xp.y - R - 1.5)), x_first = int(std::ceil(xp.x - R - 1.5));
-  for (int ly = 0; ly < m.side; ++ly) {
-    int cy = y_first + ly;
-    w.dy = cy + 0.5 - xp.y;
-    const double h2 = (R + reach) * (R + reach) - w.dy * w.dy - w.dz * w.dz;
-    if (h2 < 0) continue;
-    if (!wrap_cell(cy, m.s.ny, m.s.periodic[1])) continue;
-    cy -= m.g.oy;
-    if (cy < 0 || cy >= m.g.ny) continue;
-    w.cy = cy;
-    const double hx = std::sqrt(h2);
-    w.lo = std::max(x_first, int(std::floor(xp.x - hx - 0.5)));
-    w.hi = std::min(x_first + m.side - 1, int(std::ceil(xp.x + hx - 0.5)));
-    for (int x = w.lo; x <= w.hi; ++x) m.cell<true>(p, w, x);
-  }
-}
 
 // Every row of the first `mapped` spheres (m.only's, or 0..mapped-1), as Exec::for_each(mapped * side^2, m) maps them.
 inline void map_sphere_rows_by_layer(const MapSphereRows& m, index_t mapped, LayerRows& L) {
@@ -92,8 +57,16 @@ inline void map_sphere_rows_by_layer(const MapSphereRows& m, index_t mapped, Lay
   const index_t* start = L.start.data();
 #pragma omp parallel for schedule(dynamic, 1)
   for (int z = 0; z < nz; ++z)
-    for (index_t e = start[z]; e < start[z + 1]; ++e)
-      map_layer_rows_cpu(m, list[e].p, list[e].lz);
+    for (index_t e = start[z]; e < start[z + 1]; ++e) {
+      // The layer's rows one after the other, its terms taken once (a row has 5 to 7 cells at 4.4 cells a diameter:
+      // per row, the divisions and ceilings of its set-up cost about as much as its cells).
+      const int p = list[e].p;
+      MapSphereRows::Span w;
+      if (!m.layer(p, list[e].lz, w)) continue;
+      for (int ly = 0; ly < side; ++ly)
+        if (m.row_of_layer(ly, w))
+          for (int x = w.lo; x <= w.hi; ++x) m.cell<true>(p, w, x);
+    }
 }
 
 }  // namespace caisson

@@ -199,39 +199,50 @@ struct MapSphereRows {
     const int p = only ? only[unsigned(k) / rows] : int(unsigned(k) / rows);
     row<false>(p, int(unsigned(k) % rows));
   }
-  // The cells of row l of sphere p's cube (y offset l % side, z offset l / side) that may lie within R + reach of
-  // the centre: x from lo to hi (global x, not yet wrapped), at block (y, z) = (cy, cz); false when none.
+  // A row of sphere p's cube as the mapping walks it: the sphere's and the layer's terms (layer()), then the row's
+  // (row_of_layer(): the cells that may lie within R + reach of the centre, x from lo to hi, global and not yet
+  // wrapped, at block (y, z) = (cy, cz)). The CPU maps a layer's rows one after the other (map_cpu.hpp).
   struct Span {
     Vec3 xp;
-    double R, dy, dz;
-    int cy, cz, lo, hi;
+    double R, reach, dy, dz;
+    int x_first, y_first, cy, cz, lo, hi;
   };
-  CAISSON_HD CAISSON_FORCEINLINE bool span(int p, int l, Span& w) const {
+  // Layer lz (z offset in the cube) of sphere p: false when it lies outside a closed z or this block.
+  CAISSON_HD CAISSON_FORCEINLINE bool layer(int p, int lz, Span& w) const {
     w.xp = s.x[p];
     w.R = s.r[p];
-    const Vec3& xp = w.xp;
-    const double R = w.R;
-    int cy = int(::ceil(xp.y - R - 1.5)) + l % side;
-    int cz = int(::ceil(xp.z - R - 1.5)) + l / side;
-    w.dy = cy + 0.5 - xp.y, w.dz = cz + 0.5 - xp.z;
     // The cells that can take a fraction lie within R + reach of the centre: R + 1 (the cube's bound), and with the
     // linear approximation, whose fraction is zero from |x - x_p| >= R + f_r on (f_r about 0.4 cells), within
     // R + f_r + 1e-6 (the margin far above the rounding of the distance). Only cells whose fraction is zero are
     // left out: the cells mapped, their fractions and their order are those of the whole R + 1.
-    const double reach = samples > 0 ? 1.0 : ::fmin(1.0, s.offset[p] + 1e-6);
-    const double h2 = (R + reach) * (R + reach) - w.dy * w.dy - w.dz * w.dz;
-    if (h2 < 0) return false;
+    w.reach = samples > 0 ? 1.0 : ::fmin(1.0, s.offset[p] + 1e-6);
+    w.x_first = int(::ceil(w.xp.x - w.R - 1.5));
+    w.y_first = int(::ceil(w.xp.y - w.R - 1.5));
+    int cz = int(::ceil(w.xp.z - w.R - 1.5)) + lz;
+    w.dz = cz + 0.5 - w.xp.z;
     // Wrapped in the global grid, then this block's cells only (as MapSpheres).
-    if (!wrap_cell(cy, s.ny, s.periodic[1]) || !wrap_cell(cz, s.nz, s.periodic[2])) return false;
-    cy -= g.oy, cz -= g.oz;
-    if (cy < 0 || cy >= g.ny || cz < 0 || cz >= g.nz) return false;
-    w.cy = cy, w.cz = cz;
+    if (!wrap_cell(cz, s.nz, s.periodic[2])) return false;
+    cz -= g.oz;
+    if (cz < 0 || cz >= g.nz) return false;
+    w.cz = cz;
+    return true;
+  }
+  // Row ly (y offset in the cube) of the layer in w: false when none of its cells is near enough, or it lies outside
+  // a closed y or this block.
+  CAISSON_HD CAISSON_FORCEINLINE bool row_of_layer(int ly, Span& w) const {
+    int cy = w.y_first + ly;
+    w.dy = cy + 0.5 - w.xp.y;
+    const double h2 = (w.R + w.reach) * (w.R + w.reach) - w.dy * w.dy - w.dz * w.dz;
+    if (h2 < 0) return false;
+    if (!wrap_cell(cy, s.ny, s.periodic[1])) return false;
+    cy -= g.oy;
+    if (cy < 0 || cy >= g.ny) return false;
+    w.cy = cy;
     // Cells of the cube's row whose centre may lie within R + 1: |x + 1/2 - x_p| <= sqrt(h2), one cell of margin for
     // the rounding of the root; the distance test of cell() decides, as in MapSpheres.
-    const int x_first = int(::ceil(xp.x - R - 1.5));
     const double hx = ::sqrt(h2);
-    w.lo = max_int(x_first, int(::floor(xp.x - hx - 0.5)));
-    w.hi = min_int(x_first + side - 1, int(::ceil(xp.x + hx - 0.5)));
+    w.lo = max_int(w.x_first, int(::floor(w.xp.x - hx - 0.5)));
+    w.hi = min_int(w.x_first + side - 1, int(::ceil(w.xp.x + hx - 0.5)));
     return true;
   }
   // Cell x (global, not yet wrapped) of the row: dist is MapSpheres' expression (the same rounding).
@@ -246,11 +257,11 @@ struct MapSphereRows {
     if (cx < 0 || cx >= g.nx) return;
     map_sphere_cell<OWNED>(s, c, flags, samples, g.index(cx, w.cy, w.cz), p, w.R, dx, w.dy, w.dz, dist);
   }
-  // Row l of sphere p's cube. OWNED: no other thread writes the row's cells.
+  // Row l of sphere p's cube (y offset l % side, z offset l / side). OWNED: no other thread writes the row's cells.
   template <bool OWNED>
   CAISSON_HD CAISSON_FORCEINLINE void row(int p, int l) const {
     Span w;
-    if (!span(p, l, w)) return;
+    if (!layer(p, l / side, w) || !row_of_layer(l % side, w)) return;
     for (int x = w.lo; x <= w.hi; ++x) cell<OWNED>(p, w, x);
   }
   CAISSON_HD static int max_int(int a, int b) { return a > b ? a : b; }
