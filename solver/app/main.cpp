@@ -255,6 +255,13 @@ int cmd_run(const RunArgs& a, const Communicator& comm) {
 #ifdef CAISSON_HAVE_CATALYST
     std::unique_ptr<catalyst::Adaptor> insitu;
     if (!a.catalyst.empty()) {
+      // Under mpirun a pipeline may fail on some ranks only: after each call the ranks agree, so that every rank
+      // stops at the same point (`error`: this rank's, or now the word of another rank's).
+      auto agree = [&comm](std::string& error, const std::string& note) {
+        const bool here = !error.empty();
+        if (comm.size() > 1 && comm.any_failed(here, kFailureWait, 2, note) && !here)
+          error = "catalyst: a pipeline failed on another rank (its error is shown above)";
+      };
       // The scripts load and run on the initial state on every rank; if they fail on any, every rank stops here.
       std::string load_error;
       try {
@@ -262,23 +269,20 @@ int cmd_run(const RunArgs& a, const Communicator& comm) {
       } catch (const catalyst::PipelineError& e) {
         load_error = e.what();
       }
-      if (comm.size() > 1 && comm.any_failed(!load_error.empty(), kFailureWait, 2, "")) {
+      agree(load_error, "");
+      if (!load_error.empty()) {
         g_ranks_stopped_together = true;
-        if (load_error.empty()) load_error = "catalyst: a pipeline failed on another rank (its error is shown above)";
+        throw catalyst::PipelineError(load_error);
       }
-      if (!load_error.empty()) throw catalyst::PipelineError(load_error);
       const std::string outputs_note = "the outputs so far are in " + tmp.string();
-      sim.add_observer(a.catalyst_every, [&, outputs_note](const StepView& v) {
+      sim.add_observer(a.catalyst_every, [&, agree, outputs_note](const StepView& v) {
         if (!insitu_error.empty()) return;
         try {
           insitu->coprocess(v.sim);
         } catch (const catalyst::PipelineError& e) {
           insitu_error = e.what();
         }
-        // Under mpirun a pipeline may fail on some ranks only: every rank stops at the same step.
-        const bool failed_here = !insitu_error.empty();
-        if (comm.size() > 1 && comm.any_failed(failed_here, kFailureWait, 2, outputs_note) && !failed_here)
-          insitu_error = "catalyst: a pipeline failed on another rank (its error is shown above)";
+        agree(insitu_error, outputs_note);
       });
     }
     auto finish_insitu = [&] {
