@@ -9,7 +9,9 @@
 #    vtkSMViewProxy::CaptureWindow, after "New time step is not after last time step"; seen in about one full-suite
 #    run in ten in session 13, never in 36 runs of the same command alone or beside other loads): the callers that
 #    render on 2 ranks give each run a time limit (timeout -s TERM, exit 124: Loguru then prints the ranks' stacks
-#    into the log, which is kept), and only a hang whose stack shows the capture is retried;
+#    into the log, which is kept), and only a hang whose stack shows the capture is retried. The one kept so far
+#    (session 13) is a collective mismatch inside ParaView: rank 0 in vtkMPIMoveData::DataServerGatherToZero
+#    (MPI_Gather), rank 1 in vtkSynchronizedRenderers::SlaveStartRender (MPI_Bcast);
 # On a fresh machine (session 9) the X connection failed for about two minutes on end, seven attempts of
 # catalyst_mpi_pieces in a row (rank 1 each time), and then passed again without any change: hence the longer pauses.
 run_logged() {
