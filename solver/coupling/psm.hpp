@@ -361,8 +361,9 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   int op_;        // SolidOperator, when OP is -1
   const std::uint8_t* only_tiles = nullptr;  // when set: the cells of the marked tiles only (the others are left)
   int warp_sums = 0;  // GPU: sum the forces over a warp's cells of one solid before the atomics (add_forces)
-  // GPU: a warp in which any cell is covered takes the covered cells' collision for all its cells (below; off by
-  // default, CAISSON_PSM_WARP_UNIFORM: fluid_solver_impl.hpp)
+  // GPU: 1, a warp in which any cell is covered takes the covered cells' collision for all its cells; 2, every cell
+  // of the kernel does (the plain collision's code is then never run here: the instruction cache holds one path).
+  // Off by default (CAISSON_PSM_WARP_UNIFORM: fluid_solver_impl.hpp).
   int warp_uniform = 0;
   CAISSON_HD int op() const { return OP >= 0 ? OP : op_; }
 
@@ -382,7 +383,8 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   // A warp whose cells are part covered and part not would run both collisions one after the other (the lanes of the
   // other kind idle): in a bed nearly every warp of 32 cells along x holds pore and grain cells. With warp_uniform such
   // a warp runs the covered collision on all its cells: for a cell no solid covers (B = 0) it is the plain collision,
-  // the solids' terms all zero and the fluid share written as t - B (t - f), which is t exactly at B = 0.
+  // the solids' terms all zero and the fluid share written as t - B (t - f), which is t exactly at B = 0. With
+  // warp_uniform 2 every cell of the covered tiles does, the warps with no covered cell too.
   CAISSON_HD void operator()(index_t i) const {
     if (only_tiles && !only_tiles[i >> kTileShift]) return;
     const int nc = c.count[i];  // zero outside fluid cells (the mapping skips them)
@@ -392,7 +394,7 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
       R fq[L::Q];
       load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
 #if defined(__CUDA_ARCH__)
-      const bool covered = warp_uniform ? __any_sync(__activemask(), nc != 0) : nc != 0;
+      const bool covered = warp_uniform == 2 || (warp_uniform ? __any_sync(__activemask(), nc != 0) : nc != 0);
 #else
       const bool covered = nc != 0;
 #endif

@@ -559,12 +559,15 @@ class FluidSolverT final : public FluidSolver {
     const char* e = std::getenv("CAISSON_FLUID_HINT");
     return e && e[0] ? std::atoi(e) : 0;
   }();
-  // GPU: CAISSON_PSM_WARP_UNIFORM=1: a warp with a covered cell runs the covered collision on all its cells
-  // (coupling/psm.hpp, StreamCollidePsm); off by default until it has been measured and run through the gpu tests
-  // on a device (session 10 had none): each cell its own collision, a mixed warp running both, as before.
+  // GPU: CAISSON_PSM_WARP_UNIFORM=1: a warp with a covered cell runs the covered collision on all its cells; 2: every
+  // cell of a covered tile does (coupling/psm.hpp, StreamCollidePsm); off by default until it has been measured and
+  // run through the gpu tests on a device (session 10 had none): each cell its own collision, a mixed warp running
+  // both, as before.
   int psm_warp_uniform_ = [] {
     const char* e = std::getenv("CAISSON_PSM_WARP_UNIFORM");
-    return e && e[0] ? int(e[0] == '1') : 0;
+    const int v = e && e[0] ? std::atoi(e) : 0;
+    if (v < 0 || v > 2) throw InputError(std::string("CAISSON_PSM_WARP_UNIFORM=") + e + ": expected 0, 1 or 2");
+    return v;
   }();
   // CAISSON_PSM_MIN_BLOCKS=0 (uncapped), 2, 3 (the default) or 4: launch_psm_with.
   int psm_min_blocks_ = [] {
