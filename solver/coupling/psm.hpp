@@ -466,7 +466,10 @@ CAISSON_UNROLL
     R Vx = 0, Vy = 0, Vz = 0, Mxx = 0, Myy = 0, Mzz = 0, Mxy = 0, Mxz = 0, Myz = 0;
     double xc, yc, zc;
     centre(cv, xc, yc, zc);
-    for (int k = 0; k < kCellSolidSlots; ++k) {  // not unrolled: its code once (slot_of)
+    // Unrolled: the loop's carried sums cost the GPU kernel registers (capped at 80, ptxas spilled 92 bytes a thread
+    // with the loop, 36 unrolled; the same arithmetic in the same order).
+CAISSON_UNROLL
+    for (int k = 0; k < kCellSolidSlots; ++k) {
       if (k >= nc) break;
       R vx, vy, vz;
       solid_velocity(slot_of(cv.id, k), xc, yc, zc, vx, vy, vz);

@@ -459,16 +459,18 @@ class FluidSolverT final : public FluidSolver {
         return;
       }
 #else
-      // The registers capped for psm_min_blocks_ blocks of 256 a multiprocessor, for the configuration of the bucket
-      // scenes only (D3Q27, float, no LES, no body force, Noble-Torczynski: C3's), so that the extra kernels do not
-      // multiply the build. H100, paper-size C3, session 8: with two loads in the kernel 124 registers and 2 blocks
-      // uncapped, 24.04 ms a step; capped for 3 blocks 21.26 ms, for 4 23.04 ms. With one load and store per cell
-      // (the kernel now) 15.92 ms uncapped, 14.29 ms capped for 3 (the default).
+      // The registers capped for psm_min_blocks_ blocks of 256 a multiprocessor (5: blocks of 128, 96 registers), for
+      // the configuration of the bucket scenes only (D3Q27, float, no LES, no body force, Noble-Torczynski: C3's), so
+      // that the extra kernels do not multiply the build. H100, paper-size C3, session 8: with two loads in the kernel
+      // 124 registers and 2 blocks uncapped, 24.04 ms a step; capped for 3 blocks 21.26 ms, for 4 23.04 ms. With one
+      // load and store per cell (the kernel now) 15.92 ms uncapped, 14.29 ms capped for 3 (the default). Session 14
+      // (the tile-uniform path): capped for 2 blocks 14.41 ms, 3 12.77 ms, 4 14.61 ms.
       if constexpr (std::is_same_v<L, D3Q27> && std::is_same_v<T, float> && !LES && !FORCE &&
                     decltype(op_c)::value == int(SolidOperator::NobleTorczynski)) {
         if (psm_min_blocks_ == 2) return Exec::template for_each_bounded<2>(n_, k);
         if (psm_min_blocks_ == 3) return Exec::template for_each_bounded<3>(n_, k);
         if (psm_min_blocks_ == 4) return Exec::template for_each_bounded<4>(n_, k);
+        if (psm_min_blocks_ == 5) return Exec::template for_each_bounded<5, 128>(n_, k);
       }
 #endif
       Exec::for_each(n_, k);
@@ -546,10 +548,11 @@ class FluidSolverT final : public FluidSolver {
   }();
   // GPU: the coupled kernel sums the forces over a warp's cells of one solid before its atomics (coupling/psm.hpp,
   // add_forces); CAISSON_PSM_WARP_SUMS=0 gives one atomic per cell and value, for comparisons; 1 sums in double, 2 in
-  // the collision's precision.
+  // the collision's precision (the default since session 14: H100, paper-size C3, with the warp-uniform path 13.77 ms
+  // a step against 15.91 ms with double sums and no uniform path).
   int psm_warp_sums_ = [] {
     const char* e = std::getenv("CAISSON_PSM_WARP_SUMS");
-    return e && e[0] ? std::atoi(e) : 1;
+    return e && e[0] ? std::atoi(e) : 2;
   }();
   int fluid_min_blocks_ = [] {
     const char* e = std::getenv("CAISSON_FLUID_MIN_BLOCKS");
@@ -559,17 +562,17 @@ class FluidSolverT final : public FluidSolver {
     const char* e = std::getenv("CAISSON_FLUID_HINT");
     return e && e[0] ? std::atoi(e) : 0;
   }();
-  // GPU: CAISSON_PSM_WARP_UNIFORM=1: a warp with a covered cell runs the covered collision on all its cells; 2: every
-  // cell of a covered tile does (coupling/psm.hpp, StreamCollidePsm); off by default until it has been measured and
-  // run through the gpu tests on a device (session 10 had none): each cell its own collision, a mixed warp running
-  // both, as before.
+  // GPU: CAISSON_PSM_WARP_UNIFORM=1: a warp with a covered cell runs the covered collision on all its cells; 2 (the
+  // default): every cell of a covered tile does (coupling/psm.hpp, StreamCollidePsm); 0: each cell its own collision,
+  // a mixed warp running both. H100, paper-size C3 (session 14), the coupled fluid part: 13.22 ms with 0, 11.09 with
+  // 1, 10.94 with 2.
   int psm_warp_uniform_ = [] {
     const char* e = std::getenv("CAISSON_PSM_WARP_UNIFORM");
-    const int v = e && e[0] ? std::atoi(e) : 0;
+    const int v = e && e[0] ? std::atoi(e) : 2;
     if (v < 0 || v > 2) throw InputError(std::string("CAISSON_PSM_WARP_UNIFORM=") + e + ": expected 0, 1 or 2");
     return v;
   }();
-  // CAISSON_PSM_MIN_BLOCKS=0 (uncapped), 2, 3 (the default) or 4: launch_psm_with.
+  // CAISSON_PSM_MIN_BLOCKS=0 (uncapped), 2, 3 (the default), 4, or 5 (blocks of 128): launch_psm_with.
   int psm_min_blocks_ = [] {
     const char* e = std::getenv("CAISSON_PSM_MIN_BLOCKS");
     return e && e[0] ? std::atoi(e) : 3;
@@ -589,10 +592,11 @@ class FluidSolverT final : public FluidSolver {
     const char* e = std::getenv("CAISSON_MAP_PER_CELL");
     return e && e[0] ? e[0] == '1' : Exec::backend == Backend::Cuda;
   }();
-  // CAISSON_MAP_CHUNK=N: with the per-cell mapping, N cells of a column along z a thread (1, the default: one a thread).
+  // CAISSON_MAP_CHUNK=N: with the per-cell mapping, N cells of a column along z a thread (1: one a thread). 8 by
+  // default: H100, paper-size C3 (session 14), the mapping 2.59 ms a step with 1, 1.85 with 4, 1.74 with 8, 1.72 with 16.
   int map_chunk_ = [] {
     const char* e = std::getenv("CAISSON_MAP_CHUNK");
-    const int v = e && e[0] ? std::atoi(e) : 1;
+    const int v = e && e[0] ? std::atoi(e) : 8;
     if (v < 1 || v > 64) throw InputError(std::string("CAISSON_MAP_CHUNK=") + e + ": expected 1 to 64 cells");
     return v;
   }();
