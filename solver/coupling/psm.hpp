@@ -96,19 +96,15 @@ CAISSON_HD CAISSON_FORCEINLINE void mark_tile(std::uint8_t* t) {
 }
 
 
-// Solid id with fraction eps into slot k of cell i (the count already taken: k is the count before it).
-CAISSON_HD CAISSON_FORCEINLINE void store_cell_solid(const CellSolids& c, index_t i, int k, int id, double eps) {
+// OWNED: the caller's thread is the only one that writes cell i (the CPU's mapping by layers): no atomic.
+template <bool OWNED = false>
+CAISSON_HD CAISSON_FORCEINLINE void add_cell_solid(const CellSolids& c, index_t i, int id, double eps) {
+  const int k = OWNED ? c.count[i]++ : atomic_increment(&c.count[i]);
   if (k == 0 && c.tile) mark_tile(c.tile + (i >> kTileShift));
   if (k < kCellSolidSlots) {
     c.id[k * c.n + i] = id;
     c.eps[k * c.n + i] = float(eps);
   }
-}
-
-// OWNED: the caller's thread is the only one that writes cell i (the CPU's mapping by layers): no atomic.
-template <bool OWNED = false>
-CAISSON_HD CAISSON_FORCEINLINE void add_cell_solid(const CellSolids& c, index_t i, int id, double eps) {
-  store_cell_solid(c, i, OWNED ? c.count[i]++ : atomic_increment(&c.count[i]), id, eps);
 }
 
 // Wraps a cell coordinate along a periodic axis; returns false when it lies outside a closed one.
@@ -126,20 +122,14 @@ CAISSON_HD inline bool wrap_cell(int& c, int n, int periodic) {
 }
 
 // Cell i (a cell of the block within R + 1 of sphere p's centre, at offset d and distance dist from it): its covered
-// fraction, zero outside fluid cells. Both sphere mappings take it from here, and append it to the cell's slots when
-// it is not zero.
-CAISSON_HD CAISSON_FORCEINLINE double sphere_cell_fraction(const SolidArrays& s, const std::uint8_t* flags, int samples,
-                                                           index_t i, int p, double R, double dx, double dy, double dz,
-                                                           double dist) {
-  if (cell::type(flags[i]) != cell::Fluid) return 0;
-  return samples > 0 ? sphere_fraction_sampled(dx, dy, dz, 0, 0, 0, R, samples)
-                     : sphere_fraction_linear(dist, R, s.offset[p]);
-}
+// fraction appended to its slots when the cell is fluid and the fraction not zero. Both sphere mappings end here.
 template <bool OWNED = false>
 CAISSON_HD CAISSON_FORCEINLINE void map_sphere_cell(const SolidArrays& s, const CellSolids& c, const std::uint8_t* flags,
                                                     int samples, index_t i, int p, double R, double dx, double dy,
                                                     double dz, double dist) {
-  const double eps = sphere_cell_fraction(s, flags, samples, i, p, R, dx, dy, dz, dist);
+  if (cell::type(flags[i]) != cell::Fluid) return;
+  const double eps = samples > 0 ? sphere_fraction_sampled(dx, dy, dz, 0, 0, 0, R, samples)
+                                 : sphere_fraction_linear(dist, R, s.offset[p]);
   if (eps > 0) add_cell_solid<OWNED>(c, i, p, eps);
 }
 
@@ -151,15 +141,10 @@ struct MapSpheres {
   int side;     // edge of the cube in cells, floor(2 R_max + 2) + 1 (the same for all spheres: the largest)
   int samples;  // 0: linear approximation; s > 0: s^3 sub-samples per cell (the reference)
   const int* only = nullptr;  // the spheres to map, when not all (a block of several: those whose cube reaches it)
-  // Cells of a column along z a thread maps (chunks(): a column's threads); neighbouring threads keep neighbouring cells
-  // along x, so that a warp's stores stay together.
+  // Cells of a column along z a thread maps, one after the other (chunks(): a column's threads); neighbouring threads
+  // keep neighbouring cells along x, so that a warp's stores stay together.
   int chunk = 1;
   CAISSON_HD int chunks() const { return (side + chunk - 1) / chunk; }
-  // A chunk's cells go kGroup at a time in three passes: their fractions, then the counts' atomics of those with one,
-  // then the slots' stores. Cell by cell, each store waited for its cell's atomic, and the next cell's atomic for that
-  // store (the compiler cannot move an atomic on the counts past a store to the ids: both are ints), so a thread paid
-  // one atomic's round trip per cell; the group's atomics are now in flight together.
-  static constexpr int kGroup = 8;
   CAISSON_HD void operator()(index_t k) const {
     // 32-bit division (64-bit division costs several times more on both backends); the launch checks the range.
     const unsigned plane = unsigned(side) * unsigned(side), per = plane * unsigned(chunks());
@@ -170,25 +155,10 @@ struct MapSpheres {
     const Vec3 xp = s.x[p];
     const double R = s.r[p];
     const int end = lz + chunk < side ? lz + chunk : side;
-    for (int z0 = lz; z0 < end; z0 += kGroup) {
-      index_t at[kGroup];
-      double eps[kGroup];
-      int slot[kGroup];
-CAISSON_UNROLL
-      for (int j = 0; j < kGroup; ++j) {
-        at[j] = 0, eps[j] = 0;
-        if (z0 + j < end) eps[j] = cell(p, xp, R, lx, ly, z0 + j, at[j]);
-      }
-CAISSON_UNROLL
-      for (int j = 0; j < kGroup; ++j) slot[j] = eps[j] > 0 ? atomic_increment(&c.count[at[j]]) : 0;
-CAISSON_UNROLL
-      for (int j = 0; j < kGroup; ++j)
-        if (eps[j] > 0) store_cell_solid(c, at[j], slot[j], p, eps[j]);
-    }
+    for (int z = lz; z < end; ++z) cell(p, xp, R, lx, ly, z);
   }
-  // Cell (lx, ly, lz) of sphere p's cube: its covered fraction, with its index in i (zero, i untouched, for a cell
-  // that takes none).
-  CAISSON_HD CAISSON_FORCEINLINE double cell(int p, const Vec3& xp, double R, int lx, int ly, int lz, index_t& i) const {
+  // Cell (lx, ly, lz) of sphere p's cube.
+  CAISSON_HD CAISSON_FORCEINLINE void cell(int p, const Vec3& xp, double R, int lx, int ly, int lz) const {
     // Cube starts at the first cell whose centre (integer + 1/2) is at least x_p - R - 1 along each axis: the cells
     // within R + 1 of the centre (all that can hold a fraction) lie in floor(2 R + 2) + 1 cells from there.
     int cx = int(::ceil(xp.x - R - 1.5)) + lx;
@@ -198,18 +168,17 @@ CAISSON_UNROLL
     // About half the cube lies beyond R + 1: those cells leave before the square root (the margin keeps every cell
     // whose rounded distance could still pass the test below: the same cells as before).
     const double d2 = dx * dx + dy * dy + dz * dz, reach = R + 1.0;
-    if (d2 > reach * reach * (1.0 + 1e-9)) return 0;
+    if (d2 > reach * reach * (1.0 + 1e-9)) return;
     const double dist = ::sqrt(d2);
-    if (dist > reach) return 0;
+    if (dist > reach) return;
     // Wrapped in the global grid, then this block's cells only (a sphere whose cube straddles a face between
     // blocks is mapped by every block it reaches, each onto its own cells).
     if (!wrap_cell(cx, s.nx, s.periodic[0]) || !wrap_cell(cy, s.ny, s.periodic[1]) ||
         !wrap_cell(cz, s.nz, s.periodic[2]))
-      return 0;
+      return;
     cx -= g.ox, cy -= g.oy, cz -= g.oz;
-    if (!g.interior(cx, cy, cz)) return 0;
-    i = g.index(cx, cy, cz);
-    return sphere_cell_fraction(s, flags, samples, i, p, R, dx, dy, dz, dist);
+    if (!g.interior(cx, cy, cz)) return;
+    map_sphere_cell(s, c, flags, samples, g.index(cx, cy, cz), p, R, dx, dy, dz, dist);
   }
 };
 
