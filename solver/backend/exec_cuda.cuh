@@ -21,19 +21,6 @@ __global__ void __launch_bounds__(BLOCK, MIN_BLOCKS) caisson_for_each_bounded_ke
   if (i < n) f(i);
 }
 
-// The cells of listed tiles of BLOCK cells: tiles[range[0] .. range[1]) (device memory, set by an earlier kernel),
-// each block taking tile after tile (a grid of about the resident blocks), so that no block is launched for a tile the
-// kernel would leave (the coupled step's two kernels: fluid_solver_impl.hpp, CAISSON_PSM_TILE_LISTS).
-template <class F, int BLOCK, int MIN_BLOCKS>
-__global__ void __launch_bounds__(BLOCK, MIN_BLOCKS) caisson_for_each_tile_kernel(F f, index_t n, const int* tiles,
-                                                                                  const int* range) {
-  const int begin = range[0], end = range[1];
-  for (int j = begin + int(blockIdx.x); j < end; j += int(gridDim.x)) {
-    const index_t i = index_t(tiles[j]) * BLOCK + threadIdx.x;
-    if (i < n) f(i);
-  }
-}
-
 // Two-stage reduction: each block reduces a grid-stride share in shared memory and writes one partial;
 // the partials are summed on the host in block order, so the result is deterministic for a given size.
 // (Hand-written instead of thrust::transform_reduce, whose headers cost ~17 s of nvcc time per use.)
@@ -89,24 +76,6 @@ struct CudaExec {
     if (n <= 0) return;
     const index_t blocks = (n + BLOCK - 1) / BLOCK;
     caisson_for_each_bounded_kernel<F, BLOCK, MIN_BLOCKS><<<static_cast<unsigned>(blocks), BLOCK, 0, stream()>>>(f, n);
-    CAISSON_CUDA_CHECK(cudaGetLastError());
-  }
-  // f on the cells of the tiles tiles[range[0] .. range[1]) (caisson_for_each_tile_kernel; MIN_BLOCKS 0: no cap),
-  // at most max_tiles of them: as many blocks as fit on the device at once, or fewer when there are fewer tiles.
-  template <int MIN_BLOCKS, int BLOCK = 256, class F>
-  static void for_each_tile(index_t n, const int* tiles, const int* range, index_t max_tiles, const F& f) {
-    if (n <= 0 || max_tiles <= 0) return;
-    constexpr int kMin = MIN_BLOCKS > 0 ? MIN_BLOCKS : 1;
-    static const int resident = [] {  // blocks of this kernel the device holds at once
-      int per_sm = 0, dev = 0, sms = 0;
-      CAISSON_CUDA_CHECK(cudaOccupancyMaxActiveBlocksPerMultiprocessor(
-          &per_sm, caisson_for_each_tile_kernel<F, BLOCK, kMin>, BLOCK, 0));
-      CAISSON_CUDA_CHECK(cudaGetDevice(&dev));
-      CAISSON_CUDA_CHECK(cudaDeviceGetAttribute(&sms, cudaDevAttrMultiProcessorCount, dev));
-      return per_sm * sms > 0 ? per_sm * sms : 1;
-    }();
-    const index_t blocks = max_tiles < resident ? max_tiles : resident;
-    caisson_for_each_tile_kernel<F, BLOCK, kMin><<<static_cast<unsigned>(blocks), BLOCK, 0, stream()>>>(f, n, tiles, range);
     CAISSON_CUDA_CHECK(cudaGetLastError());
   }
   template <class R, class F>

@@ -86,46 +86,6 @@ struct CellSolids {  // slot k of cell i at [k * n + i]
   std::uint8_t* tile = nullptr;  // 1 for a tile with a covered cell (cleared with the counts)
 };
 
-// The tiles in two lists for the GPU's coupled step (CAISSON_PSM_TILE_LISTS): the marked ones from the front of
-// list, the others from its back; range[0] = 0, range[1] = range[2] = the marked count, range[3] = the tiles (the
-// marked range and the others' as two [begin, end) pairs). range[1] and the back's count (range[4]) start at zero.
-// The order within each list varies from step to step (atomics); every cell's step is the same whatever the order.
-struct TileLists {
-  const std::uint8_t* tile;
-  int* list;
-  int* range;
-  int ntiles;
-  CAISSON_HD void operator()(index_t t) const {
-    const bool marked = tile[t] != 0;
-#if defined(__CUDA_ARCH__)
-    // One atomic a warp and list (the warp's tiles in lane order).
-    const unsigned active = __activemask(), mine = __ballot_sync(active, marked);
-    const int lane = int(threadIdx.x & 31), leader = __ffs(active) - 1;
-    const unsigned below = (1u << lane) - 1u;
-    int front = 0, back = 0;
-    if (lane == leader) {
-      front = atomicAdd(range + 1, __popc(mine));
-      back = atomicAdd(range + 4, __popc(active & ~mine));
-    }
-    front = __shfl_sync(active, front, leader);
-    back = __shfl_sync(active, back, leader);
-    if (marked) list[front + __popc(mine & below)] = int(t);
-    else list[ntiles - 1 - (back + __popc(active & ~mine & below))] = int(t);
-#else
-    if (marked) list[atomic_increment(range + 1)] = int(t);
-    else list[ntiles - 1 - atomic_increment(range + 4)] = int(t);
-#endif
-  }
-};
-struct TileRanges {  // after TileLists: range[2] = range[1] (the others begin where the marked end), range[3] = tiles
-  int* range;
-  int ntiles;
-  CAISSON_HD void operator()(index_t) const {
-    range[2] = range[1];
-    range[3] = ntiles;
-  }
-};
-
 // Several threads may mark one tile; they all write 1 (relaxed atomic stores on the CPU: no data race).
 CAISSON_HD CAISSON_FORCEINLINE void mark_tile(std::uint8_t* t) {
 #if defined(__CUDA_ARCH__)

@@ -446,18 +446,7 @@ class FluidSolverT final : public FluidSolver {
     const StreamCollide<L, T, LES, FORCE> base{f_.data(), flags_.data(), g_, pitch_, odd, params_, bt_};
     const std::uint8_t* only = nullptr;
     if (psm_split_) {
-      const StreamCollideFreeTiles<L, T, LES, FORCE> free_tiles{base, tile_.data()};
-#if defined(__CUDACC__)
-      if (psm_tile_lists_) {
-        const int nt = int(tile_.size());
-        if (tile_list_.size() != tile_.size()) tile_list_.resize(tile_.size()), tile_range_.resize(5);
-        Exec::for_each(index_t(5), ZeroFill<int>{tile_range_.data()});
-        Exec::for_each(index_t(nt), TileLists{tile_.data(), tile_list_.data(), tile_range_.data(), nt});
-        Exec::for_each(index_t(1), TileRanges{tile_range_.data(), nt});
-        Exec::template for_each_tile<3>(n_, tile_list_.data(), tile_range_.data() + 2, nt, free_tiles);
-      } else
-#endif
-        Exec::for_each(n_, free_tiles);
+      Exec::for_each(n_, StreamCollideFreeTiles<L, T, LES, FORCE>{base, tile_.data()});
       only = tile_.data();
     }
     const int w = int(setup_.psm_weighting), op = int(setup_.solid_operator);
@@ -551,17 +540,6 @@ class FluidSolverT final : public FluidSolver {
   Buffer<int, Exec> cell_count_, cell_id_;
   Buffer<float, Exec> cell_eps_;
   Buffer<std::uint8_t, Exec> tile_;  // the tiles with a covered cell (coupling/psm.hpp)
-  Buffer<int, Exec> tile_list_, tile_range_;  // the GPU's tile lists (TileLists, psm_tile_lists_)
-  // GPU: CAISSON_PSM_TILE_LISTS=1: the plain kernel of the coupled step runs on the list of the tiles no solid touches
-  // (TileLists), a grid of the resident blocks taking tile after tile (capped for 3 blocks: 79 registers, as many
-  // blocks as the plain kernel's 70), instead of a block for every tile of the box, four fifths of which it leaves in
-  // C3 (H100, session 14: 2.07 ms on a fifth of the cells, where its rate would give 1.5). The coupled kernel keeps a
-  // block a tile: the loop's registers cost it spills (204 bytes at 80 registers against 36). Off by default until
-  // measured.
-  bool psm_tile_lists_ = [] {
-    const char* e = std::getenv("CAISSON_PSM_TILE_LISTS");
-    return e && e[0] == '1';
-  }();
   // The coupled step split by tiles (launch_psm_with): the GPU's default; CAISSON_PSM_SPLIT=1 or 0 chooses on any
   // backend, for comparisons (the CPU keeps the one pass it was tuned with; the split has not been timed there).
   bool psm_split_ = [] {
