@@ -373,6 +373,12 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
     R B[kCellSolidSlots];     // their weights
     R gx, gy, gz, rho;        // G and the density (above)
     int x, y, z;              // the cell's coordinates in the block (once: a division per axis)
+#if !defined(__CUDA_ARCH__)
+    // CPU: each solid's velocity at the cell centre and lever arm as solid_sums found them, for the force sums (the
+    // GPU finds them again there: registers cost it more than the arithmetic)
+    R v[kCellSolidSlots][3];
+    double r[kCellSolidSlots][3];
+#endif
   };
 
   // One load and one store for every cell, the plain collision or the covered cell's between them: one copy of the
@@ -462,7 +468,7 @@ CAISSON_UNROLL
   }
 
   // V = sum B_k v_k and M = sum B_k v_k v_k^T of the solids' velocities at the cell centre.
-  CAISSON_HD CAISSON_FORCEINLINE void solid_sums(int nc, const Covered& cv, SolidSums<R>& m) const {
+  CAISSON_HD CAISSON_FORCEINLINE void solid_sums(int nc, Covered& cv, SolidSums<R>& m) const {
     R Vx = 0, Vy = 0, Vz = 0, Mxx = 0, Myy = 0, Mzz = 0, Mxy = 0, Mxz = 0, Myz = 0;
     double xc, yc, zc;
     centre(cv, xc, yc, zc);
@@ -472,7 +478,12 @@ CAISSON_UNROLL
     for (int k = 0; k < kCellSolidSlots; ++k) {
       if (k >= nc) break;
       R vx, vy, vz;
+#if defined(__CUDA_ARCH__)
       solid_velocity(slot_of(cv.id, k), xc, yc, zc, vx, vy, vz);
+#else
+      solid_velocity(cv.id[k], xc, yc, zc, vx, vy, vz, cv.r[k][0], cv.r[k][1], cv.r[k][2]);
+      cv.v[k][0] = vx, cv.v[k][1] = vy, cv.v[k][2] = vz;
+#endif
       const R Bk = slot_of(cv.B, k);
       const R bx = Bk * vx, by = Bk * vy, bz = Bk * vz;
       Vx += bx; Vy += by; Vz += bz;
@@ -600,18 +611,26 @@ CAISSON_UNROLL
   template <class S>
   CAISSON_HD CAISSON_FORCEINLINE void contribution(const Covered& cv, int k, R a, S* v) const {
     const int sid = slot_of(cv.id, k);
+    R vx, vy, vz;
+#if defined(__CUDA_ARCH__)
     double xc, yc, zc;
     centre(cv, xc, yc, zc);
-    R vx, vy, vz;
     solid_velocity(sid, xc, yc, zc, vx, vy, vz);
+#else
+    vx = cv.v[k][0], vy = cv.v[k][1], vz = cv.v[k][2];
+#endif
     const R b = -slot_of(cv.B, k), arho = a * cv.rho;
     const double fx = double(b * (cv.gx + arho * vx)), fy = double(b * (cv.gy + arho * vy)),
                  fz = double(b * (cv.gz + arho * vz));
     v[0] = S(fx), v[1] = S(fy), v[2] = S(fz);
     v[3] = v[4] = v[5] = S(0);
     if (sid < s.nspheres) {
+#if defined(__CUDA_ARCH__)
       double rx, ry, rz;
       lever(sid, xc, yc, zc, rx, ry, rz);
+#else
+      const double rx = cv.r[k][0], ry = cv.r[k][1], rz = cv.r[k][2];
+#endif
       v[3] = S(ry * fz - rz * fy);
       v[4] = S(rz * fx - rx * fz);
       v[5] = S(rx * fy - ry * fx);
@@ -635,11 +654,16 @@ CAISSON_UNROLL
     xc = cv.x + g.ox + 0.5, yc = cv.y + g.oy + 0.5, zc = cv.z + g.oz + 0.5;
   }
   // Velocity of solid sid at (xc, yc, zc): U + Omega x r for a sphere (r by minimum image along periodic axes), the
-  // box's translation for a box.
+  // box's translation for a box; with the lever r (zero for a box).
   CAISSON_HD CAISSON_FORCEINLINE void solid_velocity(int sid, double xc, double yc, double zc, R& vx, R& vy,
                                                      R& vz) const {
+    double rx, ry, rz;
+    solid_velocity(sid, xc, yc, zc, vx, vy, vz, rx, ry, rz);
+  }
+  CAISSON_HD CAISSON_FORCEINLINE void solid_velocity(int sid, double xc, double yc, double zc, R& vx, R& vy, R& vz,
+                                                     double& rx, double& ry, double& rz) const {
+    rx = ry = rz = 0;
     if (sid < s.nspheres) {
-      double rx, ry, rz;
       lever(sid, xc, yc, zc, rx, ry, rz);
       const Vec3 vp = s.v[sid], wp = s.w[sid];
       vx = R(vp.x + wp.y * rz - wp.z * ry);
