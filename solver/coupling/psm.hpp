@@ -363,7 +363,7 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   int warp_sums = 0;  // GPU: sum the forces over a warp's cells of one solid before the atomics (add_forces)
   // GPU: 1, a warp in which any cell is covered takes the covered cells' collision for all its cells; 2, every cell
   // of the kernel does (the plain collision's code is then never run here: the instruction cache holds one path).
-  // Off by default (CAISSON_PSM_WARP_UNIFORM: fluid_solver_impl.hpp).
+  // 0 here; the solver passes CAISSON_PSM_WARP_UNIFORM, 2 by default (fluid_solver_impl.hpp).
   int warp_uniform = 0;
   CAISSON_HD int op() const { return OP >= 0 ? OP : op_; }
 

@@ -459,18 +459,18 @@ class FluidSolverT final : public FluidSolver {
         return;
       }
 #else
-      // The registers capped for psm_min_blocks_ blocks of 256 a multiprocessor (5: blocks of 128, 96 registers), for
-      // the configuration of the bucket scenes only (D3Q27, float, no LES, no body force, Noble-Torczynski: C3's), so
+      // The registers capped for psm_min_blocks_ blocks of 256 a multiprocessor, for the configuration of the bucket
+      // scenes only (D3Q27, float, no LES, no body force, Noble-Torczynski: C3's), so
       // that the extra kernels do not multiply the build. H100, paper-size C3, session 8: with two loads in the kernel
       // 124 registers and 2 blocks uncapped, 24.04 ms a step; capped for 3 blocks 21.26 ms, for 4 23.04 ms. With one
       // load and store per cell (the kernel now) 15.92 ms uncapped, 14.29 ms capped for 3 (the default). Session 14
-      // (the tile-uniform path): capped for 2 blocks 14.41 ms, 3 12.77 ms, 4 14.61 ms.
+      // (the tile-uniform path): capped for 2 blocks 14.41 ms, 3 12.77 ms, 4 14.61 ms; blocks of 128 capped for 5 (96
+      // registers, no spill) 11.88 against 11.73 ms on an H200, taken out again.
       if constexpr (std::is_same_v<L, D3Q27> && std::is_same_v<T, float> && !LES && !FORCE &&
                     decltype(op_c)::value == int(SolidOperator::NobleTorczynski)) {
         if (psm_min_blocks_ == 2) return Exec::template for_each_bounded<2>(n_, k);
         if (psm_min_blocks_ == 3) return Exec::template for_each_bounded<3>(n_, k);
         if (psm_min_blocks_ == 4) return Exec::template for_each_bounded<4>(n_, k);
-        if (psm_min_blocks_ == 5) return Exec::template for_each_bounded<5, 128>(n_, k);
       }
 #endif
       Exec::for_each(n_, k);
@@ -572,7 +572,7 @@ class FluidSolverT final : public FluidSolver {
     if (v < 0 || v > 2) throw InputError(std::string("CAISSON_PSM_WARP_UNIFORM=") + e + ": expected 0, 1 or 2");
     return v;
   }();
-  // CAISSON_PSM_MIN_BLOCKS=0 (uncapped), 2, 3 (the default), 4, or 5 (blocks of 128): launch_psm_with.
+  // CAISSON_PSM_MIN_BLOCKS=0 (uncapped), 2, 3 (the default) or 4: launch_psm_with.
   int psm_min_blocks_ = [] {
     const char* e = std::getenv("CAISSON_PSM_MIN_BLOCKS");
     return e && e[0] ? std::atoi(e) : 3;
