@@ -136,10 +136,12 @@ TEST(Coupling, RowMappingIsThePerCellMapping) {
 namespace {
 // A box of 21 x 13 x 40 cells (periodic in x and z) with a flow, a body force and, with LES for operator 1, six
 // spheres of radius 0.8 to 4.3 moving and spinning in its lower 17 layers and a box; the solver made with the given
-// environment (CAISSON_PSM_SPLIT, CAISSON_CPU_SCALAR).
-std::unique_ptr<FluidSolver> coupled_box(int op, Precision p, const char* split, const char* scalar) {
+// environment (CAISSON_PSM_SPLIT, CAISSON_CPU_SCALAR, CAISSON_PSM_ONE_LAUNCH).
+std::unique_ptr<FluidSolver> coupled_box(int op, Precision p, const char* split, const char* scalar,
+                                         const char* one_launch = "0") {
   setenv("CAISSON_PSM_SPLIT", split, 1);
   setenv("CAISSON_CPU_SCALAR", scalar, 1);
+  setenv("CAISSON_PSM_ONE_LAUNCH", one_launch, 1);
   FluidSetup s = make_box_setup(21, 13, 40, {true, false, true}, LatticeKind::D3Q27);
   s.tau = 0.6;
   s.initial_velocity = {0.01, 0.0, -0.005};
@@ -150,6 +152,7 @@ std::unique_ptr<FluidSolver> coupled_box(int op, Precision p, const char* split,
   auto f = FluidSolver::create(s, Backend::Cpu, p);
   unsetenv("CAISSON_PSM_SPLIT");
   unsetenv("CAISSON_CPU_SCALAR");
+  unsetenv("CAISSON_PSM_ONE_LAUNCH");
   SolidSet set;
   const double r[] = {0.8, 1.7, 2.5, 3.1, 4.3, 2.2};
   for (int k = 0; k < 6; ++k)
@@ -166,10 +169,12 @@ std::unique_ptr<FluidSolver> coupled_box(int op, Precision p, const char* split,
 // others: the GPU's default) gives the one-pass step's numbers bit for bit, for each solid operator, with a body force
 // and with LES. The solids sit in the lower 17 of 40 layers, so the upper tiles (256 cells, under a layer of 23 x 15)
 // run the plain kernel. Both with the CPU's scalar functors (the GPU's arithmetic: the row path below is compared
-// with them to round-off).
+// with them to round-off). And so does the split in one launch (CAISSON_PSM_ONE_LAUNCH=1: the coupled kernel takes
+// the free tiles' plain collision too).
 TEST(Coupling, TileSplitIsTheOnePass) {
-  for (int op = 0; op < 3; ++op) {
-    auto a = coupled_box(op, Precision::Double, "1", "1"), c = coupled_box(op, Precision::Double, "0", "1");
+  for (int op = 0; op < 6; ++op) {
+    auto a = coupled_box(op % 3, Precision::Double, "1", "1", op < 3 ? "0" : "1"),
+         c = coupled_box(op % 3, Precision::Double, "0", "1");
     EXPECT_GT(a->mapping_stats().covered_cells, 500);
     a->run(4);
     c->run(4);

@@ -17,6 +17,13 @@ struct CpuExec {
     for (index_t i = 0; i < n; ++i) f(i);
   }
 
+  // p[0..n) = 0 (the counts of the coupling's mapping): OpenMP threads writing their own share.
+  template <class T>
+  static void zero(T* p, index_t n) {
+#pragma omp parallel for schedule(static)
+    for (index_t i = 0; i < n; ++i) p[i] = T(0);
+  }
+
   // Sum of f(i) over i; R must support += and default-construct to zero.
   template <class R, class F>
   static R reduce(index_t n, const F& f) {

@@ -78,6 +78,13 @@ struct CudaExec {
     caisson_for_each_bounded_kernel<F, BLOCK, MIN_BLOCKS><<<static_cast<unsigned>(blocks), BLOCK, 0, stream()>>>(f, n);
     CAISSON_CUDA_CHECK(cudaGetLastError());
   }
+  // p[0..n) = 0 by the driver's memset in the launches' stream (wide stores: a ZeroFill kernel of one int a thread
+  // wrote the paper-size C3's 3.7e8 bytes of counts in 0.22 ms on an H100, 1.7 TB/s).
+  template <class T>
+  static void zero(T* p, index_t n) {
+    if (n <= 0) return;
+    CAISSON_CUDA_CHECK(cudaMemsetAsync(p, 0, sizeof(T) * size_t(n), stream()));
+  }
   template <class R, class F>
   static R reduce(index_t n, const F& f) {
     if (n <= 0) return R{};

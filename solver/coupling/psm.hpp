@@ -2,7 +2,7 @@
 // Partially saturated cells (Noble & Torczynski 1998), the coupling of MODEL.md, written once for both backends.
 //
 // Each step:
-//   ZeroFill         count = 0 in every cell (and the tiles' marks)
+//   Exec::zero       count = 0 in every cell (and the tiles' marks)
 //   MapSpheres       one thread per (sphere, cell of its bounding cube): covered fraction eps of fluid cells,
 //                    appended to the cell's slots (kCellSolidSlots of them; more is counted as overflow)
 //   MapBoxes         the same for the rigid boxes (the bucket wall), one thread per cell of the box's cover
@@ -348,7 +348,12 @@ struct StreamCollideFreeTiles : StreamCollide<L, T, LES, FORCE> {
 // over the pairs of the cell's populations and equilibrium alone (the same for every solid), the v_k part summed in
 // closed form with sum_pairs w_q c_q c_q^T = I/6 (a = 1 for the superposition and Noble-Torczynski operators, 2 for
 // bounce-back). The same terms as one slot at a time, regrouped: the numbers agree to round-off.
-template <class L, class T, bool LES, bool FORCE, int OP = -1>
+// XV: experiments compiled in (bits; 0 everywhere but in the C3 configuration's variants, fluid_solver_impl.hpp):
+//   kOneLaunch, the plain collision of the unmarked tiles in this kernel (plain_others); kEarlySlot, the first slot's
+//   solid and fraction loaded with the count, before the populations (in flight together, not one after the other).
+// Compile-time so that the default kernel's code stays as it is (a run-time switch moved its spills).
+constexpr int kPsmOneLaunch = 1, kPsmEarlySlot = 2;
+template <class L, class T, bool LES, bool FORCE, int OP = -1, int XV = 0>
 struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   using Base = StreamCollide<L, T, LES, FORCE>;
   using R = typename Base::R;
@@ -365,6 +370,10 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   // of the kernel does (the plain collision's code is then never run here: the instruction cache holds one path).
   // 0 here; the solver passes CAISSON_PSM_WARP_UNIFORM, 2 by default (fluid_solver_impl.hpp).
   int warp_uniform = 0;
+  // XV & kOneLaunch, with only_tiles: the cells of the unmarked tiles take the plain collision here instead of being
+  // left (the free tiles' kernel is then not launched; CAISSON_PSM_ONE_LAUNCH).
+  static constexpr bool plain_others = (XV & kPsmOneLaunch) != 0;
+  static constexpr bool early_slot = (XV & kPsmEarlySlot) != 0;  // CAISSON_PSM_EARLY_SLOT
   CAISSON_HD int op() const { return OP >= 0 ? OP : op_; }
 
   // What the force sums need of a covered cell after its collision.
@@ -392,15 +401,28 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   // the solids' terms all zero and the fluid share written as t - B (t - f), which is t exactly at B = 0. With
   // warp_uniform 2 every cell of the covered tiles does, the warps with no covered cell too.
   CAISSON_HD void operator()(index_t i) const {
-    if (only_tiles && !only_tiles[i >> kTileShift]) return;
-    const int nc = c.count[i];  // zero outside fluid cells (the mapping skips them)
+    // An unmarked tile has no covered cell (its counts are zero): left, or with plain_others the plain collision.
+    bool marked = true;
+    if constexpr (plain_others) {
+      marked = !only_tiles || only_tiles[i >> kTileShift];
+    } else {
+      if (only_tiles && !only_tiles[i >> kTileShift]) return;
+    }
+    const int nc = marked ? c.count[i] : 0;  // zero outside fluid cells (the mapping skips them)
     const std::uint8_t fl = flags[i];
     Covered cv;
+    int id0 = 0;
+    float e0 = 0;
+    if constexpr (early_slot) {
+      if (marked) id0 = c.id[i], e0 = c.eps[i];
+    }
     if (cell::type(fl) == cell::Fluid) {
       R fq[L::Q];
       load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
 #if defined(__CUDA_ARCH__)
-      const bool covered = warp_uniform == 2 || (warp_uniform ? __any_sync(__activemask(), nc != 0) : nc != 0);
+      // (marked is the same for a block's cells: a block of the GPU's launch is one tile)
+      const bool covered =
+          marked && (warp_uniform == 2 || (warp_uniform ? __any_sync(__activemask(), nc != 0) : nc != 0));
 #else
       const bool covered = nc != 0;
 #endif
@@ -408,7 +430,7 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
         collide_trt<L, R, LES, FORCE>(fq, p);
       } else {
         g.coords32(i, cv.x, cv.y, cv.z);
-        collide(i, nc, fq, cv);
+        collide(i, nc, fq, cv, id0, e0);
       }
       store_populations<L, T, R>(f, g, n, i, odd, fq, p.step);
 #if !defined(__CUDA_ARCH__)
@@ -416,15 +438,15 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
 #endif
     }
 #if defined(__CUDA_ARCH__)
-    add_forces(nc, cv);  // every lane: the warp sums
+    add_forces(nc, cv);  // every lane: the warp sums (none in an unmarked tile: nc is 0)
 #endif
   }
 
   // The collision of a covered cell, pair of directions by pair: each pair's populations are collided, relaxed by the
   // fluid share and given the solids' terms at once, so that no second copy of the populations is kept (the copy
   // doubled the registers of the D3Q27 kernel, 174 instead of about 100, and the GPU ran a quarter of the threads).
-  CAISSON_HD CAISSON_FORCEINLINE void collide(index_t i, int nc, R* fq, Covered& cv) const {
-    const R Bsum = solid_weights(i, nc, cv);
+  CAISSON_HD CAISSON_FORCEINLINE void collide(index_t i, int nc, R* fq, Covered& cv, int id0, float e0) const {
+    const R Bsum = solid_weights(i, nc, cv, early_slot, id0, e0);
     // The moments with the half shift of the force that acts here, (1 - B) F; the collision's rates.
     const TrtState<R> st = trt_state<L, R, LES, FORCE>(fq, p, R(1) - Bsum);
     SolidSums<R> m;
@@ -440,15 +462,18 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   };
 
   // The covered cell's solids in cv (ids ascending, their weights B_k after the weighting rule) and their summed
-  // weight B (returned; at most 1: the weights scaled down where the solids' fractions add up to more).
-  CAISSON_HD CAISSON_FORCEINLINE R solid_weights(index_t i, int nc, Covered& cv) const {
+  // weight B (returned; at most 1: the weights scaled down where the solids' fractions add up to more). With have0 the
+  // first slot's solid and fraction are id0 and e0 (loaded before).
+  CAISSON_HD CAISSON_FORCEINLINE R solid_weights(index_t i, int nc, Covered& cv, bool have0 = false, int id0 = 0,
+                                                 float e0 = 0) const {
     static_assert(kCellSolidSlots == 4, "the sorting network below is for four slots");
     int* id = cv.id;
     R* B = cv.B;
 CAISSON_UNROLL
     for (int k = 0; k < kCellSolidSlots; ++k) {
-      id[k] = k < nc ? c.id[k * c.n + i] : INT_MAX;
-      B[k] = k < nc ? R(c.eps[k * c.n + i]) : R(0);
+      const bool early = k == 0 && have0;
+      id[k] = k < nc ? (early ? id0 : c.id[k * c.n + i]) : INT_MAX;
+      B[k] = k < nc ? R(early ? e0 : c.eps[k * c.n + i]) : R(0);
     }
     sort_slot_pair(id, B, 0, 1); sort_slot_pair(id, B, 2, 3); sort_slot_pair(id, B, 0, 2);
     sort_slot_pair(id, B, 1, 3); sort_slot_pair(id, B, 1, 2);

@@ -63,7 +63,7 @@ class FluidSolverT final : public FluidSolver {
     params_.step = std::uint32_t(t_);
     if (coupled()) {
       size_force_slices();
-      Exec::for_each(solid_force_.size(), ZeroFill<double>{solid_force_.data()});
+      Exec::zero(solid_force_.data(), solid_force_.size());
       if (setup_.les) launch_psm<true>(odd);
       else launch_psm<false>(odd);
       if constexpr (Exec::backend == Backend::Cpu) {  // the threads' slices, added in thread order
@@ -386,10 +386,10 @@ class FluidSolverT final : public FluidSolver {
     solids_.offset = soff_.data();
     for (index_t b = 0; b < nb; ++b) solids_.box[b] = boxes[b];
     size_force_slices();
-    Exec::for_each(solid_force_.size(), ZeroFill<double>{solid_force_.data()});
+    Exec::zero(solid_force_.data(), solid_force_.size());
     const CellSolids cs = cells();
-    Exec::for_each(n_, ZeroFill<int>{cs.count});
-    if (cs.tile) Exec::for_each(tile_.size(), ZeroFill<std::uint8_t>{cs.tile});
+    Exec::zero(cs.count, n_);
+    if (cs.tile) Exec::zero(cs.tile, tile_.size());
     const bool some = d.split();  // a block of a split grid: only the spheres that reach it (map_only_)
     const index_t mapped = some ? map_only_count_ : ns;
     const int* only = some ? map_only_.data() : nullptr;
@@ -445,14 +445,18 @@ class FluidSolverT final : public FluidSolver {
   void launch_psm_with(int odd) {
     const StreamCollide<L, T, LES, FORCE> base{f_.data(), flags_.data(), g_, pitch_, odd, params_, bt_};
     const std::uint8_t* only = nullptr;
+    constexpr bool c3 = std::is_same_v<L, D3Q27> && std::is_same_v<T, float> && !LES && !FORCE;
+    // The experiments compiled in (psm.hpp, XV): on the GPU for C3's configuration; on the CPU the one launch only
+    // (its test).
+    const int xv = Exec::backend == Backend::Cuda ? (c3 ? psm_variant() : 0) : psm_variant() & kPsmOneLaunch;
     if (psm_split_) {
-      Exec::for_each(n_, StreamCollideFreeTiles<L, T, LES, FORCE>{base, tile_.data()});
+      if (!(xv & kPsmOneLaunch)) Exec::for_each(n_, StreamCollideFreeTiles<L, T, LES, FORCE>{base, tile_.data()});
       only = tile_.data();
     }
     const int w = int(setup_.psm_weighting), op = int(setup_.solid_operator);
-    auto run = [&](auto op_c) {  // op_c: the operator as a compile-time constant, or -1 (chosen at run time)
-      const StreamCollidePsm<L, T, LES, FORCE, decltype(op_c)::value> k{base, cells(), solids_, w, op, only,
-                                                                          psm_warp_sums_, psm_warp_uniform_};
+    auto run = [&](auto op_c, auto xv_c) {  // op_c: the operator as a compile-time constant, or -1 (at run time)
+      const StreamCollidePsm<L, T, LES, FORCE, decltype(op_c)::value, decltype(xv_c)::value> k{
+          base, cells(), solids_, w, op, only, psm_warp_sums_, psm_warp_uniform_};
 #if !defined(__CUDACC__)
       if (cpu_rows_ && !only) {  // the CPU's row path: the cells no solid covers in vector chunks (cpu_rows.hpp)
         stream_collide_rows_coupled(k);
@@ -466,8 +470,7 @@ class FluidSolverT final : public FluidSolver {
       // load and store per cell (the kernel now) 15.92 ms uncapped, 14.29 ms capped for 3 (the default). Session 14
       // (the tile-uniform path): capped for 2 blocks 14.41 ms, 3 12.77 ms, 4 14.61 ms; blocks of 128 capped for 5 (96
       // registers, no spill) 11.88 against 11.73 ms on an H200, taken out again.
-      if constexpr (std::is_same_v<L, D3Q27> && std::is_same_v<T, float> && !LES && !FORCE &&
-                    decltype(op_c)::value == int(SolidOperator::NobleTorczynski)) {
+      if constexpr (c3 && decltype(op_c)::value == int(SolidOperator::NobleTorczynski)) {
         if (psm_min_blocks_ == 2) return Exec::template for_each_bounded<2>(n_, k);
         if (psm_min_blocks_ == 3) return Exec::template for_each_bounded<3>(n_, k);
         if (psm_min_blocks_ == 4) return Exec::template for_each_bounded<4>(n_, k);
@@ -475,15 +478,26 @@ class FluidSolverT final : public FluidSolver {
 #endif
       Exec::for_each(n_, k);
     };
+    using X0 = std::integral_constant<int, 0>;
     if constexpr (Exec::backend == Backend::Cuda) {
       using S = SolidOperator;
-      if (op == int(S::Superposition)) run(std::integral_constant<int, int(S::Superposition)>{});
-      else if (op == int(S::NobleTorczynski)) run(std::integral_constant<int, int(S::NobleTorczynski)>{});
-      else run(std::integral_constant<int, int(S::BounceBack)>{});
+      using NT = std::integral_constant<int, int(S::NobleTorczynski)>;
+      if (op == int(S::Superposition)) run(std::integral_constant<int, int(S::Superposition)>{}, X0{});
+      else if (op == int(S::NobleTorczynski)) {
+        if constexpr (c3) {  // the experiments (XV) for C3's configuration only: the build's heavy kernels
+          if (xv == kPsmOneLaunch) return run(NT{}, std::integral_constant<int, kPsmOneLaunch>{});
+          if (xv == kPsmEarlySlot) return run(NT{}, std::integral_constant<int, kPsmEarlySlot>{});
+          if (xv == kPsmOneLaunch + kPsmEarlySlot)
+            return run(NT{}, std::integral_constant<int, kPsmOneLaunch + kPsmEarlySlot>{});
+        }
+        run(NT{}, X0{});
+      } else run(std::integral_constant<int, int(S::BounceBack)>{}, X0{});
     } else {
-      run(std::integral_constant<int, -1>{});
+      if (xv) run(std::integral_constant<int, -1>{}, std::integral_constant<int, kPsmOneLaunch>{});
+      else run(std::integral_constant<int, -1>{}, X0{});
     }
   }
+  int psm_variant() const { return (psm_one_launch_ ? kPsmOneLaunch : 0) | (psm_early_slot_ ? kPsmEarlySlot : 0); }
   template <bool LES>
   void launch(int odd) {
 #if defined(__CUDACC__)
@@ -571,6 +585,19 @@ class FluidSolverT final : public FluidSolver {
     const int v = e && e[0] ? std::atoi(e) : 2;
     if (v < 0 || v > 2) throw InputError(std::string("CAISSON_PSM_WARP_UNIFORM=") + e + ": expected 0, 1 or 2");
     return v;
+  }();
+  // GPU, with the split: CAISSON_PSM_ONE_LAUNCH=1 runs the plain collision of the tiles no solid touches in the coupled
+  // kernel's launch too (each block one tile, one path), instead of a second launch over every tile of which the
+  // covered ones return at once (a block's registers are held from its start: the empty blocks of the two launches
+  // cost time). The same arithmetic, the same numbers.
+  bool psm_one_launch_ = [] {
+    const char* e = std::getenv("CAISSON_PSM_ONE_LAUNCH");
+    return e && e[0] ? e[0] == '1' : false;
+  }();
+  // GPU: CAISSON_PSM_EARLY_SLOT=1 loads a covered tile's cells' first slot before their populations (psm.hpp).
+  bool psm_early_slot_ = [] {
+    const char* e = std::getenv("CAISSON_PSM_EARLY_SLOT");
+    return e && e[0] ? e[0] == '1' : false;
   }();
   // CAISSON_PSM_MIN_BLOCKS=0 (uncapped), 2, 3 (the default) or 4: launch_psm_with.
   int psm_min_blocks_ = [] {
