@@ -34,6 +34,18 @@ CAISSON_HD inline int atomic_increment(int* p) {
   return __atomic_fetch_add(p, 1, __ATOMIC_RELAXED);
 #endif
 }
+// A byte counter (the coupling's per-cell counts): the old value. On the GPU an add to the aligned 32-bit word that
+// holds the byte (the word must lie in the allocation: round its size up to 4 bytes); a count never reaches 255
+// there (it would carry into the next byte): a cell holds far fewer solids (psm.hpp, kMaxCellSolids).
+CAISSON_HD inline int atomic_increment(std::uint8_t* p) {
+#if defined(__CUDA_ARCH__)
+  const auto a = reinterpret_cast<std::uintptr_t>(p);
+  const unsigned shift = unsigned(a & 3u) * 8u;
+  return int((atomicAdd(reinterpret_cast<unsigned*>(a & ~std::uintptr_t(3)), 1u << shift) >> shift) & 0xffu);
+#else
+  return __atomic_fetch_add(p, std::uint8_t(1), __ATOMIC_RELAXED);
+#endif
+}
 CAISSON_HD inline int atomic_add_int(int* p, int v) {  // returns the old value
 #if defined(__CUDA_ARCH__)
   return atomicAdd(p, v);

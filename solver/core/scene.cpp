@@ -480,10 +480,10 @@ std::string describe_scene(const Scene& s, const std::string& backend, const std
   int bytes = precision == "double" ? 8 : precision == "half" ? 2 : 4;
   double cells_with_halo = double(L.nx + 2) * (L.ny + 2) * (L.nz + 2);
   double per_cell = q * bytes + 1;  // one in-place population array (AA pattern) + one flag byte
-  // The coupling's per-cell slots (coupling/psm.hpp: a count, and 4 slots of solid id and fraction, 4 bytes each; a
-  // byte per 256-cell tile) where grains or a moving wall are mapped onto the cells.
+  // The coupling's per-cell slots (coupling/psm.hpp: a count byte, and 4 slots of solid id and fraction, 4 bytes
+  // each; a byte per 256-cell tile) where grains or a moving wall are mapped onto the cells.
   const bool coupled = s.particles.present || (s.wall.present && s.wall.free);
-  const double slots = coupled ? 4 + 4 * (4 + 4) + 1.0 / 256 : 0;
+  const double slots = coupled ? 1 + 4 * (4 + 4) + 1.0 / 256 : 0;
   per_cell += slots;
   std::string o;
   o += fmt::format("scene        {}  ({})\n", s.name, s.file);

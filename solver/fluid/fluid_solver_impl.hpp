@@ -272,7 +272,7 @@ class FluidSolverT final : public FluidSolver {
   double bytes_per_cell_step() const override { return 2.0 * L::Q * sizeof(T) + 1.0; }
   size_t device_bytes() const override {
     return sizeof(T) * f_.size() + flags_.size() + sizeof(HaloCopy) * (fill_.size() + give_back_.size()) +
-           sizeof(int) * (cell_count_.size() + cell_id_.size()) + sizeof(float) * cell_eps_.size() + tile_.size() +
+           cell_count_.size() + sizeof(int) * cell_id_.size() + sizeof(float) * cell_eps_.size() + tile_.size() +
            sizeof(double) * (ex_vel_.size() + ex_rho_.size() + ex_p_.size());
   }
 
@@ -342,7 +342,7 @@ class FluidSolverT final : public FluidSolver {
     return FluidView<L, T>{f_.data(), flags_.data(), g_, pitch_, int(t_ & 1), bt_, params_.fx, params_.fy, params_.fz};
   }
   CellSolids cells() const {
-    return CellSolids{const_cast<int*>(cell_count_.data()), const_cast<int*>(cell_id_.data()),
+    return CellSolids{const_cast<std::uint8_t*>(cell_count_.data()), const_cast<int*>(cell_id_.data()),
                       const_cast<float*>(cell_eps_.data()), n_,
                       psm_split_ ? const_cast<std::uint8_t*>(tile_.data()) : nullptr};  // marked only for the split
   }
@@ -367,8 +367,8 @@ class FluidSolverT final : public FluidSolver {
     const index_t nb = index_t(boxes.size());
     if (nb > kMaxSolidBoxes) throw std::invalid_argument("set_solids: more boxes than kMaxSolidBoxes");
     nsolids_ = ns + nb;
-    if (cell_count_.size() != n_) {
-      cell_count_.resize(n_);
+    if (cell_id_.size() != n_ * kCellSolidSlots) {
+      cell_count_.resize((n_ + 3) / 4 * 4);  // whole 32-bit words (atomic_increment of a byte)
       cell_id_.resize(n_ * kCellSolidSlots);
       cell_eps_.resize(n_ * kCellSolidSlots);
       tile_.resize(tile_count(n_));
@@ -388,7 +388,7 @@ class FluidSolverT final : public FluidSolver {
     size_force_slices();
     Exec::zero(solid_force_.data(), solid_force_.size());
     const CellSolids cs = cells();
-    Exec::zero(cs.count, n_);
+    Exec::zero(cs.count, cell_count_.size());
     if (cs.tile) Exec::zero(cs.tile, tile_.size());
     const bool some = d.split();  // a block of a split grid: only the spheres that reach it (map_only_)
     const index_t mapped = some ? map_only_count_ : ns;
@@ -551,7 +551,8 @@ class FluidSolverT final : public FluidSolver {
 #endif
   // Coupling: per-cell solid slots and the solids (coupling/psm.hpp).
   index_t nsolids_ = 0;
-  Buffer<int, Exec> cell_count_, cell_id_;
+  Buffer<std::uint8_t, Exec> cell_count_;
+  Buffer<int, Exec> cell_id_;
   Buffer<float, Exec> cell_eps_;
   Buffer<std::uint8_t, Exec> tile_;  // the tiles with a covered cell (coupling/psm.hpp)
   // The coupled step split by tiles (launch_psm_with): the GPU's default; CAISSON_PSM_SPLIT=1 or 0 chooses on any
@@ -586,18 +587,19 @@ class FluidSolverT final : public FluidSolver {
     if (v < 0 || v > 2) throw InputError(std::string("CAISSON_PSM_WARP_UNIFORM=") + e + ": expected 0, 1 or 2");
     return v;
   }();
-  // GPU, with the split: CAISSON_PSM_ONE_LAUNCH=1 runs the plain collision of the tiles no solid touches in the coupled
-  // kernel's launch too (each block one tile, one path), instead of a second launch over every tile of which the
-  // covered ones return at once (a block's registers are held from its start: the empty blocks of the two launches
-  // cost time). The same arithmetic, the same numbers.
+  // GPU, with the split (C3's configuration): CAISSON_PSM_ONE_LAUNCH=1 (the default) runs the plain collision of the
+  // tiles no solid touches in the coupled kernel's launch too (each block one tile, one path), instead of a second
+  // launch over every tile of which the covered ones return at once. The same arithmetic, the same numbers. And
+  // CAISSON_PSM_EARLY_SLOT=1 (the default) loads a covered tile's cells' first slot before their populations
+  // (psm.hpp). H200, paper-size C3 (session 15), the coupled fluid part: 9.97 ms with neither, 9.92 with the one
+  // launch, 9.89-9.90 with both.
   bool psm_one_launch_ = [] {
     const char* e = std::getenv("CAISSON_PSM_ONE_LAUNCH");
-    return e && e[0] ? e[0] == '1' : false;
+    return e && e[0] ? e[0] == '1' : Exec::backend == Backend::Cuda;
   }();
-  // GPU: CAISSON_PSM_EARLY_SLOT=1 loads a covered tile's cells' first slot before their populations (psm.hpp).
   bool psm_early_slot_ = [] {
     const char* e = std::getenv("CAISSON_PSM_EARLY_SLOT");
-    return e && e[0] ? e[0] == '1' : false;
+    return e && e[0] ? e[0] == '1' : Exec::backend == Backend::Cuda;
   }();
   // CAISSON_PSM_MIN_BLOCKS=0 (uncapped), 2, 3 (the default) or 4: launch_psm_with.
   int psm_min_blocks_ = [] {
