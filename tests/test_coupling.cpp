@@ -115,7 +115,7 @@ TEST(Coupling, RowMappingIsThePerCellMapping) {
   EXPECT_GT(mc.covered_cells, 500);
   c->run(3);
   const SolidForces fc = c->solid_forces();
-  for (const char* chunk : {"1", "4", "7", "8"}) {
+  for (const char* chunk : {"1", "4", "7", "8", ""}) {  // "": the default (the column split evenly)
     auto a = make("1", chunk);
     a->set_solids(set);
     const MappingStats ma = a->mapping_stats();

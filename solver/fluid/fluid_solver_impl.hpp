@@ -396,7 +396,8 @@ class FluidSolverT final : public FluidSolver {
     if (mapped > 0) {
       const int side = mapping_side();
       MapSpheres per_cell{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples, only};
-      per_cell.chunk = std::min(map_chunk_, side);
+      // By default the column in the fewest chunks of at most 16 cells, evenly (C3's 25 cells: 13 + 12)
+      per_cell.chunk = map_chunk_ > 0 ? std::min(map_chunk_, side) : (side + (side + 15) / 16 - 1) / ((side + 15) / 16);
       if (double(mapped) * side * side * (map_per_cell_ ? per_cell.chunks() : 1) >= 4294967296.0)
         throw CapabilityError("coupling: " + std::to_string(mapped) + " spheres of radius " + std::to_string(rmax_) +
                               " cells are more than one mapping launch addresses");
@@ -621,11 +622,14 @@ class FluidSolverT final : public FluidSolver {
     const char* e = std::getenv("CAISSON_MAP_PER_CELL");
     return e && e[0] ? e[0] == '1' : Exec::backend == Backend::Cuda;
   }();
-  // CAISSON_MAP_CHUNK=N: with the per-cell mapping, N cells of a column along z a thread (1: one a thread). 8 by
-  // default: H100, paper-size C3 (session 14), the mapping 2.59 ms a step with 1, 1.85 with 4, 1.74 with 8, 1.72 with 16.
+  // CAISSON_MAP_CHUNK=N: with the per-cell mapping, N cells of a column along z a thread (1: one a thread); by default
+  // (0) the column's cells split evenly into the fewest chunks of at most 16 (map_solids). H100, paper-size C3 (session
+  // 14, int counts), the mapping 2.59 ms a step with 1, 1.85 with 4, 1.74 with 8, 1.72 with 16; H200 (session 15, byte
+  // counts) 1.23 ms with 8 (chunks of 8, 8, 8 and 1 cells for C3's 25), 1.20 with 13 (13 and 12).
   int map_chunk_ = [] {
     const char* e = std::getenv("CAISSON_MAP_CHUNK");
-    const int v = e && e[0] ? std::atoi(e) : 8;
+    if (!e || !e[0]) return 0;
+    const int v = std::atoi(e);
     if (v < 1 || v > 64) throw InputError(std::string("CAISSON_MAP_CHUNK=") + e + ": expected 1 to 64 cells");
     return v;
   }();
