@@ -23,10 +23,13 @@ double max_rel(const std::vector<double>& a, const std::vector<double>& b) {
   return num / den;
 }
 
-void compare(LatticeKind l, Precision p, SolidOperator op, double tol) {
+// force: with a body force (a kernel of its own); without, D3Q27 in float is the bucket scenes' configuration (C3's:
+// the GPU's coupled kernel with its compiled-in variants for Noble-Torczynski, fluid_solver_impl.hpp).
+void compare(LatticeKind l, Precision p, SolidOperator op, double tol, bool force = true) {
   FluidSetup s = make_box_setup(32, 24, 20, {true, false, false}, l);
   s.tau = 0.65;
-  s.body_force = {3e-6, 0, -1e-6};
+  if (force) s.body_force = {3e-6, 0, -1e-6};
+  else s.initial_velocity = {0.004, 0, -0.002};
   s.solid_operator = op;
   auto cpu = FluidSolver::create(s, Backend::Cpu, p);
   auto gpu = FluidSolver::create(s, Backend::Cuda, p);
@@ -54,8 +57,8 @@ void compare(LatticeKind l, Precision p, SolidOperator op, double tol) {
   const MacroFields mg = gpu->macroscopic(), mc = cpu->macroscopic();
   const double du = std::max({max_rel(mg.ux, mc.ux), max_rel(mg.uy, mc.uy), max_rel(mg.uz, mc.uz)});
   const double dF = max_rel(fg, fc);
-  std::printf("  %s %s op %d: max rel diff velocity %.3e, forces/torques %.3e\n", to_string(l).c_str(),
-              to_string(p).c_str(), int(op), du, dF);
+  std::printf("  %s %s op %d%s: max rel diff velocity %.3e, forces/torques %.3e\n", to_string(l).c_str(),
+              to_string(p).c_str(), int(op), force ? "" : " no force", du, dF);
   EXPECT_LT(du, tol);
   EXPECT_LT(dF, tol);
   EXPECT_EQ(gpu->mapping_stats().covered_cells, cpu->mapping_stats().covered_cells);
@@ -66,6 +69,12 @@ void compare(LatticeKind l, Precision p, SolidOperator op, double tol) {
 TEST(CouplingGpu, MatchesCpuDouble) {
   compare(LatticeKind::D3Q27, Precision::Double, SolidOperator::Superposition, 1e-10);
   compare(LatticeKind::D3Q19, Precision::Double, SolidOperator::NobleTorczynski, 1e-10);
+}
+// The bucket scenes' configuration: the GPU's defaults for it (the free tiles in the coupled kernel's launch, the
+// first slot early, the registers capped), and another operator of the same configuration (no variants).
+TEST(CouplingGpu, MatchesCpuFloatBucketConfiguration) {
+  compare(LatticeKind::D3Q27, Precision::Float, SolidOperator::NobleTorczynski, 1e-4, false);
+  compare(LatticeKind::D3Q27, Precision::Float, SolidOperator::Superposition, 1e-4, false);
 }
 TEST(CouplingGpu, MatchesCpuFloat) {
   compare(LatticeKind::D3Q27, Precision::Float, SolidOperator::Superposition, 1e-4);

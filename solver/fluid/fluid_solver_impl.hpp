@@ -440,8 +440,9 @@ class FluidSolverT final : public FluidSolver {
     else launch_psm_with<LES, false>(odd);
   }
   // The coupled step: with psm_split_ the plain kernel on the tiles no solid touches, then the coupled kernel on the
-  // marked tiles (on the GPU with the solid operator compiled in); else the coupled kernel on every cell, the
-  // operator chosen at run time. Every cell gets the same arithmetic either way (the same numbers).
+  // marked tiles (on the GPU with the solid operator compiled in), or with the one launch (XV) the coupled kernel on
+  // both; else the coupled kernel on every cell, the operator chosen at run time. Every cell gets the same arithmetic
+  // either way (the same numbers).
   template <bool LES, bool FORCE>
   void launch_psm_with(int odd) {
     const StreamCollide<L, T, LES, FORCE> base{f_.data(), flags_.data(), g_, pitch_, odd, params_, bt_};
@@ -450,14 +451,15 @@ class FluidSolverT final : public FluidSolver {
     // The experiments compiled in (psm.hpp, XV): on the GPU for C3's configuration; on the CPU the one launch only
     // (its test).
     const int xv = Exec::backend == Backend::Cuda ? (c3 ? psm_variant() : 0) : psm_variant() & kPsmOneLaunch;
-    if (psm_split_) {
-      if (!(xv & kPsmOneLaunch)) Exec::for_each(n_, StreamCollideFreeTiles<L, T, LES, FORCE>{base, tile_.data()});
-      only = tile_.data();
-    }
+    if (psm_split_) only = tile_.data();
     const int w = int(setup_.psm_weighting), op = int(setup_.solid_operator);
-    auto run = [&](auto op_c, auto xv_c) {  // op_c: the operator as a compile-time constant, or -1 (at run time)
-      const StreamCollidePsm<L, T, LES, FORCE, decltype(op_c)::value, decltype(xv_c)::value> k{
-          base, cells(), solids_, w, op, only, psm_warp_sums_, psm_warp_uniform_};
+    // op_c: the operator as a compile-time constant, or -1 (at run time); xv_c: the variant compiled in (XV), which
+    // decides whether the free tiles need their own kernel (launched first)
+    auto run = [&](auto op_c, auto xv_c) {
+      constexpr int XV = decltype(xv_c)::value;
+      if (only && !(XV & kPsmOneLaunch)) Exec::for_each(n_, StreamCollideFreeTiles<L, T, LES, FORCE>{base, only});
+      const StreamCollidePsm<L, T, LES, FORCE, decltype(op_c)::value, XV> k{base, cells(), solids_, w, op, only,
+                                                                            psm_warp_sums_, psm_warp_uniform_};
 #if !defined(__CUDACC__)
       if (cpu_rows_ && !only) {  // the CPU's row path: the cells no solid covers in vector chunks (cpu_rows.hpp)
         stream_collide_rows_coupled(k);
