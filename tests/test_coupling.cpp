@@ -138,10 +138,11 @@ namespace {
 // spheres of radius 0.8 to 4.3 moving and spinning in its lower 17 layers and a box; the solver made with the given
 // environment (CAISSON_PSM_SPLIT, CAISSON_CPU_SCALAR, CAISSON_PSM_ONE_LAUNCH).
 std::unique_ptr<FluidSolver> coupled_box(int op, Precision p, const char* split, const char* scalar,
-                                         const char* one_launch = "0") {
+                                         const char* one_launch = "0", const char* early_slot = "0") {
   setenv("CAISSON_PSM_SPLIT", split, 1);
   setenv("CAISSON_CPU_SCALAR", scalar, 1);
   setenv("CAISSON_PSM_ONE_LAUNCH", one_launch, 1);
+  setenv("CAISSON_PSM_EARLY_SLOT", early_slot, 1);
   FluidSetup s = make_box_setup(21, 13, 40, {true, false, true}, LatticeKind::D3Q27);
   s.tau = 0.6;
   s.initial_velocity = {0.01, 0.0, -0.005};
@@ -153,6 +154,7 @@ std::unique_ptr<FluidSolver> coupled_box(int op, Precision p, const char* split,
   unsetenv("CAISSON_PSM_SPLIT");
   unsetenv("CAISSON_CPU_SCALAR");
   unsetenv("CAISSON_PSM_ONE_LAUNCH");
+  unsetenv("CAISSON_PSM_EARLY_SLOT");
   SolidSet set;
   const double r[] = {0.8, 1.7, 2.5, 3.1, 4.3, 2.2};
   for (int k = 0; k < 6; ++k)
@@ -170,10 +172,11 @@ std::unique_ptr<FluidSolver> coupled_box(int op, Precision p, const char* split,
 // and with LES. The solids sit in the lower 17 of 40 layers, so the upper tiles (256 cells, under a layer of 23 x 15)
 // run the plain kernel. Both with the CPU's scalar functors (the GPU's arithmetic: the row path below is compared
 // with them to round-off). And so does the split in one launch (CAISSON_PSM_ONE_LAUNCH=1: the coupled kernel takes
-// the free tiles' plain collision too).
+// the free tiles' plain collision too), also with the first slot loaded early (CAISSON_PSM_EARLY_SLOT=1): the GPU's
+// defaults for the bucket scenes, here in the same functor on the CPU.
 TEST(Coupling, TileSplitIsTheOnePass) {
-  for (int op = 0; op < 6; ++op) {
-    auto a = coupled_box(op % 3, Precision::Double, "1", "1", op < 3 ? "0" : "1"),
+  for (int op = 0; op < 9; ++op) {
+    auto a = coupled_box(op % 3, Precision::Double, "1", "1", op < 3 ? "0" : "1", op < 6 ? "0" : "1"),
          c = coupled_box(op % 3, Precision::Double, "0", "1");
     EXPECT_GT(a->mapping_stats().covered_cells, 500);
     a->run(4);

@@ -448,9 +448,9 @@ class FluidSolverT final : public FluidSolver {
     const StreamCollide<L, T, LES, FORCE> base{f_.data(), flags_.data(), g_, pitch_, odd, params_, bt_};
     const std::uint8_t* only = nullptr;
     constexpr bool c3 = std::is_same_v<L, D3Q27> && std::is_same_v<T, float> && !LES && !FORCE;
-    // The experiments compiled in (psm.hpp, XV): on the GPU for C3's configuration; on the CPU the one launch only
-    // (its test).
-    const int xv = Exec::backend == Backend::Cuda ? (c3 ? psm_variant() : 0) : psm_variant() & kPsmOneLaunch;
+    // The experiments compiled in (psm.hpp, XV): on the GPU for C3's configuration; on the CPU, with the split, the
+    // one launch alone or with the first slot early (off by default there: for their test, the same functor's code).
+    const int xv = Exec::backend == Backend::Cuda ? (c3 ? psm_variant() : 0) : (psm_split_ ? psm_variant() : 0);
     if (psm_split_) only = tile_.data();
     const int w = int(setup_.psm_weighting), op = int(setup_.solid_operator);
     // op_c: the operator as a compile-time constant, or -1 (at run time); xv_c: the variant compiled in (XV), which
@@ -496,8 +496,10 @@ class FluidSolverT final : public FluidSolver {
         run(NT{}, X0{});
       } else run(std::integral_constant<int, int(S::BounceBack)>{}, X0{});
     } else {
-      if (xv) run(std::integral_constant<int, -1>{}, std::integral_constant<int, kPsmOneLaunch>{});
-      else run(std::integral_constant<int, -1>{}, X0{});
+      using Any = std::integral_constant<int, -1>;
+      if (xv == kPsmOneLaunch) run(Any{}, std::integral_constant<int, kPsmOneLaunch>{});
+      else if (xv == kPsmOneLaunch + kPsmEarlySlot) run(Any{}, std::integral_constant<int, kPsmOneLaunch + kPsmEarlySlot>{});
+      else run(Any{}, X0{});
     }
   }
   int psm_variant() const { return (psm_one_launch_ ? kPsmOneLaunch : 0) | (psm_early_slot_ ? kPsmEarlySlot : 0); }
