@@ -449,7 +449,8 @@ class FluidSolverT final : public FluidSolver {
     const std::uint8_t* only = nullptr;
     constexpr bool c3 = std::is_same_v<L, D3Q27> && std::is_same_v<T, float> && !LES && !FORCE;
     // The experiments compiled in (psm.hpp, XV): on the GPU for C3's configuration; on the CPU, with the split, the
-    // one launch alone or with the first slot early (off by default there: for their test, the same functor's code).
+    // one launch alone or with the first slot early, D3Q27 in double (off by default there: for their test, the same
+    // functor's code).
     const int xv = Exec::backend == Backend::Cuda ? (c3 ? psm_variant() : 0) : (psm_split_ ? psm_variant() : 0);
     if (psm_split_) only = tile_.data();
     const int w = int(setup_.psm_weighting), op = int(setup_.solid_operator);
@@ -496,10 +497,15 @@ class FluidSolverT final : public FluidSolver {
         run(NT{}, X0{});
       } else run(std::integral_constant<int, int(S::BounceBack)>{}, X0{});
     } else {
+      // (the variants for D3Q27 in double only, the configuration of their test: every other would add two more
+      // instantiations of the coupled functor to the CPU build)
       using Any = std::integral_constant<int, -1>;
-      if (xv == kPsmOneLaunch) run(Any{}, std::integral_constant<int, kPsmOneLaunch>{});
-      else if (xv == kPsmOneLaunch + kPsmEarlySlot) run(Any{}, std::integral_constant<int, kPsmOneLaunch + kPsmEarlySlot>{});
-      else run(Any{}, X0{});
+      if constexpr (std::is_same_v<L, D3Q27> && std::is_same_v<T, double>) {
+        if (xv == kPsmOneLaunch) return run(Any{}, std::integral_constant<int, kPsmOneLaunch>{});
+        if (xv == kPsmOneLaunch + kPsmEarlySlot)
+          return run(Any{}, std::integral_constant<int, kPsmOneLaunch + kPsmEarlySlot>{});
+      }
+      run(Any{}, X0{});
     }
   }
   int psm_variant() const { return (psm_one_launch_ ? kPsmOneLaunch : 0) | (psm_early_slot_ ? kPsmEarlySlot : 0); }
