@@ -136,7 +136,7 @@ TEST(Coupling, RowMappingIsThePerCellMapping) {
 namespace {
 // A box of 21 x 13 x 40 cells (periodic in x and z) with a flow, a body force and, with LES for operator 1, six
 // spheres of radius 0.8 to 4.3 moving and spinning in its lower 17 layers and a box; the solver made with the given
-// environment (CAISSON_PSM_SPLIT, CAISSON_CPU_SCALAR, CAISSON_PSM_ONE_LAUNCH).
+// environment (CAISSON_PSM_SPLIT, CAISSON_CPU_SCALAR, CAISSON_PSM_ONE_LAUNCH, CAISSON_PSM_EARLY_SLOT).
 std::unique_ptr<FluidSolver> coupled_box(int op, Precision p, const char* split, const char* scalar,
                                          const char* one_launch = "0", const char* early_slot = "0") {
   setenv("CAISSON_PSM_SPLIT", split, 1);

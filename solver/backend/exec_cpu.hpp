@@ -17,12 +17,9 @@ struct CpuExec {
     for (index_t i = 0; i < n; ++i) f(i);
   }
 
-  // p[0..n) = 0 (the counts of the coupling's mapping): OpenMP threads writing their own share.
+  // p[0..n) = 0 (the CUDA backend's is a memset)
   template <class T>
-  static void zero(T* p, index_t n) {
-#pragma omp parallel for schedule(static)
-    for (index_t i = 0; i < n; ++i) p[i] = T(0);
-  }
+  static void zero(T* p, index_t n) { for_each(n, ZeroFill<T>{p}); }
 
   // Sum of f(i) over i; R must support += and default-construct to zero.
   template <class R, class F>

@@ -36,7 +36,7 @@ CAISSON_HD inline int atomic_increment(int* p) {
 }
 // A byte counter (the coupling's per-cell counts): the old value. On the GPU an add to the aligned 32-bit word that
 // holds the byte (the word must lie in the allocation: round its size up to 4 bytes); a count never reaches 255
-// there (it would carry into the next byte): a cell holds far fewer solids (psm.hpp, kMaxCellSolids).
+// there (it would carry into the next byte): a cell holds far fewer solids (psm.hpp, CellSolids).
 CAISSON_HD inline int atomic_increment(std::uint8_t* p) {
 #if defined(__CUDA_ARCH__)
   const auto a = reinterpret_cast<std::uintptr_t>(p);

@@ -82,7 +82,6 @@ CAISSON_HD inline index_t tile_count(index_t cells) { return (cells + kTileCells
 // and read by the coupled kernel every step, 1.4 GB a paper-size C3 step with ints). A cell counts the solids that
 // cover part of it: far fewer than 255 (spheres that do not overlap, at most kMaxSolidBoxes boxes); more than
 // kCellSolidSlots are counted as overflow (MappingStats) and left out.
-constexpr int kMaxCellSolids = 255;
 struct CellSolids {  // slot k of cell i at [k * n + i]
   std::uint8_t* count = nullptr;  // the allocation a multiple of 4 bytes (the GPU's atomics on the 32-bit words)
   int* id = nullptr;
