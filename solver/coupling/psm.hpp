@@ -452,7 +452,8 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   CAISSON_HD CAISSON_FORCEINLINE void collide(index_t i, int nc, R* fq, Covered& cv, int id0, float e0) const {
     const R Bsum = solid_weights(i, nc, cv, early_slot, id0, e0);
     // The moments with the half shift of the force that acts here, (1 - B) F; the collision's rates.
-    const TrtState<R> st = trt_state<L, R, LES, FORCE>(fq, p, R(1) - Bsum);
+    // (the moments' sums without products by the lattice's zero components: the same values, fewer instructions)
+    const TrtState<R> st = trt_state<L, R, LES, FORCE, true>(fq, p, R(1) - Bsum);
     SolidSums<R> m;
     solid_sums(nc, cv, m);
     solid_collision(fq, p, st, Bsum, m, cv.gx, cv.gy, cv.gz);
@@ -530,6 +531,7 @@ CAISSON_UNROLL
                                                       const SolidSums<W>& m, W& gx, W& gy, W& gz) const {
     constexpr int Q = L::Q;
     const int op = this->op();
+    if (op == int(SolidOperator::NobleTorczynski)) return solid_collision_nt(fq, st, Bsum, m, gx, gy, gz);
     const W rho = st.rho, ux = st.ux, uy = st.uy, uz = st.uz, drho = st.drho, usq = st.usq;
     const W trM = m.Mxx + m.Myy + m.Mzz;
     const W relax = W(1) + W(-1) / p.tau;  // 1 - 1/tau
@@ -551,7 +553,7 @@ CAISSON_UNROLL
       const int cx = L::cx(q), cy = L::cy(q), cz = L::cz(q);
       const W f0q = fq[q], f0b = fq[qb];
       W sym, anti;
-      trt_pair<L, W, FORCE>(q, f0q, f0b, st, sym, anti);
+      trt_pair<L, W, FORCE, true>(q, f0q, f0b, st, sym, anti);
       const W tq = f0q + (sym + anti), tb = f0b + (sym - anti);
       W oq = tq - Bsum * (tq - f0q), ob = tb - Bsum * (tb - f0b);  // as the rest population
       const W w = W(L::w(q));
@@ -581,6 +583,54 @@ CAISSON_UNROLL
       fq[q] = oq;
       fq[qb] = ob;
     }
+  }
+
+  // Noble and Torczynski's operator, the same terms as solid_collision's regrouped per pair into the symmetric and the
+  // antisymmetric increment (one term each for f_q and f_qbar):
+  //   f~_q = f_q + s + a,  f~_qbar = f_qbar + s - a,  with
+  //   s = (1 - B) TRT_sym + sum_k B_k feq_sym(v_k) - B feq_sym(u) = (1 - B) TRT_sym + w rho (4.5 (c.M.c - B (c.u)^2) - T)
+  //   a = (1 - B) TRT_anti + B (f_qbar - f_q + feq_anti(u)) + 3 w rho c.V,   T = 1.5 (tr M - B |u|^2)
+  // (the density parts of the solids' and the fluid's equilibria cancel in s; the rest population likewise). The
+  // (1 - B) of the TRT terms is taken into the rates (and Guo's factors): (1 - B) lambda once a cell instead of once a
+  // term. G, the populations' part of the solids' momentum, is 2 sum_q c_q (f_qbar - f_q + feq_anti(u)): the factor 2
+  // once, at the end (exact). About a third fewer operations a pair than the common form; at B = 0 s and a are the
+  // plain TRT increments, exactly.
+  template <class W>
+  CAISSON_HD CAISSON_FORCEINLINE void solid_collision_nt(W* fq, const TrtState<W>& st, W Bsum, const SolidSums<W>& m,
+                                                         W& gx, W& gy, W& gz) const {
+    constexpr int Q = L::Q;
+    const W rho = st.rho;
+    TrtState<W> sc = st;  // the TRT increments scaled by (1 - B)
+    const W fluid = W(1) - Bsum;
+    sc.lp = fluid * st.lp, sc.lm = fluid * st.lm, sc.gp = fluid * st.gp, sc.gm = fluid * st.gm;
+    const W rT = rho * (W(1.5) * ((m.Mxx + m.Myy + m.Mzz) - Bsum * st.usq)), r45 = W(4.5) * rho;  // rho T, 4.5 rho
+    {  // the rest population: s = (1 - B) TRT_rest - w0 rho T
+      const W f0 = fq[0];
+      fq[0] = f0 + (trt_rest<L, W, FORCE>(f0, sc) - W(L::w(0)) * rT);
+    }
+    gx = W(0), gy = W(0), gz = W(0);
+CAISSON_UNROLL
+    for (int q = 1; q < Q; q += 2) {
+      const int qb = q + 1;
+      const int cx = L::cx(q), cy = L::cy(q), cz = L::cz(q);
+      const W f0q = fq[q], f0b = fq[qb];
+      W sym, anti;
+      trt_pair<L, W, FORCE, true>(q, f0q, f0b, sc, sym, anti);
+      const W w = W(L::w(q));
+      const W cu = cdot(cx, cy, cz, st.ux, st.uy, st.uz);  // trt_pair's (the same value)
+      const W wr3 = w * rho * W(3);
+      const W fa = wr3 * cu;                                // trt_pair's feq_anti
+      const W cV = cdot(cx, cy, cz, m.Vx, m.Vy, m.Vz);
+      W cMc = add_c(add_c(add_c(W(0), cx * cx, m.Mxx), cy * cy, m.Myy), cz * cz, m.Mzz);
+      cMc = cMc + W(2) * cdot(cx * cy, cx * cz, cy * cz, m.Mxy, m.Mxz, m.Myz);
+      const W s = sym + w * (r45 * (cMc - Bsum * cu * cu) - rT);
+      const W d = (f0b - f0q) + fa;  // this pair's part of G, halved (along c_q)
+      const W a = anti + (Bsum * d + wr3 * cV);
+      fq[q] = f0q + (s + a);
+      fq[qb] = f0b + (s - a);
+      gx = add_c(gx, cx, d); gy = add_c(gy, cy, d); gz = add_c(gz, cz, d);
+    }
+    gx = W(2) * gx, gy = W(2) * gy, gz = W(2) * gz;
   }
 
   // The momentum the cell gives to each of its solids, -B_k (G + a rho v_k), and its torque about the sphere's centre,

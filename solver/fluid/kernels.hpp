@@ -164,16 +164,26 @@ CAISSON_UNROLL
   }
 }
 
-// Density and velocity (with the half-force shift) of one cell's populations.
-template <class L, class R>
+// Density and velocity (with the half-force shift) of one cell's populations. LEAN: the momentum's sums without the
+// products (add_c: no FMA for the zero components; the same sums but for the FMAs' rounding), the coupled kernel's
+// variant (coupling/psm.hpp, kPsmLean).
+template <class L, class R, bool LEAN = false>
 CAISSON_HD CAISSON_FORCEINLINE void moments(const R* fq, R fx, R fy, R fz, R& rho, R& ux, R& uy, R& uz) {
-  R drho = 0, jx = 0, jy = 0, jz = 0;
+  // (LEAN: from -0, so that the first term is no addition: -0 + x is x for every x, 0 + x not for x = -0)
+  const R z0 = LEAN ? R(-0.0) : R(0);
+  R drho = z0, jx = z0, jy = z0, jz = z0;
 CAISSON_UNROLL
   for (int q = 0; q < L::Q; ++q) {
     drho += fq[q];
-    jx += R(L::cx(q)) * fq[q];
-    jy += R(L::cy(q)) * fq[q];
-    jz += R(L::cz(q)) * fq[q];
+    if constexpr (LEAN) {
+      jx = add_c(jx, L::cx(q), fq[q]);
+      jy = add_c(jy, L::cy(q), fq[q]);
+      jz = add_c(jz, L::cz(q), fq[q]);
+    } else {
+      jx += R(L::cx(q)) * fq[q];
+      jy += R(L::cy(q)) * fq[q];
+      jz += R(L::cz(q)) * fq[q];
+    }
   }
   rho = R(1) + drho;
   const R inv = R(1) / rho;
@@ -222,12 +232,12 @@ struct TrtState {
   R fx, fy, fz, uF;  // the force (unshifted) and u . F
 };
 
-template <class L, class R, bool LES, bool FORCE>
+template <class L, class R, bool LES, bool FORCE, bool LEAN = false>
 CAISSON_HD CAISSON_FORCEINLINE TrtState<R> trt_state(const R* fq, const CollisionParams<R>& p, R shift) {
   constexpr int Q = L::Q;
   TrtState<R> s;
   s.fx = FORCE ? p.fx : R(0), s.fy = FORCE ? p.fy : R(0), s.fz = FORCE ? p.fz : R(0);
-  moments<L, R>(fq, shift * s.fx, shift * s.fy, shift * s.fz, s.rho, s.ux, s.uy, s.uz);
+  moments<L, R, LEAN>(fq, shift * s.fx, shift * s.fy, shift * s.fz, s.rho, s.ux, s.uy, s.uz);
   const R rho = s.rho, ux = s.ux, uy = s.uy, uz = s.uz;
   s.drho = rho - R(1);
   s.usq = ux * ux + uy * uy + uz * uz;
@@ -264,12 +274,13 @@ CAISSON_HD CAISSON_FORCEINLINE R trt_rest(R f, const TrtState<R>& s) {
   return s.lp * (f - feq0) + (FORCE ? s.gp * w0 * (R(-3) * s.uF) : R(0));
 }
 
-// The symmetric and antisymmetric increments of the pair q (odd), q + 1 from its populations fq, fqb.
-template <class L, class R, bool FORCE>
+// The symmetric and antisymmetric increments of the pair q (odd), q + 1 from its populations fq, fqb. LEAN: c . u by
+// cdot (no products; the coupled collision's own c . u is then the same value, and its equilibrium with it).
+template <class L, class R, bool FORCE, bool LEAN = false>
 CAISSON_HD CAISSON_FORCEINLINE void trt_pair(int q, R fq, R fqb, const TrtState<R>& s, R& sym, R& anti) {
   const R w = R(L::w(q));
   const R cx = R(L::cx(q)), cy = R(L::cy(q)), cz = R(L::cz(q));
-  const R cu = cx * s.ux + cy * s.uy + cz * s.uz;
+  const R cu = LEAN ? cdot(L::cx(q), L::cy(q), L::cz(q), s.ux, s.uy, s.uz) : cx * s.ux + cy * s.uy + cz * s.uz;
   const R feq_s = w * (s.drho + s.rho * (R(4.5) * cu * cu - R(1.5) * s.usq));
   const R feq_a = w * s.rho * R(3) * cu;
   const R fp = R(0.5) * (fq + fqb);
