@@ -356,7 +356,9 @@ struct StreamCollideFreeTiles : StreamCollide<L, T, LES, FORCE> {
 //   kOneLaunch, the plain collision of the unmarked tiles in this kernel (plain_others); kEarlySlot, the first slot's
 //   solid and fraction loaded with the count, before the populations (in flight together, not one after the other).
 // Compile-time so that the default kernel's code stays as it is (a run-time switch moved its spills).
-constexpr int kPsmOneLaunch = 1, kPsmEarlySlot = 2;
+//   kSumsFirst, the sums over the solids (their state's loads) before the moments, so that those loads, which wait
+//   for the slots, are in flight while the populations arrive (not after them).
+constexpr int kPsmOneLaunch = 1, kPsmEarlySlot = 2, kPsmSumsFirst = 4;
 template <class L, class T, bool LES, bool FORCE, int OP = -1, int XV = 0>
 struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   using Base = StreamCollide<L, T, LES, FORCE>;
@@ -378,6 +380,7 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   // left (the free tiles' kernel is then not launched; CAISSON_PSM_ONE_LAUNCH).
   static constexpr bool plain_others = (XV & kPsmOneLaunch) != 0;
   static constexpr bool early_slot = (XV & kPsmEarlySlot) != 0;  // CAISSON_PSM_EARLY_SLOT
+  static constexpr bool sums_first = (XV & kPsmSumsFirst) != 0;  // CAISSON_PSM_SUMS_FIRST
   CAISSON_HD int op() const { return OP >= 0 ? OP : op_; }
 
   // What the force sums need of a covered cell after its collision.
@@ -451,11 +454,12 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   // doubled the registers of the D3Q27 kernel, 174 instead of about 100, and the GPU ran a quarter of the threads).
   CAISSON_HD CAISSON_FORCEINLINE void collide(index_t i, int nc, R* fq, Covered& cv, int id0, float e0) const {
     const R Bsum = solid_weights(i, nc, cv, early_slot, id0, e0);
+    SolidSums<R> m;
+    if constexpr (sums_first) solid_sums(nc, cv, m);
     // The moments with the half shift of the force that acts here, (1 - B) F; the collision's rates.
     // (the moments' sums without products by the lattice's zero components: the same values, fewer instructions)
     const TrtState<R> st = trt_state<L, R, LES, FORCE, true>(fq, p, R(1) - Bsum);
-    SolidSums<R> m;
-    solid_sums(nc, cv, m);
+    if constexpr (!sums_first) solid_sums(nc, cv, m);
     solid_collision(fq, p, st, Bsum, m, cv.gx, cv.gy, cv.gz);
     cv.rho = st.rho;
   }
@@ -692,11 +696,12 @@ CAISSON_UNROLL
     const int sid = slot_of(cv.id, k);
     R vx, vy, vz;
 #if defined(__CUDA_ARCH__)
-    double xc, yc, zc;
+    double xc, yc, zc, rx, ry, rz;  // the lever once, for the velocity and the torque
     centre(cv, xc, yc, zc);
-    solid_velocity(sid, xc, yc, zc, vx, vy, vz);
+    solid_velocity(sid, xc, yc, zc, vx, vy, vz, rx, ry, rz);
 #else
     vx = cv.v[k][0], vy = cv.v[k][1], vz = cv.v[k][2];
+    const double rx = cv.r[k][0], ry = cv.r[k][1], rz = cv.r[k][2];
 #endif
     const R b = -slot_of(cv.B, k), arho = a * cv.rho;
     const double fx = double(b * (cv.gx + arho * vx)), fy = double(b * (cv.gy + arho * vy)),
@@ -704,12 +709,6 @@ CAISSON_UNROLL
     v[0] = S(fx), v[1] = S(fy), v[2] = S(fz);
     v[3] = v[4] = v[5] = S(0);
     if (sid < s.nspheres) {
-#if defined(__CUDA_ARCH__)
-      double rx, ry, rz;
-      lever(sid, xc, yc, zc, rx, ry, rz);
-#else
-      const double rx = cv.r[k][0], ry = cv.r[k][1], rz = cv.r[k][2];
-#endif
       v[3] = S(ry * fz - rz * fy);
       v[4] = S(rz * fx - rx * fz);
       v[5] = S(rx * fy - ry * fx);
