@@ -7,6 +7,7 @@
 #include <random>
 #include <gtest/gtest.h>
 #include "coupling/overlap.hpp"
+#include "coupling/psm.hpp"
 #include "fluid/lattice.hpp"
 #include "fluid/fluid_solver.hpp"
 #include "validate/cases.hpp"
@@ -236,6 +237,62 @@ TEST(Coupling, RowPathEqualsScalarPath) {
       }
       EXPECT_GT(a->mapping_stats().covered_cells, 500);
     }
+}
+
+// Noble and Torczynski's operator in its regrouped form (one symmetric and one antisymmetric increment a pair, the
+// density parts cancelled, psm.hpp solid_collision_nt) against the terms as written (solid_collision_common), on
+// random cells in double: the same populations and G to round-off (1e-13 of the populations' scale). At B = 0 the
+// regrouped form is the plain TRT collision exactly.
+template <class L, bool FORCE>
+void check_regrouped_nt() {
+  using K = StreamCollidePsm<L, double, false, FORCE>;
+  K k{};
+  k.op_ = int(SolidOperator::NobleTorczynski);
+  CollisionParams<double> p;
+  p.tau = 0.65;
+  p.lambda_plus = -1 / p.tau;
+  p.lambda_minus = -1 / (0.5 + p.magic / (p.tau - 0.5));
+  p.fx = FORCE ? 2e-5 : 0, p.fy = FORCE ? -1e-5 : 0, p.fz = FORCE ? 3e-6 : 0;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1, 1);
+  double worst = 0, worst_g = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    double f0[L::Q];
+    for (int q = 0; q < L::Q; ++q) f0[q] = L::w(q) * (0.02 * u(rng));  // shifted storage: f - w_q
+    const int ns = trial % 4;  // 0 solids (B = 0), or 1 to 3 solids
+    double Bsum = 0;
+    typename K::template SolidSums<double> m{0, 0, 0, 0, 0, 0, 0, 0, 0};
+    for (int j = 0; j < ns; ++j) {
+      const double B = 0.3 * (1 + u(rng)) / ns, vx = 0.05 * u(rng), vy = 0.05 * u(rng), vz = 0.05 * u(rng);
+      Bsum += B;
+      m.Vx += B * vx, m.Vy += B * vy, m.Vz += B * vz;
+      m.Mxx += B * vx * vx, m.Myy += B * vy * vy, m.Mzz += B * vz * vz;
+      m.Mxy += B * vx * vy, m.Mxz += B * vx * vz, m.Myz += B * vy * vz;
+    }
+    const TrtState<double> st = trt_state<L, double, false, FORCE, true>(f0, p, 1 - Bsum);
+    double a[L::Q], b[L::Q];
+    std::copy(f0, f0 + L::Q, a);
+    std::copy(f0, f0 + L::Q, b);
+    double ga[3], gb[3];
+    k.solid_collision_common(a, p, st, Bsum, m, ga[0], ga[1], ga[2]);
+    k.solid_collision_nt(b, st, Bsum, m, gb[0], gb[1], gb[2]);
+    for (int q = 0; q < L::Q; ++q) worst = std::max(worst, std::abs(a[q] - b[q]) / L::w(q));
+    for (int c = 0; c < 3; ++c) worst_g = std::max(worst_g, std::abs(ga[c] - gb[c]));
+    if (ns == 0) {
+      double plain[L::Q];
+      std::copy(f0, f0 + L::Q, plain);
+      collide_trt<L, double, false, FORCE>(plain, p);
+      for (int q = 0; q < L::Q; ++q) EXPECT_EQ(b[q], plain[q]) << "q " << q << " at B = 0";
+    }
+  }
+  std::printf("  Q%d force %d: regrouped against written, populations %.3e, G %.3e\n", L::Q, int(FORCE), worst, worst_g);
+  EXPECT_LT(worst, 1e-13);
+  EXPECT_LT(worst_g, 1e-13);
+}
+TEST(Coupling, RegroupedNobleTorczynski) {
+  check_regrouped_nt<D3Q27, false>();
+  check_regrouped_nt<D3Q27, true>();
+  check_regrouped_nt<D3Q19, false>();
 }
 
 TEST(Coupling, SlotOverflowIsReported) {

@@ -530,12 +530,21 @@ CAISSON_UNROLL
   // The collision with the solids' terms, from the cell's TRT state st, summed weight B and sums m, in the arithmetic
   // W: R for one cell, or on the CPU's row path (fluid/cpu_rows.hpp) a vector of cells' lanes (a cell no solid covers
   // has B = 0 and m = 0: the plain collision). G, the populations' part of the momentum the solids take, in gx, gy, gz.
+  // Noble-Torczynski's operator by its regrouped form (solid_collision_nt), the others by the common one.
   template <class W>
   CAISSON_HD CAISSON_FORCEINLINE void solid_collision(W* fq, const CollisionParams<W>& p, const TrtState<W>& st, W Bsum,
                                                       const SolidSums<W>& m, W& gx, W& gy, W& gz) const {
+    if (op() == int(SolidOperator::NobleTorczynski)) return solid_collision_nt(fq, st, Bsum, m, gx, gy, gz);
+    solid_collision_common(fq, p, st, Bsum, m, gx, gy, gz);
+  }
+  // Every operator's terms as written: the fluid's TRT increments relaxed by (1 - B), then each operator's solid
+  // terms (Noble-Torczynski's too: the reference of its regrouped form, Coupling.RegroupedNobleTorczynski).
+  template <class W>
+  CAISSON_HD CAISSON_FORCEINLINE void solid_collision_common(W* fq, const CollisionParams<W>& p, const TrtState<W>& st,
+                                                             W Bsum, const SolidSums<W>& m, W& gx, W& gy,
+                                                             W& gz) const {
     constexpr int Q = L::Q;
     const int op = this->op();
-    if (op == int(SolidOperator::NobleTorczynski)) return solid_collision_nt(fq, st, Bsum, m, gx, gy, gz);
     const W rho = st.rho, ux = st.ux, uy = st.uy, uz = st.uz, drho = st.drho, usq = st.usq;
     const W trM = m.Mxx + m.Myy + m.Mzz;
     const W relax = W(1) + W(-1) / p.tau;  // 1 - 1/tau
