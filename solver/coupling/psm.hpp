@@ -356,9 +356,7 @@ struct StreamCollideFreeTiles : StreamCollide<L, T, LES, FORCE> {
 //   kOneLaunch, the plain collision of the unmarked tiles in this kernel (plain_others); kEarlySlot, the first slot's
 //   solid and fraction loaded with the count, before the populations (in flight together, not one after the other).
 // Compile-time so that the default kernel's code stays as it is (a run-time switch moved its spills).
-//   kSumsFirst, the sums over the solids (their state's loads) before the moments, so that those loads, which wait
-//   for the slots, are in flight while the populations arrive (not after them).
-constexpr int kPsmOneLaunch = 1, kPsmEarlySlot = 2, kPsmSumsFirst = 4;
+constexpr int kPsmOneLaunch = 1, kPsmEarlySlot = 2;
 template <class L, class T, bool LES, bool FORCE, int OP = -1, int XV = 0>
 struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   using Base = StreamCollide<L, T, LES, FORCE>;
@@ -380,7 +378,6 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   // left (the free tiles' kernel is then not launched; CAISSON_PSM_ONE_LAUNCH).
   static constexpr bool plain_others = (XV & kPsmOneLaunch) != 0;
   static constexpr bool early_slot = (XV & kPsmEarlySlot) != 0;  // CAISSON_PSM_EARLY_SLOT
-  static constexpr bool sums_first = (XV & kPsmSumsFirst) != 0;  // CAISSON_PSM_SUMS_FIRST
   CAISSON_HD int op() const { return OP >= 0 ? OP : op_; }
 
   // What the force sums need of a covered cell after its collision.
@@ -454,12 +451,11 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   // doubled the registers of the D3Q27 kernel, 174 instead of about 100, and the GPU ran a quarter of the threads).
   CAISSON_HD CAISSON_FORCEINLINE void collide(index_t i, int nc, R* fq, Covered& cv, int id0, float e0) const {
     const R Bsum = solid_weights(i, nc, cv, early_slot, id0, e0);
-    SolidSums<R> m;
-    if constexpr (sums_first) solid_sums(nc, cv, m);
     // The moments with the half shift of the force that acts here, (1 - B) F; the collision's rates.
     // (the moments' sums without products by the lattice's zero components: the same values, fewer instructions)
     const TrtState<R> st = trt_state<L, R, LES, FORCE, true>(fq, p, R(1) - Bsum);
-    if constexpr (!sums_first) solid_sums(nc, cv, m);
+    SolidSums<R> m;
+    solid_sums(nc, cv, m);
     solid_collision(fq, p, st, Bsum, m, cv.gx, cv.gy, cv.gz);
     cv.rho = st.rho;
   }

@@ -501,8 +501,6 @@ class FluidSolverT final : public FluidSolver {
           if (xv == kPsmEarlySlot) return run(NT{}, std::integral_constant<int, kPsmEarlySlot>{});
           if (xv == kPsmOneLaunch + kPsmEarlySlot)
             return run(NT{}, std::integral_constant<int, kPsmOneLaunch + kPsmEarlySlot>{});
-          if (xv == kPsmOneLaunch + kPsmEarlySlot + kPsmSumsFirst)
-            return run(NT{}, std::integral_constant<int, kPsmOneLaunch + kPsmEarlySlot + kPsmSumsFirst>{});
         }
         run(NT{}, X0{});
       } else run(std::integral_constant<int, int(S::BounceBack)>{}, X0{});
@@ -518,10 +516,7 @@ class FluidSolverT final : public FluidSolver {
       run(Any{}, X0{});
     }
   }
-  int psm_variant() const {
-    return (psm_one_launch_ ? kPsmOneLaunch : 0) | (psm_early_slot_ ? kPsmEarlySlot : 0) |
-           (psm_sums_first_ ? kPsmSumsFirst : 0);
-  }
+  int psm_variant() const { return (psm_one_launch_ ? kPsmOneLaunch : 0) | (psm_early_slot_ ? kPsmEarlySlot : 0); }
   template <bool LES>
   void launch(int odd) {
 #if defined(__CUDACC__)
@@ -624,12 +619,6 @@ class FluidSolverT final : public FluidSolver {
   bool psm_early_slot_ = [] {
     const char* e = std::getenv("CAISSON_PSM_EARLY_SLOT");
     return e && e[0] ? e[0] == '1' : Exec::backend == Backend::Cuda;
-  }();
-  // CAISSON_PSM_SUMS_FIRST=1 (GPU, with the other two; off by default): the sums over a covered cell's solids before
-  // its moments (psm.hpp, kPsmSumsFirst).
-  bool psm_sums_first_ = [] {
-    const char* e = std::getenv("CAISSON_PSM_SUMS_FIRST");
-    return e && e[0] == '1';
   }();
   // CAISSON_PSM_MIN_BLOCKS=0 (uncapped), 2, 3 (the default) or 4: launch_psm_with.
   int psm_min_blocks_ = [] {
