@@ -76,9 +76,10 @@ TEST(CouplingGpu, MatchesCpuFloatBucketConfiguration) {
   compare(LatticeKind::D3Q27, Precision::Float, SolidOperator::NobleTorczynski, 1e-4, false);
   compare(LatticeKind::D3Q27, Precision::Float, SolidOperator::Superposition, 1e-4, false);
 }
-// The same with half storage (C3's precision mode: the same capped kernel and variant): both backends round each
-// stored population stochastically with the same bits, so they differ only where float round-off moves a value
-// across a rounding boundary (one binary16 unit, 4.9e-4 relative, in a few populations a step).
+// The same with half storage (C3's precision mode; no gpu test had compared the coupled step in half with the CPU):
+// both backends round each stored population stochastically with the same bits, so they differ only where float
+// round-off moves a value across a rounding boundary (one binary16 unit, 4.9e-4 relative, in a few populations a
+// step). The tolerance, ten such units, is not yet checked against a run (docs/VALIDATION.md, session 16).
 TEST(CouplingGpu, MatchesCpuHalfBucketConfiguration) {
   compare(LatticeKind::D3Q27, Precision::Half, SolidOperator::NobleTorczynski, 5e-3, false);
 }

@@ -523,6 +523,13 @@ CAISSON_UNROLL
     m = SolidSums<R>{Vx, Vy, Vz, Mxx, Myy, Mzz, Mxy, Mxz, Myz};
   }
 
+  // c.M.c of the solids' sums for a lattice direction c (components -1, 0, 1): no products.
+  template <class W>
+  CAISSON_HD CAISSON_FORCEINLINE static W c_M_c(int cx, int cy, int cz, const SolidSums<W>& m) {
+    const W d = add_c(add_c(add_c(W(0), cx * cx, m.Mxx), cy * cy, m.Myy), cz * cz, m.Mzz);
+    return d + W(2) * cdot(cx * cy, cx * cz, cy * cz, m.Mxy, m.Mxz, m.Myz);
+  }
+
   // The collision with the solids' terms, from the cell's TRT state st, summed weight B and sums m, in the arithmetic
   // W: R for one cell, or on the CPU's row path (fluid/cpu_rows.hpp) a vector of cells' lanes (a cell no solid covers
   // has B = 0 and m = 0: the plain collision). G, the populations' part of the momentum the solids take, in gx, gy, gz.
@@ -571,8 +578,7 @@ CAISSON_UNROLL
       // the solids' summed: c.M.c from M's components (c's components are -1, 0, 1).
       const W fs = w * (drho + rho * (W(4.5) * cu * cu - W(1.5) * usq)), fa = w * rho * W(3) * cu;
       const W cV = cdot(cx, cy, cz, m.Vx, m.Vy, m.Vz);
-      W cMc = add_c(add_c(add_c(W(0), cx * cx, m.Mxx), cy * cy, m.Myy), cz * cz, m.Mzz);
-      cMc = cMc + W(2) * cdot(cx * cy, cx * cz, cy * cz, m.Mxy, m.Mxz, m.Myz);
+      const W cMc = c_M_c(cx, cy, cz, m);
       const W es = w * (Bsum * drho + rho * (W(4.5) * cMc - W(1.5) * trM)), ea = w * rho * W(3) * cV;
       W gq;  // this pair's part of G (along c_q)
       if (op == int(SolidOperator::Superposition)) {
@@ -630,8 +636,7 @@ CAISSON_UNROLL
       const W wr3 = w * rho * W(3);
       const W fa = wr3 * cu;                                // trt_pair's feq_anti
       const W cV = cdot(cx, cy, cz, m.Vx, m.Vy, m.Vz);
-      W cMc = add_c(add_c(add_c(W(0), cx * cx, m.Mxx), cy * cy, m.Myy), cz * cz, m.Mzz);
-      cMc = cMc + W(2) * cdot(cx * cy, cx * cz, cy * cz, m.Mxy, m.Mxz, m.Myz);
+      const W cMc = c_M_c(cx, cy, cz, m);
       const W s = sym + w * (r45 * (cMc - Bsum * cu * cu) - rT);
       const W d = (f0b - f0q) + fa;  // this pair's part of G, halved (along c_q)
       const W a = anti + (Bsum * d + wr3 * cV);

@@ -447,10 +447,7 @@ class FluidSolverT final : public FluidSolver {
   void launch_psm_with(int odd) {
     const StreamCollide<L, T, LES, FORCE> base{f_.data(), flags_.data(), g_, pitch_, odd, params_, bt_};
     const std::uint8_t* only = nullptr;
-    constexpr bool c3f = std::is_same_v<L, D3Q27> && std::is_same_v<T, float> && !LES && !FORCE;
-    // C3 with half storage (its precision mode): the capped kernel and the defaults' variant only
-    constexpr bool c3h = std::is_same_v<L, D3Q27> && std::is_same_v<T, Half> && !LES && !FORCE;
-    constexpr bool c3 = c3f || c3h;
+    constexpr bool c3 = std::is_same_v<L, D3Q27> && std::is_same_v<T, float> && !LES && !FORCE;
     // The experiments compiled in (psm.hpp, XV): on the GPU for C3's configuration; on the CPU, with the split, the
     // one launch alone or with the first slot early, D3Q27 in double (off by default there: for their test, the same
     // functor's code).
@@ -478,11 +475,9 @@ class FluidSolverT final : public FluidSolver {
       // (the tile-uniform path): capped for 2 blocks 14.41 ms, 3 12.77 ms, 4 14.61 ms; blocks of 128 capped for 5 (96
       // registers, no spill) 11.88 against 11.73 ms on an H200, taken out again.
       if constexpr (c3 && decltype(op_c)::value == int(SolidOperator::NobleTorczynski)) {
-        if constexpr (c3f) {
-          if (psm_min_blocks_ == 2) return Exec::template for_each_bounded<2>(n_, k);
-          if (psm_min_blocks_ == 4) return Exec::template for_each_bounded<4>(n_, k);
-        }
+        if (psm_min_blocks_ == 2) return Exec::template for_each_bounded<2>(n_, k);
         if (psm_min_blocks_ == 3) return Exec::template for_each_bounded<3>(n_, k);
+        if (psm_min_blocks_ == 4) return Exec::template for_each_bounded<4>(n_, k);
       }
 #endif
       Exec::for_each(n_, k);
@@ -493,10 +488,7 @@ class FluidSolverT final : public FluidSolver {
       using NT = std::integral_constant<int, int(S::NobleTorczynski)>;
       if (op == int(S::Superposition)) run(std::integral_constant<int, int(S::Superposition)>{}, X0{});
       else if (op == int(S::NobleTorczynski)) {
-        if constexpr (c3h) {  // half storage: the defaults' variant only
-          if (xv == kPsmOneLaunch + kPsmEarlySlot)
-            return run(NT{}, std::integral_constant<int, kPsmOneLaunch + kPsmEarlySlot>{});
-        } else if constexpr (c3) {  // the experiments (XV) for C3's configuration only: the build's heavy kernels
+        if constexpr (c3) {  // the experiments (XV) for C3's configuration only: the build's heavy kernels
           if (xv == kPsmOneLaunch) return run(NT{}, std::integral_constant<int, kPsmOneLaunch>{});
           if (xv == kPsmEarlySlot) return run(NT{}, std::integral_constant<int, kPsmEarlySlot>{});
           if (xv == kPsmOneLaunch + kPsmEarlySlot)
