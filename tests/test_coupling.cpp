@@ -259,11 +259,11 @@ void check_regrouped_nt() {
   for (int trial = 0; trial < 200; ++trial) {
     double f0[L::Q];
     for (int q = 0; q < L::Q; ++q) f0[q] = L::w(q) * (0.02 * u(rng));  // shifted storage: f - w_q
-    const int ns = trial % 4;  // 0 solids (B = 0), or 1 to 3 solids
+    const int ns = trial % 4;  // 0 solids (B = 0), or 1 to 3 solids (every 8th cell one solid covering it: B = 1)
     double Bsum = 0;
     typename K::template SolidSums<double> m{0, 0, 0, 0, 0, 0, 0, 0, 0};
     for (int j = 0; j < ns; ++j) {
-      const double B = 0.3 * (1 + u(rng)) / ns, vx = 0.05 * u(rng), vy = 0.05 * u(rng), vz = 0.05 * u(rng);
+      const double B = trial % 8 == 5 ? 1.0 : 0.3 * (1 + u(rng)) / ns, vx = 0.05 * u(rng), vy = 0.05 * u(rng), vz = 0.05 * u(rng);
       Bsum += B;
       m.Vx += B * vx, m.Vy += B * vy, m.Vz += B * vz;
       m.Mxx += B * vx * vx, m.Myy += B * vy * vy, m.Mzz += B * vz * vz;

@@ -165,8 +165,8 @@ CAISSON_UNROLL
 }
 
 // Density and velocity (with the half-force shift) of one cell's populations. LEAN: the momentum's sums without the
-// products (add_c: no FMA for the zero components; the same sums but for the FMAs' rounding), the coupled kernel's
-// variant (coupling/psm.hpp, kPsmLean).
+// products (add_c: no FMA for the zero components; a product by +-1 is exact, so the same values but for the sign of
+// a zero sum), as the coupled collision takes them (coupling/psm.hpp).
 template <class L, class R, bool LEAN = false>
 CAISSON_HD CAISSON_FORCEINLINE void moments(const R* fq, R fx, R fy, R fz, R& rho, R& ux, R& uy, R& uz) {
   // (LEAN: from -0, so that the first term is no addition: -0 + x is x for every x, 0 + x not for x = -0)
