@@ -75,6 +75,13 @@ class Adaptor {
 // CapabilityError (exit 4) when there is neither a display nor xvfb-run. Returns when a display exists.
 void ensure_display(int argc, char** argv);
 
+// The virtual X server's options, for this program's own xvfb-run and for the command it suggests under mpirun.
+// -noreset matters with several clients: an X server resets when its last client disconnects and refuses
+// connections meanwhile. Without it 28 of 50 two-rank runs failed: VTK aborted with "bad X server connection", or
+// the run hung in ParaView's image capture, one rank gathering its geometry to rank 0 as if remote rendering were
+// unavailable (presumably its check of the display fell into a reset) while rank 0 composited.
+inline constexpr const char* kXvfbServerArgs = "-ac -noreset -screen 0 1280x1024x24";
+
 }  // namespace caisson::catalyst
 
 // The library's entry point (what loader.hpp looks up): a new Adaptor, or a thrown PipelineError.

@@ -397,8 +397,9 @@ void check_catalyst(const RunArgs& a, int argc, char** argv, const Communicator&
   const char* display = std::getenv("DISPLAY");
   if (comm.size() > 1 && comm.any(!display || !*display))
     throw InputError(fmt::format("--catalyst under mpirun ({} ranks): rendering needs an X display on every rank and "
-                                 "DISPLAY is not set; run the ranks under one virtual server: xvfb-run -a mpirun "
-                                 "-np {} caisson run ...", comm.size(), comm.size()));
+                                 "DISPLAY is not set; run the ranks under one virtual server: xvfb-run -a -s "
+                                 "\"{}\" mpirun -np {} caisson run ...", comm.size(), catalyst::kXvfbServerArgs,
+                                 comm.size()));
   catalyst::ensure_display(argc, argv);  // may re-execute this program under xvfb-run
 #else
   (void)argc, (void)argv, (void)comm;

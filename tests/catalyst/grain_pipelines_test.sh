@@ -28,7 +28,7 @@ if [ "$MODE" = offline ]; then
   [ -d "$WORK/run/extracts" ] || fail "no $WORK/run/extracts: the insitu test did not run or failed"
   rm -rf "$WORK/offline"
   for p in $PIPES; do
-    run_logged "$WORK/offline_$p.log" xvfb-run -a -n $((100 + RANDOM % 20000)) -s "-ac -screen 0 1280x1024x24" \
+    run_logged "$WORK/offline_$p.log" xvfb_run \
       pvbatch "$SRC/pipelines/$p.py" "$WORK/run" "$WORK/offline"
     [ $rc -eq 0 ] || { tail -20 "$WORK/offline_$p.log"; fail "pvbatch $p.py"; }
     grep "steps from" "$WORK/offline_$p.log"
@@ -56,7 +56,7 @@ PY
   find "$M/extracts/piping_channels" -name '*_000000*' -prune -exec rm -rf {} + -o -name '*_000050*' -prune -exec rm -rf {} +
   /usr/bin/python3 "$SRC/tests/catalyst/mobilise_extract.py" "$M/extracts/piping_channels/particles_000100" 0.009 0.027 0.012 \
     || fail "could not mark grains mobilised"
-  run_logged "$WORK/offline_mobilised.log" xvfb-run -a -n $((100 + RANDOM % 20000)) -s "-ac -screen 0 1280x1024x24" \
+  run_logged "$WORK/offline_mobilised.log" xvfb_run \
     pvbatch "$SRC/pipelines/piping_channels.py" "$M" "$M/out"
   [ $rc -eq 0 ] || { tail -20 "$WORK/offline_mobilised.log"; fail "pvbatch piping_channels.py on the marked extract"; }
   /usr/bin/python3 - "$WORK/offline/images/piping_000100.png" "$M/out/images/piping_000100.png" <<'PY' || fail "mobilised grains not ringed"

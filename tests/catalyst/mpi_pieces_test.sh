@@ -16,8 +16,8 @@ SCENE="$SRC/tests/catalyst/small_coupled.toml"
 PIPE="$SRC/tests/catalyst/mpi_pieces.py"
 fail() { echo "FAIL: $*"; exit 1; }
 . "$SRC/tests/catalyst/xretry.sh"
-# Each 2-rank run takes 5-25 s; 120 s stops one that hangs (xretry.sh retries a hang in the image capture).
-xvfb() { xvfb-run -a -n $((100 + RANDOM % 20000)) -s "-ac -screen 0 1280x1024x24" timeout -s TERM -k 15 120 "$@"; }
+# Each 2-rank run takes 5-25 s; 120 s stops one that hangs (xretry.sh says why none should, and retries it).
+xvfb() { xvfb_run timeout -s TERM -k 15 120 "$@"; }
 export CAISSON_TEST_GRID="24 8 40" OMP_NUM_THREADS=1 OMP_WAIT_POLICY=PASSIVE
 rm -rf "$WORK" && mkdir -p "$WORK"
 

@@ -38,7 +38,7 @@ $CHECK "$WORK/run/images/piping_000200.png" --size 900 600 --cmap coolwarm:0.25 
 
 # The same scripts, unchanged, in pvbatch on the saved extracts.
 for p in pressure_field piping_channels; do
-  run_logged "$WORK/offline_$p.log" xvfb-run -a -n $((100 + RANDOM % 20000)) -s "-ac -screen 0 1280x1024x24" \
+  run_logged "$WORK/offline_$p.log" xvfb_run \
     pvbatch "$SRC/pipelines/$p.py" "$WORK/run" "$WORK/offline"
   [ $rc -eq 0 ] || { tail -20 "$WORK/offline_$p.log"; fail "pvbatch $p.py"; }
   grep "steps from" "$WORK/offline_$p.log"

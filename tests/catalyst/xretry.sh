@@ -1,19 +1,22 @@
-# Sourced by the Catalyst tests. run_logged LOG CMD...: runs CMD with its output in LOG and sets rc.
-# The virtual X server is the one flaky part of these tests on a loaded 2-core machine, so two failures of it are
-# retried (up to five attempts, 3, 10, 20 and 30 s apart), and the test says so; any other failure counts at once:
-#  - "bad X server connection" (exit 134): VTK could not reach the Xvfb that xvfb-run had started (seen in about
-#    one full-suite run in three, and once in three consecutive tests while the machine was at a load of 6-10);
-#  - xvfb-run exiting 5 because it could not remove its temporary directory after the run (its own cleanup, after
-#    caisson finished; the run's exit code is lost then; 2 of about 15 runs of catalyst_errors under load).
-#  - a 2-rank run that hangs in ParaView's image capture of the initial state (both ranks in
-#    vtkSMViewProxy::CaptureWindow, after "New time step is not after last time step"; seen in about one full-suite
-#    run in ten in session 13, never in 36 runs of the same command alone or beside other loads): the callers that
-#    render on 2 ranks give each run a time limit (timeout -s TERM, exit 124: Loguru then prints the ranks' stacks
-#    into the log, which is kept), and only a hang whose stack shows the capture is retried. The one kept so far
-#    (session 13) is a collective mismatch inside ParaView: rank 0 in vtkMPIMoveData::DataServerGatherToZero
-#    (MPI_Gather), rank 1 in vtkSynchronizedRenderers::SlaveStartRender (MPI_Bcast);
-# On a fresh machine (session 9) the X connection failed for about two minutes on end, seven attempts of
-# catalyst_mpi_pieces in a row (rank 1 each time), and then passed again without any change: hence the longer pauses.
+# Sourced by the Catalyst tests. xvfb_run CMD...: CMD under a virtual X server of its own. run_logged LOG CMD...: runs
+# CMD with its output in LOG and sets rc.
+#
+# The virtual X server runs with -noreset (catalyst/adaptor.hpp's kXvfbServerArgs, which caisson's own xvfb-run
+# uses). Without it an X server resets when its last client disconnects and refuses connections while it does. On 2
+# ranks that was the cause of both failures these tests used to retry (session 17, a 2-core machine, the 2-rank
+# call of catalyst_mpi_pieces: without -noreset 22 of 50 runs passed, 26 aborted with "bad X server connection",
+# 2 hung; with it 80 of 80 passed; docs/VALIDATION.md):
+#  - "bad X server connection" (exit 134): a rank's window connected during a reset;
+#  - a 2-rank run that hangs in ParaView's image capture of the initial state: one rank gathers its geometry to
+#    rank 0 (vtkMPIMoveData gather-to-0, as when remote rendering is unavailable: presumably its check of the
+#    display fell into a reset) while rank 0 composites (IceT). Its log shows no stack at times (CI, session 16's last run).
+# They are still retried (a note says so), as is xvfb-run exiting 5 when it cannot remove its temporary directory
+# after the run (its own cleanup, after caisson finished; the run's exit code is lost then; 2 of about 15 runs of
+# catalyst_errors under load). Up to five attempts, 3, 10, 20 and 30 s apart; any other failure counts at once.
+# The callers that render on 2 ranks give each run a time limit (timeout -s TERM, exit 124), and any run that
+# reaches it is retried with its log kept: a run that hangs every time still fails, after five limits.
+XVFB_SERVER_ARGS="-ac -noreset -screen 0 1280x1024x24"
+xvfb_run() { xvfb-run -a -n $((100 + RANDOM % 20000)) -s "$XVFB_SERVER_ARGS" "$@"; }
 run_logged() {
   local log=$1; shift
   local attempt pause
@@ -22,10 +25,10 @@ run_logged() {
     rc=$?
     if [ $rc -eq 134 ] && grep -q 'bad X server connection' "$log"; then
       echo "note: attempt $attempt: the virtual X server could not be reached"
-    elif [ $rc -eq 124 ] && grep -q 'Signal: SIGTERM' "$log" && grep -q 'vtkSMViewProxy::CaptureWindow' "$log"; then
+    elif [ $rc -eq 124 ]; then
       cp "$log" "$log.hung$attempt"
-      echo "note: attempt $attempt: the run hung in ParaView's image capture (vtkSMViewProxy::CaptureWindow) and was" \
-           "stopped by its time limit; its log with the ranks' stacks: $log.hung$attempt"
+      echo "note: attempt $attempt: the run reached its time limit (a hang$(grep -q 'vtkSMViewProxy::CaptureWindow' "$log" \
+           && echo " in ParaView's image capture")); its log: $log.hung$attempt"
     elif [ $rc -eq 5 ] && grep -q 'problem while cleaning up temporary directory' "$log"; then
       echo "note: attempt $attempt: xvfb-run could not clean up its temporary directory (the run's exit code is lost)"
     else
