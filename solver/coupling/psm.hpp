@@ -242,11 +242,13 @@ struct MapSphereRows {
     cy -= g.oy;
     if (cy < 0 || cy >= g.ny) return false;
     w.cy = cy;
-    // Cells of the cube's row whose centre may lie within R + 1: |x + 1/2 - x_p| <= sqrt(h2), one cell of margin for
-    // the rounding of the root; the distance test of cell() decides, as in MapSpheres.
+    // Cells of the cube's row whose centre may lie within R + reach: |x + 1/2 - x_p| <= sqrt(h2), with 1e-9 cells of
+    // margin for the rounding of the root (far above it; reach itself has 1e-6 over the fraction's zero); the
+    // distance test of cell() decides, as in MapSpheres. (A whole cell of margin each side, before, made about a
+    // third of the cells visited at 4.4 cells a diameter, all of them left out by that test.)
     const double hx = ::sqrt(h2);
-    w.lo = max_int(w.x_first, int(::floor(w.xp.x - hx - 0.5)));
-    w.hi = min_int(w.x_first + side - 1, int(::ceil(w.xp.x + hx - 0.5)));
+    w.lo = max_int(w.x_first, int(::ceil(w.xp.x - hx - 0.5 - 1e-9)));
+    w.hi = min_int(w.x_first + side - 1, int(::floor(w.xp.x + hx - 0.5 + 1e-9)));
     return true;
   }
   // Cell x (global, not yet wrapped) of the row: dist is MapSpheres' expression (the same rounding).
