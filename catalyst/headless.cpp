@@ -52,7 +52,8 @@ void ensure_display(int argc, char** argv) {
   for (auto& a : args) cargs.push_back(a.data());
   cargs.push_back(nullptr);
   setenv("CAISSON_UNDER_XVFB", "1", 1);
-  fmt::print(stderr, "caisson: no DISPLAY; rendering under {} -a (a virtual X server)\n", xvfb);
+  fmt::print(stderr, "caisson: no DISPLAY; rendering under {} -a -s \"{}\" (a virtual X server)\n", xvfb,
+             kXvfbServerArgs);
   std::fflush(stderr);
   execv(xvfb.c_str(), cargs.data());
   throw CapabilityError(fmt::format("--catalyst: cannot start {}: {}", xvfb, std::strerror(errno)));

@@ -158,6 +158,7 @@ rc=$?
 [ $rc -eq 2 ] || { cat "$WORK/nodisplay.log"; fail "mpirun without DISPLAY exited $rc, expected 2"; }
 [ "$(grep -c '^caisson:' "$WORK/nodisplay.log")" = 1 ] \
   && grep -q '^caisson: --catalyst under mpirun (2 ranks): rendering needs an X display' "$WORK/nodisplay.log" \
+  && grep -q 'xvfb-run -a -s "-ac -noreset .*" mpirun -np 2 caisson run' "$WORK/nodisplay.log" \
   || { cat "$WORK/nodisplay.log"; fail "mpirun without DISPLAY: expected one line of error from caisson"; }
 [ -e "$WORK/nodisplay" ] && fail "mpirun without DISPLAY left a run directory"
 echo "no display under mpirun: exit 2, $(grep '^caisson:' "$WORK/nodisplay.log")"

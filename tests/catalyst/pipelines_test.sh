@@ -14,7 +14,8 @@ run_logged "$WORK/run.log" env -u DISPLAY CAISSON_CATALYST_EXTRACTS=1 "$CAISSON"
   --catalyst "$SRC/pipelines/piping_channels.py" --catalyst-every 100
 grep -v '^\[' "$WORK/run.log" | grep -v 'WARN' | tail -8
 [ $rc -eq 0 ] || fail "caisson run exited $rc"
-grep -q 'rendering under .*xvfb-run' "$WORK/run.log" || fail "no word that it rendered under xvfb-run"
+grep -q 'rendering under .*xvfb-run -a -s "-ac -noreset' "$WORK/run.log" \
+  || fail "no word that it rendered under xvfb-run, with a server that does not reset (-noreset)"
 grep -q 'catalyst: 3 calls, 3 active' "$WORK/run.log" || fail "expected 3 co-processing calls (steps 0, 100, 200)"
 
 for step in 000000 000100 000200; do
