@@ -209,6 +209,7 @@ struct MapSphereRows {
   struct Span {
     Vec3 xp;
     double R, reach, dy, dz;
+    double inner2;  // cells with d^2 up to this lie where the linear fraction is 1 for any rounding (-1: none)
     int x_first, y_first, cy, cz, lo, hi;
   };
   // Layer lz (z offset in the cube) of sphere p: false when it lies outside a closed z or this block.
@@ -220,6 +221,10 @@ struct MapSphereRows {
     // R + f_r + 1e-6 (the margin far above the rounding of the distance). Only cells whose fraction is zero are
     // left out: the cells mapped, their fractions and their order are those of the whole R + 1.
     w.reach = samples > 0 ? 1.0 : ::fmin(1.0, s.offset[p] + 1e-6);
+    // eps = clamp(f_r - (dist - R), 0, 1) is 1 from dist <= R + f_r - 1 in: within that less 5e-13 of it, far above
+    // the rounding of the root, the cell's fraction is 1 without the root (the same value: the clamp's 1).
+    const double a = samples > 0 ? 0.0 : w.R + s.offset[p] - 1.0;
+    w.inner2 = a <= 0 ? -1.0 : a * a * (1.0 - 1e-12);
     w.x_first = int(::ceil(w.xp.x - w.R - 1.5));
     w.y_first = int(::ceil(w.xp.y - w.R - 1.5));
     int cz = int(::ceil(w.xp.z - w.R - 1.5)) + lz;
@@ -255,8 +260,12 @@ struct MapSphereRows {
   template <bool OWNED>
   CAISSON_HD CAISSON_FORCEINLINE void cell(int p, const Span& w, int x) const {
     const double dx = x + 0.5 - w.xp.x;
-    const double dist = ::sqrt(dx * dx + w.dy * w.dy + w.dz * w.dz);
-    if (dist > w.R + 1.0) return;
+    const double d2 = dx * dx + w.dy * w.dy + w.dz * w.dz;
+    double dist = 0;  // inside R + f_r - 1: the fraction's 1 (sphere_fraction_linear of 0)
+    if (!(d2 <= w.inner2)) {
+      dist = ::sqrt(d2);
+      if (dist > w.R + 1.0) return;
+    }
     int cx = x;
     if (!wrap_cell(cx, s.nx, s.periodic[0])) return;
     cx -= g.ox;
