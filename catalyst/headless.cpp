@@ -43,9 +43,7 @@ void ensure_display(int argc, char** argv) {
   // -a picks the first free display from -n on; starting from a number of our own keeps runs that start
   // together (ctest -j, several users) from racing for the same one.
   const std::string first = std::to_string(100 + getpid() % 20000);
-  // -ac: the private server takes any client, without xauth's cookie. -noreset: an X server resets itself when its
-  // last client disconnects, and refuses connections while it does; a pipeline that closes its window and opens
-  // another (or ParaView's check of the display before its window) could then find "bad X server connection".
+  // kXvfbServerArgs (adaptor.hpp): -ac, any client without xauth's cookie; -noreset, no reset between clients.
   std::vector<std::string> args = {xvfb, "-a", "-n", first, "-s", kXvfbServerArgs, ec ? argv[0] : self};
   for (int i = 1; i < argc; ++i) args.emplace_back(argv[i]);
   std::vector<char*> cargs;

@@ -5,7 +5,8 @@
 set -eu
 xvfb=$1; gui=$2; check=$3; src=$4
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
-"$xvfb" -a -s "-ac -noreset -screen 0 1280x1024x24" "$gui" "$src/data/scenes/bucket_fluid.toml" --steps 120 --out "$tmp/run" \
+. "$src/tests/catalyst/xretry.sh"  # XVFB_SERVER_ARGS: the virtual X server's options (-noreset: see there)
+"$xvfb" -a -s "$XVFB_SERVER_ARGS" "$gui" "$src/data/scenes/bucket_fluid.toml" --steps 120 --out "$tmp/run" \
   --set output.every_steps=20@0 --screenshot "$tmp/frame.png" --layout "$tmp/layout.json" | tee "$tmp/log.txt"
 for f in scene.toml monitors.csv steering.csv run_info.toml; do test -s "$tmp/run/$f"; done
 grep -q "^0,output.every_steps,20$" "$tmp/run/steering.csv"
