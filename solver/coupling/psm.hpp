@@ -367,7 +367,7 @@ struct StreamCollideFreeTiles : StreamCollide<L, T, LES, FORCE> {
 //   kOneLaunch, the plain collision of the unmarked tiles in this kernel (plain_others); kEarlySlot, the first slot's
 //   solid and fraction loaded with the count, before the populations (in flight together, not one after the other).
 // Compile-time so that the default kernel's code stays as it is (a run-time switch moved its spills).
-constexpr int kPsmOneLaunch = 1, kPsmEarlySlot = 2;
+constexpr int kPsmOneLaunch = 1, kPsmEarlySlot = 2, kPsmEven = 4, kPsmOdd = 8;
 template <class L, class T, bool LES, bool FORCE, int OP = -1, int XV = 0>
 struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   using Base = StreamCollide<L, T, LES, FORCE>;
@@ -389,6 +389,8 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   // left (the free tiles' kernel is then not launched; CAISSON_PSM_ONE_LAUNCH).
   static constexpr bool plain_others = (XV & kPsmOneLaunch) != 0;
   static constexpr bool early_slot = (XV & kPsmEarlySlot) != 0;  // CAISSON_PSM_EARLY_SLOT
+  // XV & kPsmEven or kPsmOdd: the step's parity compiled in (the AA pattern's loads and stores of one parity only)
+  CAISSON_HD int parity() const { return (XV & kPsmOdd) ? 1 : ((XV & kPsmEven) ? 0 : odd); }
   CAISSON_HD int op() const { return OP >= 0 ? OP : op_; }
 
   // What the force sums need of a covered cell after its collision.
@@ -433,7 +435,7 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
     }
     if (cell::type(fl) == cell::Fluid) {
       R fq[L::Q];
-      load_populations<L, T, R>(f, flags, g, n, i, fl, odd, bt, fq);
+      load_populations<L, T, R>(f, flags, g, n, i, fl, parity(), bt, fq);
 #if defined(__CUDA_ARCH__)
       // (marked is the same for a block's cells: a block of the GPU's launch is one tile)
       const bool covered =
@@ -447,7 +449,7 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
         g.coords32(i, cv.x, cv.y, cv.z);
         collide(i, nc, fq, cv, id0, e0);
       }
-      store_populations<L, T, R>(f, g, n, i, odd, fq, p.step);
+      store_populations<L, T, R>(f, g, n, i, parity(), fq, p.step);
 #if !defined(__CUDA_ARCH__)
       if (nc != 0) add_forces(nc, cv);
 #endif

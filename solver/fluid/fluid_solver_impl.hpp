@@ -475,6 +475,7 @@ class FluidSolverT final : public FluidSolver {
       // (the tile-uniform path): capped for 2 blocks 14.41 ms, 3 12.77 ms, 4 14.61 ms; blocks of 128 capped for 5 (96
       // registers, no spill) 11.88 against 11.73 ms on an H200, taken out again.
       if constexpr (c3 && decltype(op_c)::value == int(SolidOperator::NobleTorczynski)) {
+        if constexpr ((XV & (kPsmEven | kPsmOdd)) != 0) return Exec::template for_each_bounded<3>(n_, k);
         if (psm_min_blocks_ == 2) return Exec::template for_each_bounded<2>(n_, k);
         if (psm_min_blocks_ == 3) return Exec::template for_each_bounded<3>(n_, k);
         if (psm_min_blocks_ == 4) return Exec::template for_each_bounded<4>(n_, k);
@@ -491,8 +492,15 @@ class FluidSolverT final : public FluidSolver {
         if constexpr (c3) {  // the experiments (XV) for C3's configuration only: the build's heavy kernels
           if (xv == kPsmOneLaunch) return run(NT{}, std::integral_constant<int, kPsmOneLaunch>{});
           if (xv == kPsmEarlySlot) return run(NT{}, std::integral_constant<int, kPsmEarlySlot>{});
-          if (xv == kPsmOneLaunch + kPsmEarlySlot)
-            return run(NT{}, std::integral_constant<int, kPsmOneLaunch + kPsmEarlySlot>{});
+          if (xv == kPsmOneLaunch + kPsmEarlySlot) {
+            // the step's parity compiled in (CAISSON_PSM_PARITY; the defaults' variant and register cap only)
+            constexpr int D = kPsmOneLaunch + kPsmEarlySlot;
+            if (psm_min_blocks_ == 3 && psm_parity_ >= 1 && !odd)
+              return run(NT{}, std::integral_constant<int, D + kPsmEven>{});
+            if (psm_min_blocks_ == 3 && psm_parity_ == 2 && odd)
+              return run(NT{}, std::integral_constant<int, D + kPsmOdd>{});
+            return run(NT{}, std::integral_constant<int, D>{});
+          }
         }
         run(NT{}, X0{});
       } else run(std::integral_constant<int, int(S::BounceBack)>{}, X0{});
@@ -611,6 +619,17 @@ class FluidSolverT final : public FluidSolver {
   bool psm_early_slot_ = [] {
     const char* e = std::getenv("CAISSON_PSM_EARLY_SLOT");
     return e && e[0] ? e[0] == '1' : Exec::backend == Backend::Cuda;
+  }();
+  // GPU, C3's kernel with the defaults' variant and cap: CAISSON_PSM_PARITY=1 compiles the even steps' parity into
+  // their kernel (the AA pattern's loads and stores of that parity only, no choice between the two), 2 the odd steps'
+  // too, 0 neither. The same arithmetic, the same numbers. ptxas (sm_90, capped at 80 registers): 7376 instructions
+  // and 92 bytes spilled with the parity at run time; 6352 and 84 for the even steps' kernel, 6560 and 312 for the
+  // odd steps'.
+  int psm_parity_ = [] {
+    const char* e = std::getenv("CAISSON_PSM_PARITY");
+    const int v = e && e[0] ? std::atoi(e) : 0;
+    if (v < 0 || v > 2) throw InputError(std::string("CAISSON_PSM_PARITY=") + e + ": expected 0, 1 or 2");
+    return v;
   }();
   // CAISSON_PSM_MIN_BLOCKS=0 (uncapped), 2, 3 (the default) or 4: launch_psm_with.
   int psm_min_blocks_ = [] {
