@@ -435,7 +435,7 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
     }
     if (cell::type(fl) == cell::Fluid) {
       R fq[L::Q];
-      load_populations<L, T, R>(f, flags, g, n, i, fl, parity(), bt, fq);
+      load_populations<L, T, R, 0, (XV & (kPsmEven | kPsmOdd)) != 0>(f, flags, g, n, i, fl, parity(), bt, fq);
 #if defined(__CUDA_ARCH__)
       // (marked is the same for a block's cells: a block of the GPU's launch is one tile)
       const bool covered =

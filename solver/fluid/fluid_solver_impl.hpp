@@ -623,8 +623,8 @@ class FluidSolverT final : public FluidSolver {
   // GPU, C3's kernel with the defaults' variant and cap: CAISSON_PSM_PARITY=1 compiles the even steps' parity into
   // their kernel (the AA pattern's loads and stores of that parity only, no choice between the two), 2 the odd steps'
   // too, 0 neither. The same arithmetic, the same numbers. ptxas (sm_90, capped at 80 registers): 7376 instructions
-  // and 92 bytes spilled with the parity at run time; 6352 and 84 for the even steps' kernel, 6560 and 312 for the
-  // odd steps'.
+  // and 92 bytes spilled with the parity at run time; 6256 and 88 for the even steps' kernel, 6360 and 84 for the
+  // odd steps' (with load_populations' OWN_APART: 6560 and 312 without).
   int psm_parity_ = [] {
     const char* e = std::getenv("CAISSON_PSM_PARITY");
     const int v = e && e[0] ? std::atoi(e) : 0;

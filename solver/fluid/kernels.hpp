@@ -83,7 +83,10 @@ CAISSON_HD CAISSON_FORCEINLINE void store_hint(T* p, T v) {
   *p = v;
 }
 
-template <class L, class T, class R, int HINT = 0>
+// OWN_APART (GPU): the odd step's own-slot loads of the boundaries from an index the compiler cannot relate to the
+// populations' loads (an empty asm): in the coupled kernel with the parity compiled in, ptxas otherwise spilled 312
+// instead of 84 bytes (the same loads, the same values).
+template <class L, class T, class R, int HINT = 0, bool OWN_APART = false>
 CAISSON_HD CAISSON_FORCEINLINE void load_populations(const T* __restrict__ f, const std::uint8_t* __restrict__ flags,
                                                      const BlockGeometry& g, index_t n, index_t i, std::uint8_t fl,
                                                      int odd, const BoundaryTable& bt, R* fq) {
@@ -103,7 +106,11 @@ CAISSON_UNROLL
     if (cell::streams(sf)) continue;
     const int qb = L::opposite(q);
     // post(x, opposite(q)) of the previous step
-    const R own = odd ? R(f[q * n + i]) : R(f[qb * n + s]);
+    index_t io = i;
+#if defined(__CUDA_ARCH__)
+    if constexpr (OWN_APART) asm volatile("" : "+l"(io));
+#endif
+    const R own = odd ? R(f[q * n + io]) : R(f[qb * n + s]);
     const BoundarySlot& b = bt.slot[cell::slot(sf)];
     const R wq = R(L::w(q));
     switch (cell::type(sf)) {
