@@ -475,13 +475,16 @@ class FluidSolverT final : public FluidSolver {
       // (the tile-uniform path): capped for 2 blocks 14.41 ms, 3 12.77 ms, 4 14.61 ms; blocks of 128 capped for 5 (96
       // registers, no spill) 11.88 against 11.73 ms on an H200, taken out again.
       if constexpr (c3 && decltype(op_c)::value == int(SolidOperator::NobleTorczynski)) {
-        if constexpr ((XV & (kPsmEven | kPsmOdd)) != 0) return Exec::template for_each_bounded<3>(n_, k);
-        if (psm_min_blocks_ == 2) return Exec::template for_each_bounded<2>(n_, k);
-        if (psm_min_blocks_ == 3) return Exec::template for_each_bounded<3>(n_, k);
-        if (psm_min_blocks_ == 4) return Exec::template for_each_bounded<4>(n_, k);
+        if constexpr ((XV & (kPsmEven | kPsmOdd)) != 0) {
+          return Exec::template for_each_bounded<3>(n_, k);  // (the parity's kernels at the default cap only)
+        } else {
+          if (psm_min_blocks_ == 2) return Exec::template for_each_bounded<2>(n_, k);
+          if (psm_min_blocks_ == 3) return Exec::template for_each_bounded<3>(n_, k);
+          if (psm_min_blocks_ == 4) return Exec::template for_each_bounded<4>(n_, k);
+        }
       }
 #endif
-      Exec::for_each(n_, k);
+      if constexpr ((XV & (kPsmEven | kPsmOdd)) == 0) Exec::for_each(n_, k);
     };
     using X0 = std::integral_constant<int, 0>;
     if constexpr (Exec::backend == Backend::Cuda) {
