@@ -625,11 +625,12 @@ class FluidSolverT final : public FluidSolver {
   }();
   // GPU, C3's kernel with the defaults' variant and cap: CAISSON_PSM_PARITY=2 (the default) compiles each step's
   // parity into its kernel (the AA pattern's loads and stores of that parity only, no choice between the two), 1 the
-  // even steps' only, 0 neither. The same arithmetic (the coupling gpu test's differences from the CPU the same). ptxas (sm_90, capped at 80 registers): 7376
-  // instructions and 92 bytes spilled with the parity at run time; 6256 and 88 for the even steps' kernel, 6360 and 84
-  // for the odd steps' (with load_populations' OWN_APART: 6560 and 312 without). H200, paper-size C3 (session 18),
-  // alternated: 10.77-10.80 ms a step with 0, 10.19-10.21 with 1, 9.90-9.91 with 2; Nsight Compute: 3.48e9 warp
-  // instructions in the even steps' kernel (4.79e9 in session 15's kernel), 7.96 ms, the odd steps' 9.13 ms.
+  // even steps' only, 0 neither. The same arithmetic (the coupling gpu test's differences from the CPU the same).
+  // ptxas (sm_90, capped at 80 registers): 7376 instructions and 92 bytes spilled with the parity at run time; 6256
+  // and 88 for the even steps' kernel, 6360 and 84 for the odd steps' (with load_populations' OWN_APART: 6560 and 312
+  // without). H200, paper-size C3 (session 18), alternated: 10.77-10.80 ms a step with 0, 10.19-10.21 with 1,
+  // 9.90-9.91 with 2; Nsight Compute: 3.48e9 warp instructions in the even steps' kernel (4.79e9 in session 15's
+  // kernel), 7.96 ms, the odd steps' 9.13 ms.
   int psm_parity_ = [] {
     const char* e = std::getenv("CAISSON_PSM_PARITY");
     const int v = e && e[0] ? std::atoi(e) : 2;
