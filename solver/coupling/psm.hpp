@@ -390,6 +390,7 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   static constexpr bool plain_others = (XV & kPsmOneLaunch) != 0;
   static constexpr bool early_slot = (XV & kPsmEarlySlot) != 0;  // CAISSON_PSM_EARLY_SLOT
   // XV & kPsmEven or kPsmOdd: the step's parity compiled in (the AA pattern's loads and stores of one parity only)
+  static constexpr bool fixed_parity = (XV & (kPsmEven | kPsmOdd)) != 0;  // CAISSON_PSM_PARITY
   CAISSON_HD int parity() const { return (XV & kPsmOdd) ? 1 : ((XV & kPsmEven) ? 0 : odd); }
   CAISSON_HD int op() const { return OP >= 0 ? OP : op_; }
 
@@ -435,7 +436,7 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
     }
     if (cell::type(fl) == cell::Fluid) {
       R fq[L::Q];
-      load_populations<L, T, R, 0, (XV & (kPsmEven | kPsmOdd)) != 0>(f, flags, g, n, i, fl, parity(), bt, fq);
+      load_populations<L, T, R, 0, fixed_parity>(f, flags, g, n, i, fl, parity(), bt, fq);
 #if defined(__CUDA_ARCH__)
       // (marked is the same for a block's cells: a block of the GPU's launch is one tile)
       const bool covered =

@@ -459,8 +459,8 @@ class FluidSolverT final : public FluidSolver {
     auto run = [&](auto op_c, auto xv_c) {
       constexpr int XV = decltype(xv_c)::value;
       if (only && !(XV & kPsmOneLaunch)) Exec::for_each(n_, StreamCollideFreeTiles<L, T, LES, FORCE>{base, only});
-      const StreamCollidePsm<L, T, LES, FORCE, decltype(op_c)::value, XV> k{base, cells(), solids_, w, op, only,
-                                                                            psm_warp_sums_, psm_warp_uniform_};
+      using Psm = StreamCollidePsm<L, T, LES, FORCE, decltype(op_c)::value, XV>;
+      const Psm k{base, cells(), solids_, w, op, only, psm_warp_sums_, psm_warp_uniform_};
 #if !defined(__CUDACC__)
       if (cpu_rows_ && !only) {  // the CPU's row path: the cells no solid covers in vector chunks (cpu_rows.hpp)
         stream_collide_rows_coupled(k);
@@ -475,7 +475,7 @@ class FluidSolverT final : public FluidSolver {
       // (the tile-uniform path): capped for 2 blocks 14.41 ms, 3 12.77 ms, 4 14.61 ms; blocks of 128 capped for 5 (96
       // registers, no spill) 11.88 against 11.73 ms on an H200, taken out again.
       if constexpr (c3 && decltype(op_c)::value == int(SolidOperator::NobleTorczynski)) {
-        if constexpr ((XV & (kPsmEven | kPsmOdd)) != 0) {
+        if constexpr (Psm::fixed_parity) {
           return Exec::template for_each_bounded<3>(n_, k);  // (the parity's kernels at the default cap only)
         } else {
           if (psm_min_blocks_ == 2) return Exec::template for_each_bounded<2>(n_, k);
@@ -484,7 +484,7 @@ class FluidSolverT final : public FluidSolver {
         }
       }
 #endif
-      if constexpr ((XV & (kPsmEven | kPsmOdd)) == 0) Exec::for_each(n_, k);
+      if constexpr (!Psm::fixed_parity) Exec::for_each(n_, k);
     };
     using X0 = std::integral_constant<int, 0>;
     if constexpr (Exec::backend == Backend::Cuda) {
