@@ -448,10 +448,14 @@ class FluidSolverT final : public FluidSolver {
     const StreamCollide<L, T, LES, FORCE> base{f_.data(), flags_.data(), g_, pitch_, odd, params_, bt_};
     const std::uint8_t* only = nullptr;
     constexpr bool c3 = std::is_same_v<L, D3Q27> && std::is_same_v<T, float> && !LES && !FORCE;
+    // C3's configuration in half storage: on the GPU only the defaults' variant with each step's parity compiled in
+    // (CAISSON_PSM_PARITY=2, the cap of 3 blocks; any other setting of those switches: the plain variant, uncapped)
+    constexpr bool c3_half = std::is_same_v<L, D3Q27> && std::is_same_v<T, Half> && !LES && !FORCE;
     // The experiments compiled in (psm.hpp, XV): on the GPU for C3's configuration; on the CPU, with the split, the
     // one launch alone or with the first slot early, D3Q27 in double (off by default there: for their test, the same
     // functor's code).
-    const int xv = Exec::backend == Backend::Cuda ? (c3 ? psm_variant() : 0) : (psm_split_ ? psm_variant() : 0);
+    const int xv =
+        Exec::backend == Backend::Cuda ? (c3 || c3_half ? psm_variant() : 0) : (psm_split_ ? psm_variant() : 0);
     if (psm_split_) only = tile_.data();
     const int w = int(setup_.psm_weighting), op = int(setup_.solid_operator);
     // op_c: the operator as a compile-time constant, or -1 (at run time); xv_c: the variant compiled in (XV), which
@@ -474,10 +478,10 @@ class FluidSolverT final : public FluidSolver {
       // load and store per cell (the kernel now) 15.92 ms uncapped, 14.29 ms capped for 3 (the default). Session 14
       // (the tile-uniform path): capped for 2 blocks 14.41 ms, 3 12.77 ms, 4 14.61 ms; blocks of 128 capped for 5 (96
       // registers, no spill) 11.88 against 11.73 ms on an H200, taken out again.
-      if constexpr (c3 && decltype(op_c)::value == int(SolidOperator::NobleTorczynski)) {
+      if constexpr ((c3 || c3_half) && decltype(op_c)::value == int(SolidOperator::NobleTorczynski)) {
         if constexpr (Psm::fixed_parity) {
           return Exec::template for_each_bounded<3>(n_, k);  // (the parity's kernels at the default cap only)
-        } else {
+        } else if constexpr (c3) {
           if (psm_min_blocks_ == 2) return Exec::template for_each_bounded<2>(n_, k);
           if (psm_min_blocks_ == 3) return Exec::template for_each_bounded<3>(n_, k);
           if (psm_min_blocks_ == 4) return Exec::template for_each_bounded<4>(n_, k);
@@ -492,6 +496,12 @@ class FluidSolverT final : public FluidSolver {
       using NT = std::integral_constant<int, int(S::NobleTorczynski)>;
       if (op == int(S::Superposition)) run(std::integral_constant<int, int(S::Superposition)>{}, X0{});
       else if (op == int(S::NobleTorczynski)) {
+        if constexpr (c3_half) {  // half storage: the defaults' variant with both parities compiled, or none
+          constexpr int D = kPsmOneLaunch + kPsmEarlySlot;
+          if (xv == D && psm_min_blocks_ == 3 && psm_parity_ == 2)
+            return odd ? run(NT{}, std::integral_constant<int, D + kPsmOdd>{})
+                       : run(NT{}, std::integral_constant<int, D + kPsmEven>{});
+        }
         if constexpr (c3) {  // the experiments (XV) for C3's configuration only: the build's heavy kernels
           if (xv == kPsmOneLaunch) return run(NT{}, std::integral_constant<int, kPsmOneLaunch>{});
           if (xv == kPsmEarlySlot) return run(NT{}, std::integral_constant<int, kPsmEarlySlot>{});

@@ -72,6 +72,11 @@ CAISSON_HD inline float half_bits_to_float(std::uint16_t h) {
 // bits r (their low 13), so that the rounding is unbiased: in a steady flow the rounding errors of round-to-nearest
 // repeat step after step and add up to a bias (4 % in a Poiseuille channel, tests/test_fluid.cpp), stochastic ones
 // average out. Below the normal range (|v| < 2^-14, values below 3.7e-9 after the storage's scale) to nearest.
+// In binary16's normal range below 2^16 the 13 random bits are added to v's 13 bits that binary16 drops, which are
+// then cleared: the value left is a binary16 value (or 2^16, which rounds to infinity), so the conversion to nearest
+// that follows is exact; outside that range (zero, subnormal, 2^16 and up, Inf, NaN) v itself is converted to
+// nearest. A handful of integer operations and the hardware's conversion a population on the GPU (before: the
+// binary16 bits assembled by hand, with a branch for the range; the same bits for every input).
 CAISSON_HD inline std::uint16_t float_to_half_bits_stochastic(float v, std::uint32_t r) {
   std::uint32_t x;
 #if defined(__CUDA_ARCH__)
@@ -79,11 +84,17 @@ CAISSON_HD inline std::uint16_t float_to_half_bits_stochastic(float v, std::uint
 #else
   std::memcpy(&x, &v, 4);
 #endif
-  const std::uint32_t sign = (x >> 16) & 0x8000u, a = x & 0x7fffffffu;
-  if (a < 0x38800000u || a >= 0x7f800000u) return float_to_half_bits(v);  // subnormal, zero, Inf, NaN
-  const std::uint32_t up = a + (r & 0x1fffu);  // then truncate: up by one unit with the dropped bits' probability
-  if (up >= 0x47800000u) return std::uint16_t(sign | 0x7c00u);  // 65536 and up: infinity
-  return std::uint16_t(sign | ((((up >> 23) - 112) << 10) | ((up >> 13) & 0x3ffu)));
+  const std::uint32_t a = x & 0x7fffffffu;
+  const bool normal = a - 0x38800000u < 0x0f000000u;  // 2^-14 <= |v| < 2^16
+  const std::uint32_t keep = normal ? 0xffffe000u : 0xffffffffu;
+  const std::uint32_t y = (x + (r & ~keep)) & keep;  // no carry into the sign: a + r < 2^31 in that range
+#if defined(__CUDA_ARCH__)
+  return float_to_half_bits(__uint_as_float(y));
+#else
+  float w;
+  std::memcpy(&w, &y, 4);
+  return float_to_half_bits(w);
+#endif
 }
 
 // The random bits of the roundings that the collision of cell i writes at step t: one hash of the cell and the step
