@@ -640,7 +640,9 @@ class FluidSolverT final : public FluidSolver {
   // and 88 for the even steps' kernel, 6360 and 84 for the odd steps' (with load_populations' OWN_APART: 6560 and 312
   // without). H200, paper-size C3 (session 18), alternated: 10.77-10.80 ms a step with 0, 10.19-10.21 with 1,
   // 9.90-9.91 with 2; Nsight Compute: 3.48e9 warp instructions in the even steps' kernel (4.79e9 in session 15's
-  // kernel), 7.96 ms, the odd steps' 9.13 ms.
+  // kernel), 7.96 ms, the odd steps' 9.13 ms. Half storage has these two kernels only (launch_psm_with), with 2;
+  // otherwise its plain variant, uncapped: session 19, alternated, 17.46 -> 11.28 ms a step on an H100, 17.44 -> 11.18
+  // on an H200 (with the rounding of half.hpp by the hardware's conversion).
   int psm_parity_ = [] {
     const char* e = std::getenv("CAISSON_PSM_PARITY");
     const int v = e && e[0] ? std::atoi(e) : 2;
