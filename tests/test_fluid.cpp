@@ -107,6 +107,42 @@ TEST(Half, ConversionIsIeeeRoundToNearestEven) {
   for (double x : {1e-7, -3.3e-5, 2.5e-3, -0.11, 7.9}) EXPECT_NEAR(double(float(Half(x))), x, std::abs(x) * 4.9e-4);
 }
 
+// The stochastic rounding's two ways (half.hpp): the GPU's (random bits added to the dropped ones, which are then
+// cleared, and a conversion to nearest) and the CPU's (the binary16 bits assembled from the sum) give the same bits:
+// every binary16 boundary's neighbourhood (the values just below, at and above each of the 63488 finite binary16
+// values and the midpoints, signed), every 97th float of all 2^32, and random floats, each with random bits and with
+// the 13 bits' extremes. (All 2^32 floats agreed when checked once, session 19: 20 s on two cores.)
+TEST(Half, StochasticRoundingTwoWaysAgree) {
+  auto bits_of = [](float v) { std::uint32_t b; std::memcpy(&b, &v, 4); return b; };
+  std::mt19937 rng(11);
+  long long checked = 0, differ = 0;
+  std::uint32_t first_b = 0, first_r = 0;
+  auto both = [&](std::uint32_t b) {
+    float v;
+    std::memcpy(&v, &b, 4);
+    for (std::uint32_t r : {0u, 0x1fffu, 0x1000u, std::uint32_t(rng()), population_bits(rng(), int(b % 27))}) {
+      if (float_to_half_bits_dithered(v, r) != float_to_half_bits_stochastic(v, r) && differ++ == 0)
+        first_b = b, first_r = r;
+      ++checked;
+    }
+  };
+  for (std::uint32_t h = 0; h < 0x7c00u; ++h) {  // around every finite binary16 value and its midpoints, both signs
+    const std::uint32_t f = bits_of(half_bits_to_float(std::uint16_t(h)));
+    for (std::uint32_t s : {0u, 0x80000000u})
+      for (std::uint32_t d : {0u, 1u, 0xfffu, 0x1000u, 0x1001u, 0x1fffu}) {
+        both((f + d) | s);
+        if (f >= d) both((f - d) | s);
+      }
+  }
+  for (std::uint64_t b = 0; b < (1ull << 32); b += 97) both(std::uint32_t(b));
+  for (int k = 0; k < 1000000; ++k) both(rng());
+  for (std::uint32_t b : {0x7f800000u, 0xff800000u, 0x7fffffffu, 0xffffffffu, 0x7fc00000u, 0x477fe000u, 0x477fffffu,
+                          0x47800000u, 0x38800000u, 0x387fffffu, 0u, 0x80000000u})
+    both(b);
+  EXPECT_EQ(differ, 0) << "first at float bits " << std::hex << first_b << ", random bits " << first_r;
+  EXPECT_GT(checked, 5 * 44000000LL);
+}
+
 TEST(Fluid, PoiseuilleSRTSecondOrderD3Q19) {
   auto r = validate_poiseuille(opts(LatticeKind::D3Q19, Precision::Double, CollisionKind::SRT));
   expect_pass(r);

@@ -72,12 +72,15 @@ CAISSON_HD inline float half_bits_to_float(std::uint16_t h) {
 // bits r (their low 13), so that the rounding is unbiased: in a steady flow the rounding errors of round-to-nearest
 // repeat step after step and add up to a bias (4 % in a Poiseuille channel, tests/test_fluid.cpp), stochastic ones
 // average out. Below the normal range (|v| < 2^-14, values below 3.7e-9 after the storage's scale) to nearest.
-// In binary16's normal range below 2^16 the 13 random bits are added to v's 13 bits that binary16 drops, which are
-// then cleared: the value left is a binary16 value (or 2^16, which rounds to infinity), so the conversion to nearest
-// that follows is exact; outside that range (zero, subnormal, 2^16 and up, Inf, NaN) v itself is converted to
-// nearest. A handful of integer operations and the hardware's conversion a population on the GPU (before: the
-// binary16 bits assembled by hand, with a branch for the range; the same bits for every input).
-CAISSON_HD inline std::uint16_t float_to_half_bits_stochastic(float v, std::uint32_t r) {
+// Two ways to the same bits for every input (tests/test_fluid.cpp, Half.StochasticRoundingTwoWaysAgree; all 2^32 floats
+// checked once, session 19): the GPU's, float_to_half_bits_dithered (a handful of integer operations and the
+// hardware's conversion), and the CPU's, float_to_half_bits_stochastic's own bit assembly (the CPU's conversion to
+// nearest is the longer bit manipulation above, which the assembly needs only outside the normal range).
+//
+// In binary16's normal range below 2^16 the 13 random bits are added to the 13 bits of v that binary16 drops, which
+// are then cleared: the value left is a binary16 value (or 2^16, which rounds to infinity), so the conversion to
+// nearest that follows is exact; outside that range (zero, subnormal, 2^16 and up, Inf, NaN) v itself goes to nearest.
+CAISSON_HD inline std::uint16_t float_to_half_bits_dithered(float v, std::uint32_t r) {
   std::uint32_t x;
 #if defined(__CUDA_ARCH__)
   x = __float_as_uint(v);
@@ -94,6 +97,19 @@ CAISSON_HD inline std::uint16_t float_to_half_bits_stochastic(float v, std::uint
   float w;
   std::memcpy(&w, &y, 4);
   return float_to_half_bits(w);
+#endif
+}
+CAISSON_HD inline std::uint16_t float_to_half_bits_stochastic(float v, std::uint32_t r) {
+#if defined(__CUDA_ARCH__)
+  return float_to_half_bits_dithered(v, r);
+#else
+  std::uint32_t x;
+  std::memcpy(&x, &v, 4);
+  const std::uint32_t sign = (x >> 16) & 0x8000u, a = x & 0x7fffffffu;
+  if (a < 0x38800000u || a >= 0x7f800000u) return float_to_half_bits(v);  // subnormal, zero, Inf, NaN
+  const std::uint32_t up = a + (r & 0x1fffu);  // then truncate: up by one unit with the dropped bits' probability
+  if (up >= 0x47800000u) return std::uint16_t(sign | 0x7c00u);  // 65536 and up: infinity
+  return std::uint16_t(sign | ((up >> 13) - 0x1c000u));  // (the exponent rebiased from 127 to 15, the mantissa's top 10)
 #endif
 }
 
