@@ -194,6 +194,35 @@ TEST(Coupling, TileSplitIsTheOnePass) {
   }
 }
 
+// The populations' addresses of one parity given to the coupled kernel (CAISSON_PSM_SLOTS=1: AaSlots, computed once
+// on the host; the GPU's experiment for C3's kernels, on the CPU compiled for D3Q27 in double with a body force) against
+// the addresses computed in the kernel: bit for bit the same populations, forces and torques after even and odd steps,
+// for the operators without LES.
+TEST(Coupling, SlotsGivenAreTheSlotsComputed) {
+  for (int op : {0, 2}) {
+    setenv("CAISSON_PSM_SLOTS", "1", 1);
+    auto a = coupled_box(op, Precision::Double, "1", "1", "1", "1");
+    unsetenv("CAISSON_PSM_SLOTS");
+    auto c = coupled_box(op, Precision::Double, "1", "1", "1", "1");
+    EXPECT_GT(a->mapping_stats().covered_cells, 500);
+    int done = 0;
+    for (int steps : {1, 2, 2}) {
+      a->run(steps);
+      c->run(steps);
+      done += steps;
+      const SolidForces fa = a->solid_forces(), fc = c->solid_forces();
+      ASSERT_EQ(fa.force.size(), 7u);
+      for (size_t k = 0; k < fa.force.size(); ++k)
+        for (int d = 0; d < 3; ++d) {
+          if (done > 1) EXPECT_NE(fa.force[k][d], 0.0) << "solid " << k;  // (y is 0 after the first step)
+          EXPECT_EQ(fa.force[k][d], fc.force[k][d]) << "operator " << op << " solid " << k;
+          EXPECT_EQ(fa.torque[k][d], fc.torque[k][d]) << "operator " << op << " solid " << k;
+        }
+      EXPECT_EQ(a->populations(), c->populations()) << "operator " << op;
+    }
+  }
+}
+
 // The CPU's coupled step by rows (the cells no solid covers in vector chunks, cpu_rows.hpp; the default) against the
 // scalar functor on every cell (CAISSON_CPU_SCALAR=1): the same populations and solid forces to round-off, for each
 // operator, in double and float, after even and odd steps. (Not bit for bit: GCC contracts different multiply-adds

@@ -367,7 +367,9 @@ struct StreamCollideFreeTiles : StreamCollide<L, T, LES, FORCE> {
 //   kOneLaunch, the plain collision of the unmarked tiles in this kernel (plain_others); kEarlySlot, the first slot's
 //   solid and fraction loaded with the count, before the populations (in flight together, not one after the other).
 // Compile-time so that the default kernel's code stays as it is (a run-time switch moved its spills).
-constexpr int kPsmOneLaunch = 1, kPsmEarlySlot = 2, kPsmEven = 4, kPsmOdd = 8;
+//   kPsmSlots (with a parity compiled in): the populations' addresses from the step's AaSlots (kernels.hpp), set by
+//   the solver (CAISSON_PSM_SLOTS).
+constexpr int kPsmOneLaunch = 1, kPsmEarlySlot = 2, kPsmEven = 4, kPsmOdd = 8, kPsmSlots = 16;
 template <class L, class T, bool LES, bool FORCE, int OP = -1, int XV = 0>
 struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   using Base = StreamCollide<L, T, LES, FORCE>;
@@ -392,6 +394,10 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   // XV & kPsmEven or kPsmOdd: the step's parity compiled in (the AA pattern's loads and stores of one parity only)
   static constexpr bool fixed_parity = (XV & (kPsmEven | kPsmOdd)) != 0;  // CAISSON_PSM_PARITY
   CAISSON_HD int parity() const { return (XV & kPsmOdd) ? 1 : ((XV & kPsmEven) ? 0 : odd); }
+  static constexpr bool slots_given = (XV & kPsmSlots) != 0;
+  static_assert(!slots_given || fixed_parity, "kPsmSlots: the slots of one parity");
+  AaSlots<L::Q> slots{};  // with slots_given: aa_slots(g, n, parity())
+  CAISSON_HD const AaSlots<L::Q>* slots_or_null() const { return slots_given ? &slots : nullptr; }
   CAISSON_HD int op() const { return OP >= 0 ? OP : op_; }
 
   // What the force sums need of a covered cell after its collision.
@@ -436,7 +442,7 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
     }
     if (cell::type(fl) == cell::Fluid) {
       R fq[L::Q];
-      load_populations<L, T, R, 0, fixed_parity>(f, flags, g, n, i, fl, parity(), bt, fq);
+      load_populations<L, T, R, 0, fixed_parity>(f, flags, g, n, i, fl, parity(), bt, fq, slots_or_null());
 #if defined(__CUDA_ARCH__)
       // (marked is the same for a block's cells: a block of the GPU's launch is one tile)
       const bool covered =
@@ -450,7 +456,7 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
         g.coords32(i, cv.x, cv.y, cv.z);
         collide(i, nc, fq, cv, id0, e0);
       }
-      store_populations<L, T, R>(f, g, n, i, parity(), fq, p.step);
+      store_populations<L, T, R>(f, g, n, i, parity(), fq, p.step, slots_or_null());
 #if !defined(__CUDA_ARCH__)
       if (nc != 0) add_forces(nc, cv);
 #endif

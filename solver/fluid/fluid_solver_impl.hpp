@@ -464,7 +464,8 @@ class FluidSolverT final : public FluidSolver {
       constexpr int XV = decltype(xv_c)::value;
       if (only && !(XV & kPsmOneLaunch)) Exec::for_each(n_, StreamCollideFreeTiles<L, T, LES, FORCE>{base, only});
       using Psm = StreamCollidePsm<L, T, LES, FORCE, decltype(op_c)::value, XV>;
-      const Psm k{base, cells(), solids_, w, op, only, psm_warp_sums_, psm_warp_uniform_};
+      Psm k{base, cells(), solids_, w, op, only, psm_warp_sums_, psm_warp_uniform_};
+      if constexpr (Psm::slots_given) k.slots = aa_slots<L>(g_, pitch_, k.parity());
 #if !defined(__CUDACC__)
       if (cpu_rows_ && !only) {  // the CPU's row path: the cells no solid covers in vector chunks (cpu_rows.hpp)
         stream_collide_rows_coupled(k);
@@ -488,7 +489,7 @@ class FluidSolverT final : public FluidSolver {
         }
       }
 #endif
-      if constexpr (!Psm::fixed_parity) Exec::for_each(n_, k);
+      if constexpr (!Psm::fixed_parity || Exec::backend == Backend::Cpu) Exec::for_each(n_, k);
     };
     using X0 = std::integral_constant<int, 0>;
     if constexpr (Exec::backend == Backend::Cuda) {
@@ -508,6 +509,10 @@ class FluidSolverT final : public FluidSolver {
           if (xv == kPsmOneLaunch + kPsmEarlySlot) {
             // the step's parity compiled in (CAISSON_PSM_PARITY; the defaults' variant and register cap only)
             constexpr int D = kPsmOneLaunch + kPsmEarlySlot;
+            // (CAISSON_PSM_SLOTS=1: with both parities compiled, the populations' addresses from the step's AaSlots)
+            if (psm_min_blocks_ == 3 && psm_parity_ == 2 && psm_slots_)
+              return odd ? run(NT{}, std::integral_constant<int, D + kPsmOdd + kPsmSlots>{})
+                         : run(NT{}, std::integral_constant<int, D + kPsmEven + kPsmSlots>{});
             if (psm_min_blocks_ == 3 && psm_parity_ >= 1 && !odd)
               return run(NT{}, std::integral_constant<int, D + kPsmEven>{});
             if (psm_min_blocks_ == 3 && psm_parity_ == 2 && odd)
@@ -523,8 +528,13 @@ class FluidSolverT final : public FluidSolver {
       using Any = std::integral_constant<int, -1>;
       if constexpr (std::is_same_v<L, D3Q27> && std::is_same_v<T, double>) {
         if (xv == kPsmOneLaunch) return run(Any{}, std::integral_constant<int, kPsmOneLaunch>{});
-        if (xv == kPsmOneLaunch + kPsmEarlySlot)
-          return run(Any{}, std::integral_constant<int, kPsmOneLaunch + kPsmEarlySlot>{});
+        constexpr int D = kPsmOneLaunch + kPsmEarlySlot;
+        if constexpr (!LES && FORCE) {  // the slots' variant for its test (with a body force, as the test's box)
+          if (xv == D && psm_slots_)
+            return odd ? run(Any{}, std::integral_constant<int, D + kPsmOdd + kPsmSlots>{})
+                       : run(Any{}, std::integral_constant<int, D + kPsmEven + kPsmSlots>{});
+        }
+        if (xv == D) return run(Any{}, std::integral_constant<int, D>{});
       }
       run(Any{}, X0{});
     }
@@ -648,6 +658,15 @@ class FluidSolverT final : public FluidSolver {
     const int v = e && e[0] ? std::atoi(e) : 2;
     if (v < 0 || v > 2) throw InputError(std::string("CAISSON_PSM_PARITY=") + e + ": expected 0, 1 or 2");
     return v;
+  }();
+  // CAISSON_PSM_SLOTS=1 (off by default, not yet measured): C3's kernels with both parities compiled take the
+  // populations' addresses from the step's AaSlots, computed once on the host (kernels.hpp), instead of from the
+  // block's strides in every thread (Nsight Compute, session 19, H100: the odd steps' kernel 4.50e9 warp
+  // instructions, the even steps' 3.48e9; the PTX's difference in 64-bit address arithmetic). On the CPU the variant
+  // for D3Q27 in double with a body force, for its test (Coupling.SlotsGivenAreTheSlotsComputed).
+  bool psm_slots_ = [] {
+    const char* e = std::getenv("CAISSON_PSM_SLOTS");
+    return e && e[0] == '1';
   }();
   // CAISSON_PSM_MIN_BLOCKS=0 (uncapped), 2, 3 (the default) or 4: launch_psm_with.
   int psm_min_blocks_ = [] {

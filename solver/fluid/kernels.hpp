@@ -83,17 +83,38 @@ CAISSON_HD CAISSON_FORCEINLINE void store_hint(T* p, T v) {
   *p = v;
 }
 
+// The AA pattern's slots of one parity as offsets from the cell's index, computed once on the host (aa_slots): a
+// kernel given them (StreamCollidePsm's kPsmSlots variant) takes each population's address as one add of a value in
+// its parameters, instead of computing opposite(q) n - offset(c_q) from the block's strides in every thread (the odd
+// steps' kernel executed 29% more instructions than the even steps', Nsight Compute, session 19).
+template <int Q>
+struct AaSlots {
+  index_t load[Q], store[Q];  // population q is loaded from f[i + load[q]] and stored to f[i + store[q]]
+};
+template <class L>
+AaSlots<L::Q> aa_slots(const BlockGeometry& g, index_t n, int odd) {
+  AaSlots<L::Q> a;
+  for (int q = 0; q < L::Q; ++q) {
+    const index_t o = g.offset(L::cx(q), L::cy(q), L::cz(q)), qb = L::opposite(q);
+    a.load[q] = odd ? qb * n - o : q * n;  // load_populations' and store_populations' addresses, less i
+    a.store[q] = odd ? q * n + o : qb * n;
+  }
+  return a;
+}
+
 // OWN_APART (GPU): the odd step's own-slot loads of the boundaries from an index the compiler cannot relate to the
 // populations' loads (an empty asm): in the coupled kernel with the parity compiled in, ptxas otherwise spilled 312
-// instead of 84 bytes (the same loads, the same values).
+// instead of 84 bytes (the same loads, the same values). slots: the step's AaSlots (the same addresses), or null.
 template <class L, class T, class R, int HINT = 0, bool OWN_APART = false>
 CAISSON_HD CAISSON_FORCEINLINE void load_populations(const T* __restrict__ f, const std::uint8_t* __restrict__ flags,
                                                      const BlockGeometry& g, index_t n, index_t i, std::uint8_t fl,
-                                                     int odd, const BoundaryTable& bt, R* fq) {
+                                                     int odd, const BoundaryTable& bt, R* fq,
+                                                     const AaSlots<L::Q>* slots = nullptr) {
   constexpr int Q = L::Q;
 CAISSON_UNROLL
   for (int q = 0; q < Q; ++q) {
-    if (odd) fq[q] = R(load_hint<HINT>(f + (L::opposite(q) * n + i - g.offset(L::cx(q), L::cy(q), L::cz(q)))));
+    if (slots) fq[q] = R(load_hint<HINT>(f + (i + slots->load[q])));
+    else if (odd) fq[q] = R(load_hint<HINT>(f + (L::opposite(q) * n + i - g.offset(L::cx(q), L::cy(q), L::cz(q)))));
     else fq[q] = R(load_hint<HINT>(f + (q * n + i)));
   }
   if (!(fl & cell::kNearBoundary)) return;
@@ -319,12 +340,14 @@ CAISSON_UNROLL
 
 template <class L, class T, class R, int HINT = 0>
 CAISSON_HD CAISSON_FORCEINLINE void store_populations(T* __restrict__ f, const BlockGeometry& g, index_t n, index_t i,
-                                                      int odd, const R* fq, std::uint32_t step) {
+                                                      int odd, const R* fq, std::uint32_t step,
+                                                      const AaSlots<L::Q>* slots = nullptr) {
   const std::uint32_t key = StoreAs<T>::key(i, step);
 CAISSON_UNROLL
   for (int q = 0; q < L::Q; ++q) {
     const T v = StoreAs<T>::make(fq[q], key, q);
-    if (odd) store_hint<HINT>(f + (q * n + i + g.offset(L::cx(q), L::cy(q), L::cz(q))), v);
+    if (slots) store_hint<HINT>(f + (i + slots->store[q]), v);
+    else if (odd) store_hint<HINT>(f + (q * n + i + g.offset(L::cx(q), L::cy(q), L::cz(q))), v);
     else store_hint<HINT>(f + (L::opposite(q) * n + i), v);
   }
 }
