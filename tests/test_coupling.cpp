@@ -139,7 +139,7 @@ namespace {
 // spheres of radius 0.8 to 4.3 moving and spinning in its lower 17 layers and a box; the solver made with the given
 // environment (CAISSON_PSM_SPLIT, CAISSON_CPU_SCALAR, CAISSON_PSM_ONE_LAUNCH, CAISSON_PSM_EARLY_SLOT).
 std::unique_ptr<FluidSolver> coupled_box(int op, Precision p, const char* split, const char* scalar,
-                                         const char* one_launch = "0", const char* early_slot = "0") {
+                                         const char* one_launch = "0", const char* early_slot = "0", int les = -1) {
   setenv("CAISSON_PSM_SPLIT", split, 1);
   setenv("CAISSON_CPU_SCALAR", scalar, 1);
   setenv("CAISSON_PSM_ONE_LAUNCH", one_launch, 1);
@@ -149,7 +149,7 @@ std::unique_ptr<FluidSolver> coupled_box(int op, Precision p, const char* split,
   s.initial_velocity = {0.01, 0.0, -0.005};
   s.body_force = {1e-6, 0, -2e-6};
   s.solid_operator = SolidOperator(op);
-  s.les = op == 1;
+  s.les = les < 0 ? op == 1 : les == 1;  // (by default LES with the Noble-Torczynski operator)
   s.smagorinsky_constant = 0.15;
   auto f = FluidSolver::create(s, Backend::Cpu, p);
   unsetenv("CAISSON_PSM_SPLIT");
@@ -197,13 +197,13 @@ TEST(Coupling, TileSplitIsTheOnePass) {
 // The populations' addresses of one parity given to the coupled kernel (CAISSON_PSM_SLOTS=1: AaSlots, computed once
 // on the host; the GPU's experiment for C3's kernels, on the CPU compiled for D3Q27 in double with a body force) against
 // the addresses computed in the kernel: bit for bit the same populations, forces and torques after even and odd steps,
-// for the operators without LES.
+// for each operator (without LES: the variant's configuration).
 TEST(Coupling, SlotsGivenAreTheSlotsComputed) {
-  for (int op : {0, 2}) {
+  for (int op = 0; op < 3; ++op) {
     setenv("CAISSON_PSM_SLOTS", "1", 1);
-    auto a = coupled_box(op, Precision::Double, "1", "1", "1", "1");
+    auto a = coupled_box(op, Precision::Double, "1", "1", "1", "1", 0);
     unsetenv("CAISSON_PSM_SLOTS");
-    auto c = coupled_box(op, Precision::Double, "1", "1", "1", "1");
+    auto c = coupled_box(op, Precision::Double, "1", "1", "1", "1", 0);
     EXPECT_GT(a->mapping_stats().covered_cells, 500);
     int done = 0;
     for (int steps : {1, 2, 2}) {
