@@ -195,8 +195,8 @@ TEST(Coupling, TileSplitIsTheOnePass) {
 }
 
 // The populations' addresses of one parity given to the coupled kernel (CAISSON_PSM_SLOTS=1: AaSlots, computed once
-// on the host; the GPU's experiment for C3's kernels, on the CPU compiled for D3Q27 in double with a body force) against
-// the addresses computed in the kernel: bit for bit the same populations, forces and torques after even and odd steps,
+// on the host; the GPU's experiment for C3's kernels, on the CPU compiled for D3Q27 in double with a body force)
+// against the addresses computed in the kernel: bit for bit the same populations, forces and torques after even and odd steps,
 // for each operator (without LES: the variant's configuration).
 TEST(Coupling, SlotsGivenAreTheSlotsComputed) {
   for (int op = 0; op < 3; ++op) {

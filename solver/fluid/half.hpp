@@ -109,7 +109,7 @@ CAISSON_HD inline std::uint16_t float_to_half_bits_stochastic(float v, std::uint
   if (a < 0x38800000u || a >= 0x7f800000u) return float_to_half_bits(v);  // subnormal, zero, Inf, NaN
   const std::uint32_t up = a + (r & 0x1fffu);  // then truncate: up by one unit with the dropped bits' probability
   if (up >= 0x47800000u) return std::uint16_t(sign | 0x7c00u);  // 65536 and up: infinity
-  return std::uint16_t(sign | ((up >> 13) - 0x1c000u));  // (the exponent rebiased from 127 to 15, the mantissa's top 10)
+  return std::uint16_t(sign | ((up >> 13) - 0x1c000u));  // (the exponent rebiased from 127 to 15, the top 10 bits)
 #endif
 }
 
