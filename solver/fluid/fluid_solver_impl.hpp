@@ -492,27 +492,30 @@ class FluidSolverT final : public FluidSolver {
       if constexpr (!Psm::fixed_parity || Exec::backend == Backend::Cpu) Exec::for_each(n_, k);
     };
     using X0 = std::integral_constant<int, 0>;
+    // The defaults' variant (one launch, first slot early) with this step's parity compiled in, and the extra bits X
+    // (0 or kPsmSlots): each step one of the two kernels.
+    constexpr int D = kPsmOneLaunch + kPsmEarlySlot;
+    auto by_parity = [&](auto op_c, auto x_c) {
+      constexpr int X = D + decltype(x_c)::value;
+      return odd ? run(op_c, std::integral_constant<int, X + kPsmOdd>{})
+                 : run(op_c, std::integral_constant<int, X + kPsmEven>{});
+    };
     if constexpr (Exec::backend == Backend::Cuda) {
       using S = SolidOperator;
       using NT = std::integral_constant<int, int(S::NobleTorczynski)>;
       if (op == int(S::Superposition)) run(std::integral_constant<int, int(S::Superposition)>{}, X0{});
       else if (op == int(S::NobleTorczynski)) {
         if constexpr (c3_half) {  // half storage: the defaults' variant with both parities compiled, or none
-          constexpr int D = kPsmOneLaunch + kPsmEarlySlot;
-          if (xv == D && psm_min_blocks_ == 3 && psm_parity_ == 2)
-            return odd ? run(NT{}, std::integral_constant<int, D + kPsmOdd>{})
-                       : run(NT{}, std::integral_constant<int, D + kPsmEven>{});
+          if (xv == D && psm_min_blocks_ == 3 && psm_parity_ == 2) return by_parity(NT{}, X0{});
         }
         if constexpr (c3) {  // the experiments (XV) for C3's configuration only: the build's heavy kernels
           if (xv == kPsmOneLaunch) return run(NT{}, std::integral_constant<int, kPsmOneLaunch>{});
           if (xv == kPsmEarlySlot) return run(NT{}, std::integral_constant<int, kPsmEarlySlot>{});
-          if (xv == kPsmOneLaunch + kPsmEarlySlot) {
+          if (xv == D) {
             // the step's parity compiled in (CAISSON_PSM_PARITY; the defaults' variant and register cap only)
-            constexpr int D = kPsmOneLaunch + kPsmEarlySlot;
             // (CAISSON_PSM_SLOTS=1: with both parities compiled, the populations' addresses from the step's AaSlots)
             if (psm_min_blocks_ == 3 && psm_parity_ == 2 && psm_slots_)
-              return odd ? run(NT{}, std::integral_constant<int, D + kPsmOdd + kPsmSlots>{})
-                         : run(NT{}, std::integral_constant<int, D + kPsmEven + kPsmSlots>{});
+              return by_parity(NT{}, std::integral_constant<int, kPsmSlots>{});
             if (psm_min_blocks_ == 3 && psm_parity_ >= 1 && !odd)
               return run(NT{}, std::integral_constant<int, D + kPsmEven>{});
             if (psm_min_blocks_ == 3 && psm_parity_ == 2 && odd)
@@ -528,11 +531,8 @@ class FluidSolverT final : public FluidSolver {
       using Any = std::integral_constant<int, -1>;
       if constexpr (std::is_same_v<L, D3Q27> && std::is_same_v<T, double>) {
         if (xv == kPsmOneLaunch) return run(Any{}, std::integral_constant<int, kPsmOneLaunch>{});
-        constexpr int D = kPsmOneLaunch + kPsmEarlySlot;
         if constexpr (!LES && FORCE) {  // the slots' variant for its test (with a body force, as the test's box)
-          if (xv == D && psm_slots_)
-            return odd ? run(Any{}, std::integral_constant<int, D + kPsmOdd + kPsmSlots>{})
-                       : run(Any{}, std::integral_constant<int, D + kPsmEven + kPsmSlots>{});
+          if (xv == D && psm_slots_) return by_parity(Any{}, std::integral_constant<int, kPsmSlots>{});
         }
         if (xv == D) return run(Any{}, std::integral_constant<int, D>{});
       }
