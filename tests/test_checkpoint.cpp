@@ -18,14 +18,17 @@ using namespace caisson;
 namespace fs = std::filesystem;
 
 namespace {
-// "bucket_small_free": bucket_small with the wall free (loaded with 0.05 N), under the name of the variant.
+// "bucket_small_free": bucket_small with the wall free (loaded with 0.05 N); "bucket_small_remap": with a remap
+// distance of 0.02 cells (the grains mapped again only once they moved that far); under the name of the variant.
 Scene scene(const char* name) {
   const std::string n = name;
-  const bool free_wall = n == "bucket_small_free";
-  Scene s = load_scene(fmt::format("{}/data/scenes/{}.toml", CAISSON_SOURCE_DIR, free_wall ? "bucket_small" : name),
-                       free_wall ? std::vector<std::string>{"wall.mode=free", "wall.force_N=0.05"}
-                                 : std::vector<std::string>{});
-  if (free_wall) s.name = n;
+  const bool free_wall = n == "bucket_small_free", remap = n == "bucket_small_remap";
+  std::vector<std::string> sets;
+  if (free_wall) sets = {"wall.mode=free", "wall.force_N=0.05"};
+  if (remap) sets = {"coupling.remap_distance_cells=0.02"};
+  Scene s = load_scene(fmt::format("{}/data/scenes/{}.toml", CAISSON_SOURCE_DIR, free_wall || remap ? "bucket_small" : name),
+                       sets);
+  if (free_wall || remap) s.name = n;
   s.output_every = 10;
   return s;
 }
@@ -56,11 +59,13 @@ struct Outcome {
   std::vector<double> f;
   std::vector<std::string> rows;
   SimState end;           // the whole state at the end (grains, coupling, piping)
+  MappingWork work;       // the fluid's mappings (of the run's last part)
   std::string particles;  // particles.csv at the end
 };
 void finish(Outcome& o, const Simulation& sim) {
   o.f = sim.fluid().populations();
   o.end = sim.export_state();
+  o.work = sim.fluid().mapping_work();
   o.particles = sim.particles_csv();
 }
 
@@ -185,9 +190,21 @@ TEST_P(GrainRestart, ContinuesBitForBit) {
   EXPECT_GT(springs, 100u);
   EXPECT_TRUE(std::isfinite(a.end.piping.peak_Pa));
   if (sc.wall.free) EXPECT_NE(a.end.dem.boxes.back().velocity_z, 0.0);
+  // With a remap distance the state holds where each grain was last mapped, and most mappings left most grains
+  // where they were (so that a restart which mapped them at their centres would not continue bit for bit).
+  if (sc.coupling.remap_distance_cells > 0) {
+    ASSERT_EQ(a.end.mapping.centres.size(), 345u);
+    std::printf("  %s: %lld grains mapped in %lld mappings (%lld of every grain); the restarted part %lld in %lld\n",
+                name, a.work.spheres, a.work.mappings, a.work.full, b.work.spheres, b.work.mappings);
+    EXPECT_LT(double(a.work.spheres), 0.5 * 345 * double(a.work.mappings));
+    EXPECT_EQ(a.work.full, 1);
+  } else {
+    EXPECT_TRUE(a.end.mapping.centres.empty());
+  }
   fs::remove_all(dir);
 }
-INSTANTIATE_TEST_SUITE_P(Bucket, GrainRestart, ::testing::Values("bucket_small", "bucket_small_free"));
+INSTANTIATE_TEST_SUITE_P(Bucket, GrainRestart, ::testing::Values("bucket_small", "bucket_small_free",
+                                                                 "bucket_small_remap"));
 
 TEST(Checkpoint, RefusesAnOlderFormatVersion) {
   ASSERT_TRUE(checkpoint_available()) << "this test is built only with HDF5";

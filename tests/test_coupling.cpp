@@ -135,6 +135,105 @@ TEST(Coupling, RowMappingIsThePerCellMapping) {
 }
 
 namespace {
+// Each cell's (solid id, fraction) pairs in id order: a mapping whatever the order of its slots.
+std::vector<std::vector<std::pair<int, float>>> cell_lists(const MappedCells& m) {
+  std::vector<std::vector<std::pair<int, float>>> out(size_t(m.n));
+  for (index_t i = 0; i < m.n; ++i) {
+    const int c = std::min<int>(m.count[size_t(i)], kCellSolidSlots);
+    for (int k = 0; k < c; ++k) out[size_t(i)].push_back({m.id[size_t(k * m.n + i)], m.eps[size_t(k * m.n + i)]});
+    std::sort(out[size_t(i)].begin(), out[size_t(i)].end());
+  }
+  return out;
+}
+}  // namespace
+
+// The incremental mapping (a remap distance d = 0.05 cells) against the full mapping of every sphere at the centre
+// where the incremental one last mapped it (the test's own rule: a sphere mapped again once it lies more than d from
+// there; all of them when the box moves): the same cells with the same fractions after every one of 14 mappings,
+// with the CPU's mapping by rows and the GPU's per cell. The spheres move slowly (0.004 to 0.02 cells a step: mapped
+// again every few steps), fast (0.3) and across the periodic x face (the centre wrapped, 30 cells off); the walls at
+// y = 0 and 13 cut some. The cells' slots hold the mapping at the mapped centres, not at the current ones: a mapping
+// of the current centres differs (checked too), and the mapping work counts the spheres mapped.
+TEST(Coupling, IncrementalMappingIsTheFullMappingAtTheMappedCentres) {
+  for (const char* per_cell : {"0", "1"}) {
+    setenv("CAISSON_MAP_PER_CELL", per_cell, 1);
+    FluidSetup s = make_box_setup(30, 13, 24, {true, false, true}, LatticeKind::D3Q27);
+    s.tau = 0.6;
+    FluidSetup sd = s;
+    sd.remap_distance = 0.05;
+    auto inc = FluidSolver::create(sd, Backend::Cpu, Precision::Double);
+    auto full = FluidSolver::create(s, Backend::Cpu, Precision::Double);
+    unsetenv("CAISSON_MAP_PER_CELL");
+    SolidSet set;
+    const double r[] = {1.2, 2.6, 3.4, 4.1, 1.9, 2.2, 3.0, 1.5, 2.8, 3.7};
+    for (int k = 0; k < 10; ++k) set.add_sphere({1.3 + 2.9 * k, 1.1 + 1.13 * k, 2.5 + 2.2 * k}, r[k]);
+    SolidBox b;
+    b.lo[0] = 9.3, b.hi[0] = 11.6, b.lo[1] = -1, b.hi[1] = 14, b.lo[2] = 5.2, b.hi[2] = 17;
+    set.boxes.push_back(b);
+    std::mt19937 rng(17);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    const double speed[] = {0.004, 0.02, 0.3, 0.01, 0.004, 0.3, 0.02, 0.01, 0.006, 0.3};
+    std::vector<Vec3> at = set.x;  // where the test expects each sphere's cells to come from
+    long long moved = 0, kept = 0, expect_mapped = 10;
+    int differ = 0;
+    for (int step = 0; step < 14; ++step) {
+      bool box_moved = false;
+      if (step > 0) {
+        for (int k = 0; k < 10; ++k) {
+          Vec3 d{u(rng), u(rng), u(rng)};
+          const double len = std::sqrt(d.x * d.x + d.y * d.y + d.z * d.z) + 1e-12;
+          Vec3& x = set.x[size_t(k)];
+          x.x += speed[k] * d.x / len, x.y += speed[k] * d.y / len, x.z += speed[k] * d.z / len;
+        }
+        if (step == 5) set.x[0].x -= 2.0;  // sphere 0 across the periodic x face: its centre wrapped below
+        for (Vec3& x : set.x) x.x = x.x < 0 ? x.x + 30 : (x.x >= 30 ? x.x - 30 : x.x);
+        if (step == 9) set.boxes[0].lo[2] += 0.5, box_moved = true;  // a moved box: every sphere mapped again
+      }
+      inc->set_solids(set);
+      for (size_t k = 0; k < 10; ++k) {
+        const double dx = set.x[k].x - at[k].x, dy = set.x[k].y - at[k].y, dz = set.x[k].z - at[k].z;
+        if (step == 0) continue;
+        if (box_moved || dx * dx + dy * dy + dz * dz > 0.05 * 0.05) at[k] = set.x[k], ++moved, ++expect_mapped;
+        else if (dx != 0 || dy != 0 || dz != 0) ++kept;
+      }
+      SolidSet ref = set;
+      ref.x = at;
+      full->set_solids(ref);
+      EXPECT_EQ(full->mapping_stats().overflow_cells, 0);
+      const auto li = cell_lists(inc->mapped_cells());
+      EXPECT_EQ(li, cell_lists(full->mapped_cells())) << "per cell " << per_cell << ", mapping " << step;
+      full->set_solids(set);  // the current centres
+      if (li != cell_lists(full->mapped_cells())) ++differ;
+    }
+    EXPECT_GT(moved, 30) << per_cell;
+    EXPECT_GT(kept, 30) << per_cell;
+    EXPECT_GT(differ, 8) << per_cell;
+    const MappingWork w = inc->mapping_work();
+    EXPECT_EQ(w.mappings, 14);
+    EXPECT_EQ(w.full, 2);  // the first and the moved box's
+    EXPECT_EQ(w.spheres, expect_mapped) << per_cell;
+  }
+}
+
+// A remap distance of 0.1 cells in the quick settling sphere (D = 6.75 cells; the sphere's geometry lags its centre by
+// up to that, its velocity does not): the maximum settling velocity within 0.5% of the run that maps the sphere every
+// step and within the quick case's 8% of Ten Cate et al. (2002), with the sphere mapped in fewer than 3 of 4 steps.
+TEST(CouplingValidation, SettlingSphereRemapDistance) {
+  ValidateOptions o;
+  o.quick = true;
+  const ValidationResult every = validate_settling_sphere(o);
+  o.knobs["remap_distance_cells"] = 0.1;
+  const ValidationResult lag = validate_settling_sphere(o);
+  const double v0 = every.metrics.at("E1_max_velocity_m_s"), v1 = lag.metrics.at("E1_max_velocity_m_s");
+  std::printf("  settling-sphere quick: max velocity %.6f m/s mapped every step, %.6f with 0.1 cells (%.3f mappings a "
+              "step); error %.4f\n", v0, v1, lag.metrics.at("E1_sphere_mappings_per_step"), lag.rel_error);
+  EXPECT_EQ(every.metrics.at("E1_sphere_mappings_per_step"), 1.0);
+  EXPECT_LT(lag.metrics.at("E1_sphere_mappings_per_step"), 0.75);
+  EXPECT_NEAR(v1, v0, 0.005 * v0);
+  EXPECT_LT(lag.rel_error, 0.08);
+}
+
+namespace {
 // A box of 21 x 13 x 40 cells (periodic in x and z) with a flow, a body force and, with LES for operator 1, six
 // spheres of radius 0.8 to 4.3 moving and spinning in its lower 17 layers and a box; the solver made with the given
 // environment (CAISSON_PSM_SPLIT, CAISSON_CPU_SCALAR, CAISSON_PSM_ONE_LAUNCH, CAISSON_PSM_EARLY_SLOT).
@@ -194,16 +293,17 @@ TEST(Coupling, TileSplitIsTheOnePass) {
   }
 }
 
-// The populations' addresses of one parity given to the coupled kernel (CAISSON_PSM_SLOTS=1: AaSlots, computed once
-// on the host; the GPU's experiment for C3's kernels, on the CPU compiled for D3Q27 in double with a body force)
+// The populations' addresses of one parity given to the coupled kernel (CAISSON_PSM_SLOTS=1, the default: AaSlots,
+// computed once on the host; on the GPU C3's kernels, on the CPU compiled for D3Q27 in double with a body force)
 // against the addresses computed in the kernel: bit for bit the same populations, forces and torques after even and odd steps,
 // for each operator (without LES: the variant's configuration).
 TEST(Coupling, SlotsGivenAreTheSlotsComputed) {
   for (int op = 0; op < 3; ++op) {
     setenv("CAISSON_PSM_SLOTS", "1", 1);
     auto a = coupled_box(op, Precision::Double, "1", "1", "1", "1", 0);
-    unsetenv("CAISSON_PSM_SLOTS");
+    setenv("CAISSON_PSM_SLOTS", "0", 1);
     auto c = coupled_box(op, Precision::Double, "1", "1", "1", "1", 0);
+    unsetenv("CAISSON_PSM_SLOTS");
     EXPECT_GT(a->mapping_stats().covered_cells, 500);
     int done = 0;
     for (int steps : {1, 2, 2}) {

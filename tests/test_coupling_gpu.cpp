@@ -24,13 +24,16 @@ double max_rel(const std::vector<double>& a, const std::vector<double>& b) {
 }
 
 // force: with a body force (a kernel of its own); without, D3Q27 in float is the bucket scenes' configuration (C3's:
-// the GPU's coupled kernel with its compiled-in variants for Noble-Torczynski, fluid_solver_impl.hpp).
-void compare(LatticeKind l, Precision p, SolidOperator op, double tol, bool force = true) {
+// the GPU's coupled kernel with its compiled-in variants for Noble-Torczynski, fluid_solver_impl.hpp). remap: a remap
+// distance (the incremental mapping; the box then stays where it is, so that the mappings after the first are
+// incremental).
+void compare(LatticeKind l, Precision p, SolidOperator op, double tol, bool force = true, double remap = 0) {
   FluidSetup s = make_box_setup(32, 24, 20, {true, false, false}, l);
   s.tau = 0.65;
   if (force) s.body_force = {3e-6, 0, -1e-6};
   else s.initial_velocity = {0.004, 0, -0.002};
   s.solid_operator = op;
+  s.remap_distance = remap;
   auto cpu = FluidSolver::create(s, Backend::Cpu, p);
   auto gpu = FluidSolver::create(s, Backend::Cuda, p);
   std::vector<double> fc, fg;
@@ -40,8 +43,9 @@ void compare(LatticeKind l, Precision p, SolidOperator op, double tol, bool forc
     set.add_sphere({14.0, 11.0 - 0.01 * k, 10.5}, 3.4, {0, -0.01, 0}, {0.002, 0, 0.001});
     set.add_sphere({30.5, 5.0, 4.0}, 3.0);  // crosses the periodic x boundary, touches the second sphere's cells
     SolidBox b;
-    b.lo[0] = 20.2; b.hi[0] = 24.7; b.lo[1] = 0; b.hi[1] = 24; b.lo[2] = 12.4 - 0.002 * k; b.hi[2] = 21;
-    b.v[2] = -0.002;
+    b.lo[0] = 20.2; b.hi[0] = 24.7; b.lo[1] = 0; b.hi[1] = 24; b.lo[2] = 12.4 - (remap > 0 ? 0 : 0.002 * k);
+    b.hi[2] = 21;
+    b.v[2] = remap > 0 ? 0 : -0.002;
     set.boxes.push_back(b);
     cpu->set_solids(set);
     gpu->set_solids(set);
@@ -62,6 +66,34 @@ void compare(LatticeKind l, Precision p, SolidOperator op, double tol, bool forc
   EXPECT_LT(du, tol);
   EXPECT_LT(dF, tol);
   EXPECT_EQ(gpu->mapping_stats().covered_cells, cpu->mapping_stats().covered_cells);
+  const MappingWork wg = gpu->mapping_work(), wc = cpu->mapping_work();
+  EXPECT_EQ(wg.spheres, wc.spheres);
+  EXPECT_EQ(wg.full, wc.full);
+  if (remap > 0) {  // the incremental mappings: the same cells, ids and fractions (to the float's rounding)
+    std::printf("  remap distance %.3g: %lld spheres mapped in %lld mappings (%lld full)\n", remap, wg.spheres,
+                wg.mappings, wg.full);
+    EXPECT_EQ(wg.full, 1);
+    EXPECT_LT(wg.spheres, 3 * 300 * 3 / 4);
+    const MappedCells mg = gpu->mapped_cells(), mc = cpu->mapped_cells();
+    ASSERT_EQ(mg.n, mc.n);
+    long long slots = 0;
+    for (index_t i = 0; i < mg.n; ++i) {
+      const int n = std::min<int>(mg.count[size_t(i)], kCellSolidSlots);
+      ASSERT_EQ(n, std::min<int>(mc.count[size_t(i)], kCellSolidSlots)) << "cell " << i;
+      std::vector<std::pair<int, float>> a, b;
+      for (int k = 0; k < n; ++k) {
+        a.push_back({mg.id[size_t(k * mg.n + i)], mg.eps[size_t(k * mg.n + i)]});
+        b.push_back({mc.id[size_t(k * mc.n + i)], mc.eps[size_t(k * mc.n + i)]});
+      }
+      std::sort(a.begin(), a.end()), std::sort(b.begin(), b.end());
+      for (int k = 0; k < n; ++k) {
+        ASSERT_EQ(a[size_t(k)].first, b[size_t(k)].first) << "cell " << i;
+        EXPECT_NEAR(a[size_t(k)].second, b[size_t(k)].second, 1e-6) << "cell " << i;
+      }
+      slots += n;
+    }
+    EXPECT_GT(slots, 1000);
+  }
 }
 
 }  // namespace
@@ -82,6 +114,12 @@ TEST(CouplingGpu, MatchesCpuFloatBucketConfiguration) {
 // step). The tolerance, ten such units, is not yet checked against a run (docs/VALIDATION.md, session 16).
 TEST(CouplingGpu, MatchesCpuHalfBucketConfiguration) {
   compare(LatticeKind::D3Q27, Precision::Half, SolidOperator::NobleTorczynski, 5e-3, false);
+}
+// The incremental mapping (a remap distance of 0.05 cells: the spheres moving 0.03 and 0.01 cells a step are mapped
+// again every second and fifth step, the third not at all) in the bucket scenes' configuration, and in double.
+TEST(CouplingGpu, IncrementalMappingMatchesCpu) {
+  compare(LatticeKind::D3Q27, Precision::Float, SolidOperator::NobleTorczynski, 1e-4, false, 0.05);
+  compare(LatticeKind::D3Q27, Precision::Double, SolidOperator::NobleTorczynski, 1e-10, true, 0.05);
 }
 TEST(CouplingGpu, MatchesCpuFloat) {
   compare(LatticeKind::D3Q27, Precision::Float, SolidOperator::Superposition, 1e-4);

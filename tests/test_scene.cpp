@@ -129,8 +129,17 @@ TEST(Scene, ResolvedBucketSceneRoundTrips) {
   EXPECT_EQ(a.particles.dem.substeps, b.particles.dem.substeps);
   EXPECT_DOUBLE_EQ(a.particles.dem.collision_time_s, b.particles.dem.collision_time_s);
   EXPECT_EQ(a.coupling.weighting, b.coupling.weighting);
+  EXPECT_GT(a.coupling.remap_distance_cells, 0.0);
+  EXPECT_EQ(a.coupling.remap_distance_cells, b.coupling.remap_distance_cells);
   EXPECT_EQ(a.output_every, b.output_every);
   EXPECT_EQ(a.monitors, b.monitors);
+}
+TEST(Scene, RemapDistanceIsChecked) {
+  for (const char* v : {"coupling.remap_distance_cells=-0.01", "coupling.remap_distance_cells=0.7"}) {
+    const std::string e = error_of(kGood, {v});
+    EXPECT_NE(e.find("coupling.remap_distance_cells"), std::string::npos) << e;
+    EXPECT_NE(e.find("0.5 cells"), std::string::npos) << e;
+  }
 }
 TEST(Scene, WallModeIsCheckedByName) {
   const std::string c1 = std::string(CAISSON_SOURCE_DIR) + "/data/scenes/c1.toml";

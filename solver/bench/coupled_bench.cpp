@@ -46,10 +46,15 @@ std::string bench_coupled(const CoupledBenchOptions& o) {
   sim.run(4);  // warm-up: first mapping, allocations, kernels loaded
   sim.fluid().synchronize();
   const long long steps = o.steps > 0 ? o.steps : calibrate([&](long long n) { sim.run(n); sim.fluid().synchronize(); }, 3.0, 10);
+  const MappingWork w0 = sim.fluid().mapping_work();
   auto t0 = Clock::now();
   sim.run(steps);
   sim.fluid().synchronize();
   const double wall = seconds_since(t0);
+  const MappingWork w1 = sim.fluid().mapping_work();
+  // the grains the timed steps' mappings mapped (all of them every step without a remap distance)
+  const double mapped_per_step = double(w1.spheres - w0.spheres) / double(steps);
+  const long long full_mappings = w1.full - w0.full;
   const double mlups = cells * steps / wall / 1e6;
 
   // where the step goes: a profiled pass (every part ends with a synchronisation) of half as many steps, at most 200
@@ -116,6 +121,13 @@ std::string bench_coupled(const CoupledBenchOptions& o) {
              wall, mlups, mlups / 1e3, wall / steps * 1e3);
   fmt::print("  plain fluid step of the same box: {:.1f} MLUPS; the coupling, grains and monitors take {:.1f}% of the "
              "coupled step\n", plain_mlups, 100.0 * (1.0 - mlups / plain_mlups));
+  if (particles > 0)
+    fmt::print("  grains mapped a step: {:.1f} of {} ({}; {} of the {} mappings mapped every grain)\n", mapped_per_step,
+               particles, scene.coupling.remap_distance_cells > 0
+                              ? fmt::format("a grain mapped again once it moved {:.6g} cells",
+                                            scene.coupling.remap_distance_cells)
+                              : std::string("every grain every step"),
+               full_mappings, w1.mappings - w0.mappings);
   if (cs)
     fmt::print("  parts of a step ({} profiled steps, {:.3f} ms each with the synchronisations): mapping {:.3f} ms, "
                "fluid with the coupled collision and force sums {:.3f} ms, forces to the grains {:.3f} ms, DEM {:.3f} "
@@ -155,6 +167,9 @@ std::string bench_coupled(const CoupledBenchOptions& o) {
   r.insert("copy_gbps", copy / 1e9);
   r.insert("bandwidth_fraction", frac);
   r.insert("device_bytes", dev_bytes);
+  r.insert("remap_distance_cells", scene.coupling.remap_distance_cells);
+  r.insert("grains_mapped_per_step", mapped_per_step);
+  r.insert("full_mappings", full_mappings);
   r.insert("projected_full_c3_hours", projected_h);
   if (cs) {
     toml::table pt;

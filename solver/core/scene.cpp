@@ -398,6 +398,9 @@ Scene build(const toml::table& root, const std::string& file) {
   s.coupling.overlap_samples = int(r.get_int("coupling.overlap_samples", 0));
   if (s.coupling.overlap_samples < 0 || s.coupling.overlap_samples > 32)
     r.fail("coupling.overlap_samples", "expected 0 (linear approximation) to 32");
+  s.coupling.remap_distance_cells = r.get_double("coupling.remap_distance_cells", 0.0);
+  if (!(s.coupling.remap_distance_cells >= 0 && s.coupling.remap_distance_cells <= 0.5))
+    r.fail("coupling.remap_distance_cells", "expected 0 (every grain mapped every step) to 0.5 cells");
   r.reject_unknown();
   return s;
 }
@@ -459,8 +462,9 @@ std::string scene_to_toml(const Scene& s) {
     o += "\n";
   }
   o += particles_to_toml(s);
-  o += fmt::format("[coupling]\nsolid_operator = \"{}\"\nweighting = \"{}\"\noverlap_samples = {}\n\n",
-                   to_string(s.coupling.solid_operator), to_string(s.coupling.weighting), s.coupling.overlap_samples);
+  o += fmt::format("[coupling]\nsolid_operator = \"{}\"\nweighting = \"{}\"\noverlap_samples = {}\n"
+                   "remap_distance_cells = {:.17g}\n\n", to_string(s.coupling.solid_operator),
+                   to_string(s.coupling.weighting), s.coupling.overlap_samples, s.coupling.remap_distance_cells);
   const WatchdogSpec& w = s.watchdog;
   o += fmt::format("[watchdog]\nenabled = {}\nevery_steps = {}\nmax_mach = {:.17g}\ndensity_min = {:.17g}\n"
                    "density_max = {:.17g}\nmax_overlap_fraction = {:.17g}\n\n", w.enabled, w.every_steps, w.max_mach,
@@ -538,10 +542,13 @@ std::string describe_scene(const Scene& s, const std::string& backend, const std
     for (auto& k : s.monitors) m += (m.empty() ? "" : ", ") + k;
     o += fmt::format("monitors     {}\n", m);
   }
-  o += fmt::format("coupling     partially saturated cells: {} operator, B from {}, overlap {}\n",
+  o += fmt::format("coupling     partially saturated cells: {} operator, B from {}, overlap {}, {}\n",
                    to_string(s.coupling.solid_operator), to_string(s.coupling.weighting),
                    s.coupling.overlap_samples ? fmt::format("{}^3 sub-samples", s.coupling.overlap_samples)
-                                              : std::string("linear approximation"));
+                                              : std::string("linear approximation"),
+                   s.coupling.remap_distance_cells > 0
+                       ? fmt::format("a grain mapped again once it moved {:.6g} cells", s.coupling.remap_distance_cells)
+                       : std::string("every grain mapped every step"));
   o += fmt::format("run          {} steps ({:.6g} s simulated), output every {} steps\n", s.total_steps(),
                    s.total_steps() * L.dt_s, s.output_every);
   o += fmt::format("kernels      stream-collide {} {}{}{} (AA pattern, in place); halo exchange{}\n",

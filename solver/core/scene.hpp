@@ -74,11 +74,14 @@ struct WallSpec {
 // [coupling]: the partially saturated cells method (coupling/psm.hpp), for scenes with particles or a coupled
 // wall. solid_operator: "noble-torczynski" (default), "superposition" (MODEL.md) or "bounce-back" (fixed solids
 // only); weighting: "tau" (B = eps (tau - 1/2) / ((1 - eps) + tau - 1/2), default) or "eps" (B = eps);
-// overlap_samples: 0 for the linear approximation, s > 0 for s^3 sub-samples per cell.
+// overlap_samples: 0 for the linear approximation, s > 0 for s^3 sub-samples per cell; remap_distance_cells: 0 maps
+// every grain every step; d > 0 maps a grain again only once its centre has moved more than d cells from where it was
+// last mapped (its geometry lags by at most d, its velocity and spin do not; coupling/psm.hpp, MovedFilter).
 struct CouplingSpec {
   SolidOperator solid_operator = SolidOperator::NobleTorczynski;
   PsmWeighting weighting = PsmWeighting::Tau;
   int overlap_samples = 0;
+  double remap_distance_cells = 0;
 };
 
 struct FluidSpec {

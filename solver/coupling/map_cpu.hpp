@@ -36,6 +36,7 @@ inline void map_sphere_rows_by_layer(const MapSphereRows& m, index_t mapped, Lay
   L.start.assign(size_t(nz) + 1, 0);
   for (index_t k = 0; k < mapped; ++k) {
     const int p = m.only ? m.only[k] : int(k), first = first_of(p);
+    if (m.moved.skip(m.s.x[p], p)) continue;  // the incremental mapping: the spheres that moved only
     for (int lz = 0; lz < side; ++lz) {
       const int z = layer(first, lz);
       if (z >= 0) ++L.start[size_t(z) + 1];
@@ -47,6 +48,7 @@ inline void map_sphere_rows_by_layer(const MapSphereRows& m, index_t mapped, Lay
     std::vector<index_t> at(L.start.begin(), L.start.end() - 1);
     for (index_t k = 0; k < mapped; ++k) {
       const int p = m.only ? m.only[k] : int(k), first = first_of(p);
+      if (m.moved.skip(m.s.x[p], p)) continue;
       for (int lz = 0; lz < side; ++lz) {
         const int z = layer(first, lz);
         if (z >= 0) L.list[size_t(at[size_t(z)]++)] = LayerRows::Entry{p, lz};

@@ -6,6 +6,8 @@
 //   MapSpheres       one thread per (sphere, cell of its bounding cube): covered fraction eps of fluid cells,
 //                    appended to the cell's slots (kCellSolidSlots of them; more is counted as overflow)
 //   MapBoxes         the same for the rigid boxes (the bucket wall), one thread per cell of the box's cover
+//   (or, with a remap distance d > 0, the incremental mapping: only the spheres that moved more than d since they were
+//   last mapped; see MovedFilter)
 //   StreamCollidePsm the fluid step; in a covered cell
 //                      f~ = f + (1 - B) (C_TRT + F_q) + sum_i B_i C_solid,i
 //                    and the momentum each solid takes from the cell is added to its force and torque.
@@ -137,7 +139,31 @@ CAISSON_HD CAISSON_FORCEINLINE void map_sphere_cell(const SolidArrays& s, const 
   if (eps > 0) add_cell_solid<OWNED>(c, i, p, eps);
 }
 
-struct MapSpheres {
+// The incremental mapping (a remap distance d > 0: coupling.remap_distance_cells; FluidSolverT::map_solids). A sphere
+// is mapped again only once its centre lies more than d from where it was last mapped (at[p]); the other spheres keep
+// their cells' slots. A mapping is then
+//   ForgetSpheres   the moved spheres' slots in the cells around their former centres: fraction 0, the cell marked
+//   CompactCells    the marked cells' slots without those, the count less them
+//   MapSpheres      (or MapSphereRows) of the moved spheres only, at their new centres
+//   SettleMoved     at[p] = x[p] for the moved spheres
+// after which every cell's slots are those the mapping of every sphere at at[] gives, in another order (which the
+// collision's sort by id takes out): the geometry of each sphere is the one at a centre within d of its own, its
+// velocity and spin (the solid's velocity in the cell, the torque's arm) the current ones.
+struct MovedFilter {
+  const Vec3* at = nullptr;  // each sphere's centre when it was last mapped; null: every sphere is mapped
+  double d2 = 0;             // d^2 (lattice units)
+  CAISSON_HD bool skip(const Vec3& x, int p) const {
+    if (!at) return false;
+    const Vec3 a = at[p];
+    const double dx = x.x - a.x, dy = x.y - a.y, dz = x.z - a.z;
+    return !(dx * dx + dy * dy + dz * dz > d2);
+  }
+};
+
+// FORGET = false: MapSpheres, the mapping; true: ForgetSpheres, the moved spheres' slots in the same cells around
+// their former centres (moved.at) set to fraction 0 and the cells marked in dirty (a bit a cell) for CompactCells.
+template <bool FORGET>
+struct MapSpheresT {
   SolidArrays s;
   CellSolids c;
   const std::uint8_t* flags;
@@ -145,6 +171,8 @@ struct MapSpheres {
   int side;     // edge of the cube in cells, floor(2 R_max + 2) + 1 (the same for all spheres: the largest)
   int samples;  // 0: linear approximation; s > 0: s^3 sub-samples per cell (the reference)
   const int* only = nullptr;  // the spheres to map, when not all (a block of several: those whose cube reaches it)
+  MovedFilter moved{};        // the incremental mapping: the spheres that moved only
+  unsigned* dirty = nullptr;  // ForgetSpheres: the cells whose slots it changed (bit i & 31 of word i >> 5)
   // Cells of a column along z a thread maps, one after the other (chunks(): a column's threads); neighbouring threads
   // keep neighbouring cells along x, so that a warp's stores stay together.
   int chunk = 1;
@@ -156,7 +184,9 @@ struct MapSpheres {
     const unsigned l = unsigned(k) % per;
     const int lx = int(l % unsigned(side)), ly = int(l / unsigned(side) % unsigned(side)),
               lz = int(l / plane) * chunk;
-    const Vec3 xp = s.x[p];
+    const Vec3 xs = s.x[p];
+    if (moved.skip(xs, p)) return;
+    const Vec3 xp = FORGET ? moved.at[p] : xs;
     const double R = s.r[p];
     const int end = lz + chunk < side ? lz + chunk : side;
     for (int z = lz; z < end; ++z) cell(p, xp, R, lx, ly, z);
@@ -182,7 +212,62 @@ struct MapSpheres {
       return;
     cx -= g.ox, cy -= g.oy, cz -= g.oz;
     if (!g.interior(cx, cy, cz)) return;
-    map_sphere_cell(s, c, flags, samples, g.index(cx, cy, cz), p, R, dx, dy, dz, dist);
+    if constexpr (FORGET) forget_cell(g.index(cx, cy, cz), p);
+    else map_sphere_cell(s, c, flags, samples, g.index(cx, cy, cz), p, R, dx, dy, dz, dist);
+  }
+  // Sphere p's slots of cell i (one, or two where a periodic axis shorter than the cube wraps it onto itself) to 0.
+  // Only this thread writes them, and no thread adds a slot meanwhile.
+  CAISSON_HD CAISSON_FORCEINLINE void forget_cell(index_t i, int p) const {
+    if (cell::type(flags[i]) != cell::Fluid) return;
+    const int n = c.count[i] < kCellSolidSlots ? c.count[i] : kCellSolidSlots;
+    for (int k = 0; k < n; ++k)
+      if (c.id[k * c.n + i] == p) {
+        c.eps[k * c.n + i] = 0.0f;
+        atomic_or(dirty + (i >> 5), 1u << unsigned(i & 31));
+      }
+  }
+};
+using MapSpheres = MapSpheresT<false>;
+using ForgetSpheres = MapSpheresT<true>;
+
+// The cells ForgetSpheres marked, one thread a word of 32: their slots of fraction 0 left out (the others keep their
+// order), the count less them; the word cleared for the next mapping. A count above kCellSolidSlots (overflow: the
+// solids beyond the slots were left out) keeps its excess.
+struct CompactCells {
+  CellSolids c;
+  unsigned* dirty;
+  CAISSON_HD void operator()(index_t w) const {
+    unsigned bits = dirty[w];
+    if (bits == 0) return;
+    dirty[w] = 0;
+    for (int b = 0; b < 32; ++b) {
+      if (!(bits & (1u << unsigned(b)))) continue;
+      const index_t i = w * 32 + b;
+      const int n = c.count[i], stored = n < kCellSolidSlots ? n : kCellSolidSlots;
+      int kept = 0;
+      for (int k = 0; k < stored; ++k) {
+        const float e = c.eps[k * c.n + i];
+        if (e == 0.0f) continue;
+        if (kept != k) c.id[kept * c.n + i] = c.id[k * c.n + i], c.eps[kept * c.n + i] = e;
+        ++kept;
+      }
+      c.count[i] = std::uint8_t(kept + (n - stored));
+    }
+  }
+};
+
+// After the moved spheres' mapping: their centres as now mapped; `mapped` counts them (the spheres mapped so far).
+struct SettleMoved {
+  const Vec3* x;
+  Vec3* at;
+  double d2;
+  int* mapped;
+  const int* only = nullptr;  // the spheres to look at, when not all
+  CAISSON_HD void operator()(index_t k) const {
+    const int p = only ? only[k] : int(k);
+    if (MovedFilter{at, d2}.skip(x[p], p)) return;
+    at[p] = x[p];
+    atomic_add_int(mapped, 1);
   }
 };
 
@@ -198,9 +283,11 @@ struct MapSphereRows {
   int side;     // as MapSpheres
   int samples;  // as MapSpheres
   const int* only = nullptr;  // as MapSpheres
+  MovedFilter moved{};        // as MapSpheres
   CAISSON_HD void operator()(index_t k) const {
     const unsigned rows = unsigned(side) * unsigned(side);
     const int p = only ? only[unsigned(k) / rows] : int(unsigned(k) / rows);
+    if (moved.skip(s.x[p], p)) return;
     row<false>(p, int(unsigned(k) % rows));
   }
   // A row of sphere p's cube as the mapping walks it: the sphere's and the layer's terms (layer()), then the row's

@@ -228,6 +228,7 @@ FluidSetup make_fluid_setup(const Scene& scene, const Decomposition& d) {
   s.solid_operator = scene.coupling.solid_operator;
   s.psm_weighting = scene.coupling.weighting;
   s.overlap_samples = scene.coupling.overlap_samples;
+  s.remap_distance = scene.coupling.remap_distance_cells;
   s.les = scene.fluid.les;
   s.smagorinsky_constant = scene.fluid.smagorinsky_constant;
   s.body_force = L.body_force;

@@ -31,6 +31,7 @@ struct FluidSetup {
   PsmWeighting psm_weighting = CouplingSpec{}.weighting;          // defaults: the scene's (core/scene.hpp),
   SolidOperator solid_operator = CouplingSpec{}.solid_operator;   // chosen by measurement (docs/VALIDATION.md)
   int overlap_samples = 0;
+  double remap_distance = 0;            // lattice units: 0 maps every sphere every step (psm.hpp, MovedFilter)
   double initial_density = 1.0;
   Vec3 initial_velocity;
   BlockGeometry geometry;               // this block (ox, oy, oz: its place in the global grid)

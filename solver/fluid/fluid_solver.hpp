@@ -38,6 +38,26 @@ struct SolidSource {
   double length = 1, velocity = 1, rate = 1;  // lattice value = factor * DEM value (position and radius, velocity, spin)
   std::vector<SolidBox> boxes;
 };
+// The mappings so far: how many, how many of them mapped every sphere (the others: an incremental mapping, which maps
+// the spheres that moved more than the remap distance), and the spheres all of them mapped.
+struct MappingWork {
+  long long mappings = 0, full = 0, spheres = 0;
+};
+// The incremental mapping's state: each sphere's centre where it was last mapped, the boxes of the last mapping of
+// every sphere (lo, hi: 6 values a box) and the mappings since then; empty when the next mapping maps every sphere. A
+// checkpoint keeps it, so that a restarted run maps the spheres where the run it continues had them.
+struct MappingState {
+  std::vector<Vec3> centres;
+  std::vector<double> boxes;
+  long long since_full = 0;
+};
+// A host copy of the cells' solids (psm.hpp, CellSolids): slot k of cell i at [k n + i], count[i] of them (for tests).
+struct MappedCells {
+  index_t n = 0;
+  std::vector<std::uint8_t> count;
+  std::vector<int> id;
+  std::vector<float> eps;
+};
 struct SolidForces {  // of the fluid on each solid during the last step (lattice units), spheres then boxes
   std::vector<Vec3> force, torque;
 };
@@ -78,6 +98,11 @@ class FluidSolver {
   // The sums of the last step on the backend: 6 per solid (force x, y, z, torque x, y, z), spheres then boxes.
   virtual const double* solid_force_sums() const = 0;
   virtual MappingStats mapping_stats() const = 0;  // of the current mapping
+  virtual MappingWork mapping_work() const = 0;
+  virtual MappedCells mapped_cells() const = 0;
+  virtual MappingState mapping_state() const = 0;
+  // Restores it: the next set_solids first maps every sphere at these centres, then as the run it continues.
+  virtual void set_mapping_state(const MappingState& m) = 0;
   virtual bool coupled() const = 0;
 
   virtual MacroFields macroscopic() const = 0;

@@ -8,6 +8,7 @@
 #include <stdexcept>
 #include <string>
 #include <type_traits>
+#include "backend/bandwidth.hpp"
 #include "backend/buffer.hpp"
 #include "core/error.hpp"
 #include "fluid/fluid_solver.hpp"
@@ -172,6 +173,34 @@ class FluidSolverT final : public FluidSolver {
     return out;
   }
   const double* solid_force_sums() const override { return solid_force_.data(); }
+  MappingWork mapping_work() const override {
+    MappingWork w{mappings_, full_mappings_, spheres_mapped_full_};
+    if (spheres_mapped_.size() == 1) {
+      int m = 0;
+      Exec::to_host(&m, spheres_mapped_.data(), 1);
+      w.spheres += m;
+    }
+    return w;
+  }
+  MappingState mapping_state() const override {
+    MappingState m;
+    if (setup_.remap_distance > 0 && !remap_full_ && at_.size() > 0) {
+      at_.download(m.centres);
+      for (const SolidBox& b : mapped_boxes_) m.boxes.insert(m.boxes.end(), {b.lo[0], b.lo[1], b.lo[2], b.hi[0], b.hi[1], b.hi[2]});
+      m.since_full = since_full_;
+    }
+    return m;
+  }
+  void set_mapping_state(const MappingState& m) override { restore_ = m; }
+  MappedCells mapped_cells() const override {
+    MappedCells m;
+    m.n = n_;
+    cell_count_.download(m.count);
+    m.count.resize(size_t(n_));
+    cell_id_.download(m.id);
+    cell_eps_.download(m.eps);
+    return m;
+  }
   MappingStats mapping_stats() const override {
     if (!coupled()) return MappingStats{};
     return Exec::template reduce<MappingStats>(n_, MappingStatsOf{cells()});
@@ -349,6 +378,7 @@ class FluidSolverT final : public FluidSolver {
   // Radii (lattice units) of the spheres of the next mappings: checked, their linear-approximation offsets and the
   // largest (the mapping cube) kept.
   void prepare_spheres(const std::vector<double>& r) {
+    if (r != mapped_r_) mapped_r_ = r, remap_full_ = true;  // other radii: every sphere mapped anew
     std::vector<double> offset(r.size());
     double rmax = 0;
     for (size_t k = 0; k < r.size(); ++k) {
@@ -362,8 +392,31 @@ class FluidSolverT final : public FluidSolver {
   }
   // Edge of every sphere's mapping cube: every cell within R + 1 of a centre (the largest R).
   int mapping_side() const { return int(std::floor(2 * rmax_ + 2)) + 1; }
-  // Maps ns spheres (sx_, sv_, sw_, sr_, soff_ hold them) and the boxes onto the cells for the next steps.
+  // Maps ns spheres (sx_, sv_, sw_, sr_, soff_ hold them) and the boxes onto the cells for the next steps; after
+  // set_mapping_state, every sphere at the state's centres first (and its boxes), then the spheres as the run it
+  // continues would (incrementally, or all of them again).
   void map_solids(index_t ns, const std::vector<SolidBox>& boxes) {
+    if (!restore_.centres.empty() || !restore_.boxes.empty()) {
+      const MappingState m = std::move(restore_);
+      restore_ = MappingState{};
+      if (setup_.remap_distance > 0 && !setup_.decomposition.split() && m.centres.size() == size_t(ns) &&
+          m.boxes.size() == 6 * boxes.size()) {
+        std::vector<SolidBox> then = boxes;
+        for (size_t b = 0; b < then.size(); ++b)
+          for (int a = 0; a < 3; ++a) then[b].lo[a] = m.boxes[6 * b + size_t(a)], then[b].hi[a] = m.boxes[6 * b + 3 + size_t(a)];
+        Buffer<Vec3, Exec> now;
+        now.upload(m.centres);
+        std::swap(now, sx_);  // the mapping's centres: the state's
+        remap_full_ = true;
+        map_solids_now(ns, then);
+        std::swap(now, sx_);
+        since_full_ = int(m.since_full);
+        --mappings_, --full_mappings_, spheres_mapped_full_ -= ns;  // the run continued maps no more than it would
+      }
+    }
+    map_solids_now(ns, boxes);
+  }
+  void map_solids_now(index_t ns, const std::vector<SolidBox>& boxes) {
     const index_t nb = index_t(boxes.size());
     if (nb > kMaxSolidBoxes) throw std::invalid_argument("set_solids: more boxes than kMaxSolidBoxes");
     nsolids_ = ns + nb;
@@ -388,29 +441,75 @@ class FluidSolverT final : public FluidSolver {
     size_force_slices();
     Exec::zero(solid_force_.data(), solid_force_.size());
     const CellSolids cs = cells();
-    Exec::zero(cs.count, cell_count_.size());
-    if (cs.tile) Exec::zero(cs.tile, tile_.size());
     const bool some = d.split();  // a block of a split grid: only the spheres that reach it (map_only_)
-    const index_t mapped = some ? map_only_count_ : ns;
+    index_t mapped = some ? map_only_count_ : ns;
     const int* only = some ? map_only_.data() : nullptr;
+    // The incremental mapping (psm.hpp, MovedFilter): with a remap distance, the same spheres and boxes as the last
+    // mapping, one block; every kFullRemapEvery mappings all of them again (the tiles' marks and any overflow renewed).
+    const bool incremental = setup_.remap_distance > 0 && !some && !remap_full_ && ns == at_.size() &&
+                             same_boxes(boxes) && since_full_ + 1 < kFullRemapEvery;
+    MovedFilter moved{};
+    if (incremental) {
+      moved = MovedFilter{at_.data(), setup_.remap_distance * setup_.remap_distance};
+      // On the CPU the moved spheres listed first (the launches then go over them only: a thread there costs more
+      // than its test); on the GPU every sphere's threads test it (no copy to the host in the step).
+      if constexpr (Exec::backend == Backend::Cpu) {
+        moved_list_.clear();
+        for (index_t k = 0; k < ns; ++k)
+          if (!moved.skip(sx_.data()[k], int(k))) moved_list_.push_back(int(k));
+        only = moved_list_.data();
+        mapped = index_t(moved_list_.size());
+      }
+      if (mapped > 0) {
+        const int side = mapping_side();
+        ForgetSpheres forget{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples, only, moved,
+                             dirty_.data()};
+        forget.chunk = mapping_chunk(side);
+        Exec::for_each(mapped * side * side * forget.chunks(), forget);
+        Exec::for_each(index_t(dirty_.size()), CompactCells{cs, dirty_.data()});
+      }
+      ++since_full_;
+    } else {
+      Exec::zero(cs.count, cell_count_.size());
+      if (cs.tile) Exec::zero(cs.tile, tile_.size());
+      since_full_ = 0;
+      ++full_mappings_;
+      spheres_mapped_full_ += mapped;
+    }
+    ++mappings_;
     if (mapped > 0) {
       const int side = mapping_side();
-      MapSpheres per_cell{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples, only};
+      MapSpheres per_cell{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples, only, moved};
       // By default the column in the fewest chunks of at most 16 cells, evenly (C3's 25 cells: 13 + 12)
-      per_cell.chunk = map_chunk_ > 0 ? std::min(map_chunk_, side) : (side + (side + 15) / 16 - 1) / ((side + 15) / 16);
+      per_cell.chunk = mapping_chunk(side);
       if (double(mapped) * side * side * (map_per_cell_ ? per_cell.chunks() : 1) >= 4294967296.0)
         throw CapabilityError("coupling: " + std::to_string(mapped) + " spheres of radius " + std::to_string(rmax_) +
                               " cells are more than one mapping launch addresses");
       if (map_per_cell_)  // one thread per cell of the cube, or per chunk of a column (the GPU's default)
         Exec::for_each(mapped * side * side * per_cell.chunks(), per_cell);
       else {
-        const MapSphereRows rows{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples, only};
+        const MapSphereRows rows{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples, only, moved};
 #if !defined(__CUDACC__)
         if constexpr (Exec::backend == Backend::Cpu) map_sphere_rows_by_layer(rows, mapped, layer_rows_);
         else
 #endif
           Exec::for_each(mapped * side * side, rows);
       }
+    }
+    if (incremental) {  // the moved spheres' centres as mapped now; the boxes' slots are kept (the same boxes)
+      if (mapped > 0)
+        Exec::for_each(mapped, SettleMoved{sx_.data(), at_.data(), moved.d2, spheres_mapped_.data(), only});
+      return;
+    }
+    if (setup_.remap_distance > 0 && !some) {  // the next mappings may be incremental: every sphere mapped here
+      at_.resize(ns);
+      if (ns > 0)
+        Exec::for_each(3 * ns, CopyKernel{reinterpret_cast<const double*>(sx_.data()), reinterpret_cast<double*>(at_.data())});
+      dirty_.resize((n_ + 31) / 32);
+      Exec::zero(dirty_.data(), dirty_.size());
+      if (spheres_mapped_.size() != 1) spheres_mapped_.resize(1), Exec::zero(spheres_mapped_.data(), 1);
+      mapped_boxes_ = boxes;
+      remap_full_ = false;
     }
     for (index_t b = 0; b < nb; ++b) {
       const SolidBox& B = boxes[b];
@@ -424,6 +523,19 @@ class FluidSolverT final : public FluidSolver {
       Exec::for_each(cover, MapBoxes{solids_, cs, flags_.data(), g_, int(b), lo[0], lo[1], lo[2], hi[0] - lo[0],
                                      hi[1] - lo[1]});
     }
+  }
+  // Cells of a column along z one thread of the per-cell mapping maps: CAISSON_MAP_CHUNK, or by default the column in
+  // the fewest chunks of at most 16 cells, evenly (C3's 25 cells: 13 + 12)
+  int mapping_chunk(int side) const {
+    return map_chunk_ > 0 ? std::min(map_chunk_, side) : (side + (side + 15) / 16 - 1) / ((side + 15) / 16);
+  }
+  // The boxes of the last full mapping, the same to the bit (their velocities may differ: the kernel reads those)
+  bool same_boxes(const std::vector<SolidBox>& boxes) const {
+    if (boxes.size() != mapped_boxes_.size()) return false;
+    for (size_t b = 0; b < boxes.size(); ++b)
+      for (int a = 0; a < 3; ++a)
+        if (boxes[b].lo[a] != mapped_boxes_[b].lo[a] || boxes[b].hi[a] != mapped_boxes_[b].hi[a]) return false;
+    return true;
   }
   // The force and torque sums of the solids (coupling/psm.hpp): on the CPU one slice of 6 per solid for every
   // OpenMP thread (each thread adds into its own: the same sums in every run), on the GPU one (atomics).
@@ -506,7 +618,8 @@ class FluidSolverT final : public FluidSolver {
       if (op == int(S::Superposition)) run(std::integral_constant<int, int(S::Superposition)>{}, X0{});
       else if (op == int(S::NobleTorczynski)) {
         if constexpr (c3_half) {  // half storage: the defaults' variant with both parities compiled, or none
-          if (xv == D && psm_min_blocks_ == 3 && psm_parity_ == 2) return by_parity(NT{}, X0{});
+          if (xv == D && psm_min_blocks_ == 3 && psm_parity_ == 2)
+            return psm_slots_ ? by_parity(NT{}, std::integral_constant<int, kPsmSlots>{}) : by_parity(NT{}, X0{});
         }
         if constexpr (c3) {  // the experiments (XV) for C3's configuration only: the build's heavy kernels
           if (xv == kPsmOneLaunch) return run(NT{}, std::integral_constant<int, kPsmOneLaunch>{});
@@ -659,14 +772,15 @@ class FluidSolverT final : public FluidSolver {
     if (v < 0 || v > 2) throw InputError(std::string("CAISSON_PSM_PARITY=") + e + ": expected 0, 1 or 2");
     return v;
   }();
-  // CAISSON_PSM_SLOTS=1 (off by default, not yet measured): C3's kernels with both parities compiled take the
-  // populations' addresses from the step's AaSlots, computed once on the host (kernels.hpp), instead of from the
+  // CAISSON_PSM_SLOTS=1 (the default; 0: off): C3's kernels with both parities compiled (float and half storage) take
+  // the populations' addresses from the step's AaSlots, computed once on the host (kernels.hpp), instead of from the
   // block's strides in every thread (Nsight Compute, session 19, H100: the odd steps' kernel 4.50e9 warp
-  // instructions, the even steps' 3.48e9; the PTX's difference in 64-bit address arithmetic). On the CPU the variant
-  // for D3Q27 in double with a body force, for its test (Coupling.SlotsGivenAreTheSlotsComputed).
+  // instructions, the even steps' 3.48e9; the PTX's difference in 64-bit address arithmetic). Session 20, H200, C3
+  // in float: 9.97-10.03 -> 9.68-9.73 ms a step. On the CPU the variant for D3Q27 in double with a body force, for
+  // its test (Coupling.SlotsGivenAreTheSlotsComputed; the CPU's default path has no variants).
   bool psm_slots_ = [] {
     const char* e = std::getenv("CAISSON_PSM_SLOTS");
-    return e && e[0] == '1';
+    return !(e && e[0] == '0');
   }();
   // CAISSON_PSM_MIN_BLOCKS=0 (uncapped), 2, 3 (the default) or 4: launch_psm_with.
   int psm_min_blocks_ = [] {
@@ -703,6 +817,19 @@ class FluidSolverT final : public FluidSolver {
   index_t source_n_ = 0;
   double source_length_ = 0;
   index_t map_only_count_ = 0;  // a split grid: how many of map_only_
+  // The incremental mapping (a remap distance): where each sphere was last mapped, the cells ForgetSpheres marked (a
+  // bit each), the spheres the incremental mappings mapped (on the backend), the last full mapping's boxes and radii
+  static constexpr int kFullRemapEvery = 1000;
+  std::vector<int> moved_list_;  // the CPU: the spheres an incremental mapping maps
+  Buffer<Vec3, Exec> at_;
+  Buffer<unsigned, Exec> dirty_;
+  Buffer<int, Exec> spheres_mapped_;
+  std::vector<SolidBox> mapped_boxes_;
+  std::vector<double> mapped_r_;
+  bool remap_full_ = true;  // the next mapping maps every sphere
+  MappingState restore_;    // set_mapping_state's, for the next mapping
+  int since_full_ = 0;
+  long long mappings_ = 0, full_mappings_ = 0, spheres_mapped_full_ = 0;
   std::vector<Peer> send_fill_, recv_fill_, send_return_, recv_return_;
   long long t_ = 0;
 };

@@ -164,6 +164,11 @@ void write_bucket_state(hid_t f, const SimState& s) {
   write_vec3(f, "coupling/force", s.coupling.force);
   write_vec3(f, "coupling/torque", s.coupling.torque);
   write_f64s(f, "coupling/box_applied_z", s.coupling.box_applied_z);
+  if (!s.mapping.centres.empty() || !s.mapping.boxes.empty()) {  // the incremental mapping's (a remap distance)
+    write_vec3(f, "coupling/mapped_centres", s.mapping.centres);
+    write_f64s(f, "coupling/mapped_boxes", s.mapping.boxes);
+    write_i64(f, "coupling/mappings_since_full", s.mapping.since_full);
+  }
 }
 
 // The populations in the precision they are stored in, written in two halves (the fault hook sits between).
@@ -294,6 +299,12 @@ void read_bucket_state(Reader& r, SimState& s) {
   s.coupling.force = r.vec3("coupling/force");
   s.coupling.torque = r.vec3("coupling/torque");
   s.coupling.box_applied_z = r.f64s("coupling/box_applied_z");
+  if (H5Lexists(r.f, "coupling/mapped_centres", H5P_DEFAULT) > 0) {  // absent: no remap distance, or an older file
+    s.mapping.centres = r.vec3("coupling/mapped_centres");
+    s.mapping.boxes = r.f64s("coupling/mapped_boxes");
+    s.mapping.since_full = r.i64("coupling/mappings_since_full");
+    if (s.mapping.since_full < 0) throw H5Error("coupling/mappings_since_full: a negative count");
+  }
 }
 
 void fsync_path(const std::string& p, int flags) {

@@ -403,6 +403,7 @@ SimState Simulation::export_state() const {
     const auto* dist = dynamic_cast<const DistributedDem*>(dem_.get());
     s.dem = dist ? dist->export_part() : dem_->export_state();  // distributed: this rank's grains
     s.coupling = coupled_->export_state();
+    s.mapping = fluid_->mapping_state();
   }
   s.piping = piping_.export_state();
   s.wall_force_N = scene_.wall.force_N;
@@ -423,6 +424,7 @@ void Simulation::import_state(const SimState& s) {
     if (auto* dist = dynamic_cast<DistributedDem*>(dem_.get())) dist->import_part(s.dem);
     else dem_->import_state(s.dem);
     coupled_->import_state(s.coupling);
+    fluid_->set_mapping_state(s.mapping);
   }
   piping_.import_state(s.piping);
   scene_.wall.force_N = s.wall_force_N;

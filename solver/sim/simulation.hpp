@@ -51,6 +51,7 @@ struct SimState {
   bool has_grains = false;
   DemState dem;
   CoupledSystem::State coupling;
+  MappingState mapping;  // the fluid's incremental mapping (a remap distance); empty without one
   PipingDetector::State piping;
   double wall_force_N = 0;
 };

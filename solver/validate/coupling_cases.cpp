@@ -197,6 +197,7 @@ ValidationResult validate_settling_sphere(const ValidateOptions& o) {
     s.tau = 3 * nu_lat + 0.5;
     s.solid_operator = SolidOperator(int(o.knob("operator", int(kDefaultOperator))));
     s.psm_weighting = PsmWeighting(int(o.knob("weighting", int(kDefaultWeighting))));
+    s.remap_distance = o.knob("remap_distance_cells", 0.0);
     auto fluid = FluidSolver::create(s, o.backend, o.precision);
     // DEM in SI: the tank's faces as planes, reduced gravity (buoyancy), a soft floor contact (T_C = 10 dt).
     DemConfig c;
@@ -233,6 +234,8 @@ ValidationResult validate_settling_sphere(const ValidateOptions& o) {
     }
     wall += t.seconds();
     steps += double(fluid->time_step());
+    const MappingWork mw = fluid->mapping_work();
+    r.metrics[fmt::format("E{}_sphere_mappings_per_step", e)] = double(mw.spheres) / double(std::max(1LL, mw.mappings));
     const double err = std::abs(vmax - F.umax) / F.umax;
     r.metrics[fmt::format("E{}_max_velocity_m_s", e)] = vmax;
     r.metrics[fmt::format("E{}_max_velocity_error", e)] = err;
