@@ -53,6 +53,13 @@ CAISSON_HD inline int atomic_add_int(int* p, int v) {  // returns the old value
   return __atomic_fetch_add(p, v, __ATOMIC_RELAXED);
 #endif
 }
+CAISSON_HD inline void atomic_add_count(unsigned long long* p, unsigned long long v) {
+#if defined(__CUDA_ARCH__)
+  atomicAdd(p, v);
+#else
+  __atomic_fetch_add(p, v, __ATOMIC_RELAXED);
+#endif
+}
 CAISSON_HD inline void atomic_or(unsigned* p, unsigned v) {
 #if defined(__CUDA_ARCH__)
   atomicOr(p, v);

@@ -176,8 +176,17 @@ struct MapSpheresT {
   // Cells of a column along z a thread maps, one after the other (chunks(): a column's threads); neighbouring threads
   // keep neighbouring cells along x, so that a warp's stores stay together.
   int chunk = 1;
+  // lanes > 0: `lanes` threads a sphere instead (launched over spheres x lanes), each taking every lanes-th cell of
+  // the cube, neighbouring lanes neighbouring cells along x: the incremental mapping, whose launches go over every
+  // sphere and find few that moved (12.5 million threads for C3's cubes otherwise, nearly all of them leaving at once).
+  int lanes = 0;
   CAISSON_HD int chunks() const { return (side + chunk - 1) / chunk; }
+  // The threads of one launch: for `mapped` spheres
+  CAISSON_HD index_t threads(index_t mapped) const {
+    return lanes > 0 ? mapped * lanes : mapped * side * side * chunks();
+  }
   CAISSON_HD void operator()(index_t k) const {
+    if (lanes > 0) return by_lanes(k);
     // 32-bit division (64-bit division costs several times more on both backends); the launch checks the range.
     const unsigned plane = unsigned(side) * unsigned(side), per = plane * unsigned(chunks());
     const int p = only ? only[unsigned(k) / per] : int(unsigned(k) / per);
@@ -190,6 +199,16 @@ struct MapSpheresT {
     const double R = s.r[p];
     const int end = lz + chunk < side ? lz + chunk : side;
     for (int z = lz; z < end; ++z) cell(p, xp, R, lx, ly, z);
+  }
+  CAISSON_HD void by_lanes(index_t k) const {
+    const int p = only ? only[unsigned(k) / unsigned(lanes)] : int(unsigned(k) / unsigned(lanes));
+    const Vec3 xs = s.x[p];
+    if (moved.skip(xs, p)) return;
+    const Vec3 xp = FORGET ? moved.at[p] : xs;
+    const double R = s.r[p];
+    const unsigned plane = unsigned(side) * unsigned(side), cube = plane * unsigned(side);
+    for (unsigned l = unsigned(k) % unsigned(lanes); l < cube; l += unsigned(lanes))
+      cell(p, xp, R, int(l % unsigned(side)), int(l / unsigned(side) % unsigned(side)), int(l / plane));
   }
   // Cell (lx, ly, lz) of sphere p's cube.
   CAISSON_HD CAISSON_FORCEINLINE void cell(int p, const Vec3& xp, double R, int lx, int ly, int lz) const {
@@ -236,8 +255,13 @@ using ForgetSpheres = MapSpheresT<true>;
 struct CompactCells {
   CellSolids c;
   unsigned* dirty;
-  CAISSON_HD void operator()(index_t w) const {
-    unsigned bits = dirty[w];
+  index_t words;  // of dirty
+  static constexpr int kWords = 8;  // words a thread (launched over (words + 7) / 8)
+  CAISSON_HD void operator()(index_t t) const {
+    for (index_t w = t * kWords; w < t * kWords + kWords && w < words; ++w) word(w);
+  }
+  CAISSON_HD void word(index_t w) const {
+    const unsigned bits = dirty[w];
     if (bits == 0) return;
     dirty[w] = 0;
     for (int b = 0; b < 32; ++b) {
@@ -261,13 +285,13 @@ struct SettleMoved {
   const Vec3* x;
   Vec3* at;
   double d2;
-  int* mapped;
+  unsigned long long* mapped;
   const int* only = nullptr;  // the spheres to look at, when not all
   CAISSON_HD void operator()(index_t k) const {
     const int p = only ? only[k] : int(k);
     if (MovedFilter{at, d2}.skip(x[p], p)) return;
     at[p] = x[p];
-    atomic_add_int(mapped, 1);
+    atomic_add_count(mapped, 1);
   }
 };
 

@@ -176,9 +176,9 @@ class FluidSolverT final : public FluidSolver {
   MappingWork mapping_work() const override {
     MappingWork w{mappings_, full_mappings_, spheres_mapped_full_};
     if (spheres_mapped_.size() == 1) {
-      int m = 0;
+      unsigned long long m = 0;
       Exec::to_host(&m, spheres_mapped_.data(), 1);
-      w.spheres += m;
+      w.spheres += (long long)m;
     }
     return w;
   }
@@ -186,7 +186,8 @@ class FluidSolverT final : public FluidSolver {
     MappingState m;
     if (setup_.remap_distance > 0 && !remap_full_ && at_.size() > 0) {
       at_.download(m.centres);
-      for (const SolidBox& b : mapped_boxes_) m.boxes.insert(m.boxes.end(), {b.lo[0], b.lo[1], b.lo[2], b.hi[0], b.hi[1], b.hi[2]});
+      for (const SolidBox& b : mapped_boxes_)
+        m.boxes.insert(m.boxes.end(), {b.lo[0], b.lo[1], b.lo[2], b.hi[0], b.hi[1], b.hi[2]});
       m.since_full = since_full_;
     }
     return m;
@@ -403,7 +404,8 @@ class FluidSolverT final : public FluidSolver {
           m.boxes.size() == 6 * boxes.size()) {
         std::vector<SolidBox> then = boxes;
         for (size_t b = 0; b < then.size(); ++b)
-          for (int a = 0; a < 3; ++a) then[b].lo[a] = m.boxes[6 * b + size_t(a)], then[b].hi[a] = m.boxes[6 * b + 3 + size_t(a)];
+          for (int a = 0; a < 3; ++a)
+            then[b].lo[a] = m.boxes[6 * b + size_t(a)], then[b].hi[a] = m.boxes[6 * b + 3 + size_t(a)];
         Buffer<Vec3, Exec> now;
         now.upload(m.centres);
         std::swap(now, sx_);  // the mapping's centres: the state's
@@ -461,12 +463,13 @@ class FluidSolverT final : public FluidSolver {
         mapped = index_t(moved_list_.size());
       }
       if (mapped > 0) {
-        const int side = mapping_side();
-        ForgetSpheres forget{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples, only, moved,
+        ForgetSpheres forget{solids_, cs, flags_.data(), g_, mapping_side(), setup_.overlap_samples, only, moved,
                              dirty_.data()};
-        forget.chunk = mapping_chunk(side);
-        Exec::for_each(mapped * side * side * forget.chunks(), forget);
-        Exec::for_each(index_t(dirty_.size()), CompactCells{cs, dirty_.data()});
+        forget.lanes = incremental_lanes();
+        Exec::for_each(forget.threads(mapped), forget);
+        const index_t words = dirty_.size();
+        Exec::for_each((words + CompactCells::kWords - 1) / CompactCells::kWords,
+                       CompactCells{cs, dirty_.data(), words});
       }
       ++since_full_;
     } else {
@@ -482,11 +485,12 @@ class FluidSolverT final : public FluidSolver {
       MapSpheres per_cell{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples, only, moved};
       // By default the column in the fewest chunks of at most 16 cells, evenly (C3's 25 cells: 13 + 12)
       per_cell.chunk = mapping_chunk(side);
+      if (incremental) per_cell.lanes = incremental_lanes();
       if (double(mapped) * side * side * (map_per_cell_ ? per_cell.chunks() : 1) >= 4294967296.0)
         throw CapabilityError("coupling: " + std::to_string(mapped) + " spheres of radius " + std::to_string(rmax_) +
                               " cells are more than one mapping launch addresses");
       if (map_per_cell_)  // one thread per cell of the cube, or per chunk of a column (the GPU's default)
-        Exec::for_each(mapped * side * side * per_cell.chunks(), per_cell);
+        Exec::for_each(per_cell.threads(mapped), per_cell);
       else {
         const MapSphereRows rows{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples, only, moved};
 #if !defined(__CUDACC__)
@@ -504,7 +508,8 @@ class FluidSolverT final : public FluidSolver {
     if (setup_.remap_distance > 0 && !some) {  // the next mappings may be incremental: every sphere mapped here
       at_.resize(ns);
       if (ns > 0)
-        Exec::for_each(3 * ns, CopyKernel{reinterpret_cast<const double*>(sx_.data()), reinterpret_cast<double*>(at_.data())});
+        Exec::for_each(3 * ns, CopyKernel{reinterpret_cast<const double*>(sx_.data()),
+                                          reinterpret_cast<double*>(at_.data())});
       dirty_.resize((n_ + 31) / 32);
       Exec::zero(dirty_.data(), dirty_.size());
       if (spheres_mapped_.size() != 1) spheres_mapped_.resize(1), Exec::zero(spheres_mapped_.data(), 1);
@@ -524,6 +529,9 @@ class FluidSolverT final : public FluidSolver {
                                      hi[1] - lo[1]});
     }
   }
+  // Threads a sphere in the incremental mapping's launches (psm.hpp, MapSpheresT::lanes): on the GPU a block's worth
+  // for every sphere (the moved ones few), on the CPU one (its launches go over the moved spheres only).
+  static constexpr int incremental_lanes() { return Exec::backend == Backend::Cuda ? 256 : 1; }
   // Cells of a column along z one thread of the per-cell mapping maps: CAISSON_MAP_CHUNK, or by default the column in
   // the fewest chunks of at most 16 cells, evenly (C3's 25 cells: 13 + 12)
   int mapping_chunk(int side) const {
@@ -823,7 +831,7 @@ class FluidSolverT final : public FluidSolver {
   std::vector<int> moved_list_;  // the CPU: the spheres an incremental mapping maps
   Buffer<Vec3, Exec> at_;
   Buffer<unsigned, Exec> dirty_;
-  Buffer<int, Exec> spheres_mapped_;
+  Buffer<unsigned long long, Exec> spheres_mapped_;
   std::vector<SolidBox> mapped_boxes_;
   std::vector<double> mapped_r_;
   bool remap_full_ = true;  // the next mapping maps every sphere
