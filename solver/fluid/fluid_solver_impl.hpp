@@ -529,9 +529,12 @@ class FluidSolverT final : public FluidSolver {
                                      hi[1] - lo[1]});
     }
   }
-  // Threads a sphere in the incremental mapping's launches (psm.hpp, MapSpheresT::lanes): on the GPU a block's worth
-  // for every sphere (the moved ones few), on the CPU one (its launches go over the moved spheres only).
-  static constexpr int incremental_lanes() { return Exec::backend == Backend::Cuda ? 256 : 1; }
+  // Threads a sphere in the incremental mapping's launches (psm.hpp, MapSpheresT::lanes): on the CPU one (its
+  // launches go over the moved spheres only); on the GPU by default 0, the mapping's own threads (a cell, or a chunk of
+  // a column, each: 12.5 million for C3, nearly all leaving at once; 0.19 ms a step on the H200, session 20).
+  // CAISSON_MAP_LANES=N chooses on any backend: 256 on the GPU, a block for every sphere, is built and tested on the
+  // CPU, not yet measured on a GPU.
+  int incremental_lanes() const { return map_lanes_ > 0 ? map_lanes_ : Exec::backend == Backend::Cuda ? 0 : 1; }
   // Cells of a column along z one thread of the per-cell mapping maps: CAISSON_MAP_CHUNK, or by default the column in
   // the fewest chunks of at most 16 cells, evenly (C3's 25 cells: 13 + 12)
   int mapping_chunk(int side) const {
@@ -819,6 +822,13 @@ class FluidSolverT final : public FluidSolver {
     if (!e || !e[0]) return 0;
     const int v = std::atoi(e);
     if (v < 1 || v > 64) throw InputError(std::string("CAISSON_MAP_CHUNK=") + e + ": expected 1 to 64 cells");
+    return v;
+  }();
+  int map_lanes_ = [] {
+    const char* e = std::getenv("CAISSON_MAP_LANES");
+    if (!e || !e[0]) return 0;
+    const int v = std::atoi(e);
+    if (v < 1 || v > 1024) throw InputError(std::string("CAISSON_MAP_LANES=") + e + ": expected 1 to 1024 threads");
     return v;
   }();
   const double* source_r_ = nullptr;  // SolidSource: the radius array prepare_spheres last read
