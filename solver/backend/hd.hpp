@@ -46,18 +46,13 @@ CAISSON_HD inline int atomic_increment(std::uint8_t* p) {
   return __atomic_fetch_add(p, std::uint8_t(1), __ATOMIC_RELAXED);
 #endif
 }
-CAISSON_HD inline int atomic_add_int(int* p, int v) {  // returns the old value
+// An integer's atomic add (int, unsigned long long: CUDA's atomicAdd has both): returns the old value.
+template <class I>
+CAISSON_HD inline I atomic_add_integer(I* p, I v) {
 #if defined(__CUDA_ARCH__)
   return atomicAdd(p, v);
 #else
   return __atomic_fetch_add(p, v, __ATOMIC_RELAXED);
-#endif
-}
-CAISSON_HD inline void atomic_add_count(unsigned long long* p, unsigned long long v) {
-#if defined(__CUDA_ARCH__)
-  atomicAdd(p, v);
-#else
-  __atomic_fetch_add(p, v, __ATOMIC_RELAXED);
 #endif
 }
 CAISSON_HD inline void atomic_or(unsigned* p, unsigned v) {

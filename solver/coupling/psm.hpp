@@ -291,7 +291,7 @@ struct SettleMoved {
     const int p = only ? only[k] : int(k);
     if (MovedFilter{at, d2}.skip(x[p], p)) return;
     at[p] = x[p];
-    atomic_add_count(mapped, 1);
+    atomic_add_integer(mapped, 1ull);
   }
 };
 

@@ -112,7 +112,7 @@ struct ScatterByCell {
   int* ids_out;
   CAISSON_HD void operator()(index_t i) const {
     const int c = key[i];
-    ids_out[cell_start[c] + atomic_add_int(&count[c], -1) - 1] = int(i);
+    ids_out[cell_start[c] + atomic_add_integer(&count[c], -1) - 1] = int(i);
   }
 };
 struct SortCellIds {
