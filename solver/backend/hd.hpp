@@ -55,6 +55,15 @@ CAISSON_HD inline I atomic_add_integer(I* p, I v) {
   return __atomic_fetch_add(p, v, __ATOMIC_RELAXED);
 #endif
 }
+// A hint that the line holding p will be read soon: into the GPU's L2 (no register, no fault for an address the
+// caller keeps inside an allocation), or the CPU's caches. No effect on any value.
+CAISSON_HD CAISSON_FORCEINLINE void prefetch_l2(const void* p) {
+#if defined(__CUDA_ARCH__)
+  asm volatile("prefetch.global.L2 [%0];" ::"l"(p));
+#else
+  __builtin_prefetch(p);
+#endif
+}
 CAISSON_HD inline void atomic_or(unsigned* p, unsigned v) {
 #if defined(__CUDA_ARCH__)
   atomicOr(p, v);

@@ -123,10 +123,7 @@ std::string bench_coupled(const CoupledBenchOptions& o) {
              "coupled step\n", plain_mlups, 100.0 * (1.0 - mlups / plain_mlups));
   if (particles > 0)
     fmt::print("  grains mapped a step: {:.1f} of {} ({}; {} of the {} mappings mapped every grain)\n", mapped_per_step,
-               particles, scene.coupling.remap_distance_cells > 0
-                              ? fmt::format("a grain mapped again once it moved {:.6g} cells",
-                                            scene.coupling.remap_distance_cells)
-                              : std::string("every grain every step"),
+               particles, describe_remap(scene.coupling.remap_distance_cells),
                full_mappings, w1.mappings - w0.mappings);
   if (cs)
     fmt::print("  parts of a step ({} profiled steps, {:.3f} ms each with the synchronisations): mapping {:.3f} ms, "

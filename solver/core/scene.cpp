@@ -478,6 +478,11 @@ std::string scene_to_toml(const Scene& s) {
   return o;
 }
 
+std::string describe_remap(double d) {
+  return d > 0 ? fmt::format("a grain mapped again once it moved {:.6g} cells", d)
+               : std::string("every grain mapped every step");
+}
+
 std::string describe_scene(const Scene& s, const std::string& backend, const std::string& precision) {
   const LatticeScene& L = s.lattice;
   int q = s.fluid.lattice == LatticeKind::D3Q27 ? 27 : 19;
@@ -546,9 +551,7 @@ std::string describe_scene(const Scene& s, const std::string& backend, const std
                    to_string(s.coupling.solid_operator), to_string(s.coupling.weighting),
                    s.coupling.overlap_samples ? fmt::format("{}^3 sub-samples", s.coupling.overlap_samples)
                                               : std::string("linear approximation"),
-                   s.coupling.remap_distance_cells > 0
-                       ? fmt::format("a grain mapped again once it moved {:.6g} cells", s.coupling.remap_distance_cells)
-                       : std::string("every grain mapped every step"));
+                   describe_remap(s.coupling.remap_distance_cells));
   o += fmt::format("run          {} steps ({:.6g} s simulated), output every {} steps\n", s.total_steps(),
                    s.total_steps() * L.dt_s, s.output_every);
   o += fmt::format("kernels      stream-collide {} {}{}{} (AA pattern, in place); halo exchange{}\n",

@@ -156,5 +156,7 @@ Scene parse_scene(const std::string& text, const std::string& name_for_errors,
 std::string scene_to_toml(const Scene& s);
 // `caisson info`: SI and lattice values, the rules, memory per cell and in total, kernels that run.
 std::string describe_scene(const Scene& s, const std::string& backend, const std::string& precision);
+// How often the grains are mapped, in words, for a remap distance d (cells): every step (d = 0), or once moved d.
+std::string describe_remap(double remap_distance_cells);
 
 }  // namespace caisson

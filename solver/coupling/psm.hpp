@@ -193,22 +193,26 @@ struct MapSpheresT {
     const unsigned l = unsigned(k) % per;
     const int lx = int(l % unsigned(side)), ly = int(l / unsigned(side) % unsigned(side)),
               lz = int(l / plane) * chunk;
-    const Vec3 xs = s.x[p];
-    if (moved.skip(xs, p)) return;
-    const Vec3 xp = FORGET ? moved.at[p] : xs;
-    const double R = s.r[p];
-    const int end = lz + chunk < side ? lz + chunk : side;
-    for (int z = lz; z < end; ++z) cell(p, xp, R, lx, ly, z);
+    sphere(p, [&](const Vec3& xp, double R) {
+      const int end = lz + chunk < side ? lz + chunk : side;
+      for (int z = lz; z < end; ++z) cell(p, xp, R, lx, ly, z);
+    });
   }
   CAISSON_HD void by_lanes(index_t k) const {
     const int p = only ? only[unsigned(k) / unsigned(lanes)] : int(unsigned(k) / unsigned(lanes));
+    sphere(p, [&](const Vec3& xp, double R) {
+      const unsigned plane = unsigned(side) * unsigned(side), cube = plane * unsigned(side);
+      for (unsigned l = unsigned(k) % unsigned(lanes); l < cube; l += unsigned(lanes))
+        cell(p, xp, R, int(l % unsigned(side)), int(l / unsigned(side) % unsigned(side)), int(l / plane));
+    });
+  }
+  // Sphere p's cells by `cells(centre, radius)`, unless the filter leaves it: at its current centre, or to forget
+  // it (FORGET) at the centre it was last mapped at.
+  template <class F>
+  CAISSON_HD CAISSON_FORCEINLINE void sphere(int p, F&& cells) const {
     const Vec3 xs = s.x[p];
     if (moved.skip(xs, p)) return;
-    const Vec3 xp = FORGET ? moved.at[p] : xs;
-    const double R = s.r[p];
-    const unsigned plane = unsigned(side) * unsigned(side), cube = plane * unsigned(side);
-    for (unsigned l = unsigned(k) % unsigned(lanes); l < cube; l += unsigned(lanes))
-      cell(p, xp, R, int(l % unsigned(side)), int(l / unsigned(side) % unsigned(side)), int(l / plane));
+    cells(FORGET ? moved.at[p] : xs, s.r[p]);
   }
   // Cell (lx, ly, lz) of sphere p's cube.
   CAISSON_HD CAISSON_FORCEINLINE void cell(int p, const Vec3& xp, double R, int lx, int ly, int lz) const {
@@ -480,7 +484,11 @@ struct StreamCollideFreeTiles : StreamCollide<L, T, LES, FORCE> {
 // Compile-time so that the default kernel's code stays as it is (a run-time switch moved its spills).
 //   kPsmSlots (with a parity compiled in): the populations' addresses from the step's AaSlots (kernels.hpp), set by
 //   the solver (CAISSON_PSM_SLOTS).
-constexpr int kPsmOneLaunch = 1, kPsmEarlySlot = 2, kPsmEven = 4, kPsmOdd = 8, kPsmSlots = 16;
+//   kPsmPrefetch (with kPsmSlots): each cell first asks the L2 for the populations and flag of the cell `prefetch`
+//   cells further on (CAISSON_PSM_PREFETCH), which a block started later will load: the coupled kernel waits on its
+//   loads at a quarter occupancy (Nsight Compute, session 18: 46% of its stalls), and a load the L2 holds returns
+//   sooner than one from memory. A hint only: the same values.
+constexpr int kPsmOneLaunch = 1, kPsmEarlySlot = 2, kPsmEven = 4, kPsmOdd = 8, kPsmSlots = 16, kPsmPrefetch = 32;
 template <class L, class T, bool LES, bool FORCE, int OP = -1, int XV = 0>
 struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   using Base = StreamCollide<L, T, LES, FORCE>;
@@ -508,6 +516,9 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   static constexpr bool slots_given = (XV & kPsmSlots) != 0;
   static_assert(!slots_given || fixed_parity, "kPsmSlots: the slots of one parity");
   AaSlots<L::Q> slots{};  // with slots_given: aa_slots(g, n, parity())
+  static constexpr bool prefetch_ahead = (XV & kPsmPrefetch) != 0;
+  static_assert(!prefetch_ahead || slots_given, "kPsmPrefetch: with the slots given");
+  index_t prefetch = 0, prefetch_end = 0;  // with prefetch_ahead: the distance in cells; the cells i < prefetch_end do
   CAISSON_HD const AaSlots<L::Q>* slots_or_null() const { return slots_given ? &slots : nullptr; }
   CAISSON_HD int op() const { return OP >= 0 ? OP : op_; }
 
@@ -536,6 +547,14 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   // the solids' terms all zero and the fluid share written as t - B (t - f), which is t exactly at B = 0. With
   // warp_uniform 2 every cell of the covered tiles does, the warps with no covered cell too.
   CAISSON_HD void operator()(index_t i) const {
+    if constexpr (prefetch_ahead) {
+      if (i < prefetch_end) {
+        const index_t j = i + prefetch;
+        prefetch_l2(flags + j);
+CAISSON_UNROLL
+        for (int q = 0; q < L::Q; ++q) prefetch_l2(f + (j + slots.load[q]));
+      }
+    }
     // An unmarked tile has no covered cell (its counts are zero): left, or with plain_others the plain collision.
     bool marked = true;
     if constexpr (plain_others) {

@@ -589,6 +589,11 @@ class FluidSolverT final : public FluidSolver {
       using Psm = StreamCollidePsm<L, T, LES, FORCE, decltype(op_c)::value, XV>;
       Psm k{base, cells(), solids_, w, op, only, psm_warp_sums_, psm_warp_uniform_};
       if constexpr (Psm::slots_given) k.slots = aa_slots<L>(g_, pitch_, k.parity());
+      if constexpr (Psm::prefetch_ahead) {  // the cells ahead within the block, with their farthest link
+        const index_t reach = psm_prefetch_ + g_.offset(1, 1, 1);
+        k.prefetch = psm_prefetch_;
+        k.prefetch_end = n_ > reach ? n_ - reach : 0;
+      }
 #if !defined(__CUDACC__)
       if (cpu_rows_ && !only) {  // the CPU's row path: the cells no solid covers in vector chunks (cpu_rows.hpp)
         stream_collide_rows_coupled(k);
@@ -639,7 +644,8 @@ class FluidSolverT final : public FluidSolver {
             // the step's parity compiled in (CAISSON_PSM_PARITY; the defaults' variant and register cap only)
             // (CAISSON_PSM_SLOTS=1: with both parities compiled, the populations' addresses from the step's AaSlots)
             if (psm_min_blocks_ == 3 && psm_parity_ == 2 && psm_slots_)
-              return by_parity(NT{}, std::integral_constant<int, kPsmSlots>{});
+              return psm_prefetch_ ? by_parity(NT{}, std::integral_constant<int, kPsmSlots + kPsmPrefetch>{})
+                                   : by_parity(NT{}, std::integral_constant<int, kPsmSlots>{});
             if (psm_min_blocks_ == 3 && psm_parity_ >= 1 && !odd)
               return run(NT{}, std::integral_constant<int, D + kPsmEven>{});
             if (psm_min_blocks_ == 3 && psm_parity_ == 2 && odd)
@@ -656,7 +662,9 @@ class FluidSolverT final : public FluidSolver {
       if constexpr (std::is_same_v<L, D3Q27> && std::is_same_v<T, double>) {
         if (xv == kPsmOneLaunch) return run(Any{}, std::integral_constant<int, kPsmOneLaunch>{});
         if constexpr (!LES && FORCE) {  // the slots' variant for its test (with a body force, as the test's box)
-          if (xv == D && psm_slots_) return by_parity(Any{}, std::integral_constant<int, kPsmSlots>{});
+          if (xv == D && psm_slots_)
+            return psm_prefetch_ ? by_parity(Any{}, std::integral_constant<int, kPsmSlots + kPsmPrefetch>{})
+                                 : by_parity(Any{}, std::integral_constant<int, kPsmSlots>{});
         }
         if (xv == D) return run(Any{}, std::integral_constant<int, D>{});
       }
@@ -792,6 +800,18 @@ class FluidSolverT final : public FluidSolver {
   bool psm_slots_ = [] {
     const char* e = std::getenv("CAISSON_PSM_SLOTS");
     return !(e && e[0] == '0');
+  }();
+  // CAISSON_PSM_PREFETCH=N (cells; 0, the default: none): with the slots, C3's float kernels (and on the CPU the slots'
+  // variant of their test) first prefetch the populations of the cell N further on into the L2 (psm.hpp,
+  // kPsmPrefetch). Built in session 21 for the device to measure: blocks of 256 cells, about 3 a multiprocessor at once,
+  // so N = 396 x 256 = 101376 is one wave of an H100's or H200's 132 multiprocessors ahead.
+  index_t psm_prefetch_ = [] {
+    const char* e = std::getenv("CAISSON_PSM_PREFETCH");
+    if (!e || !e[0]) return index_t(0);
+    const long long v = std::atoll(e);
+    if (v < 0 || v > (1LL << 30))
+      throw InputError(std::string("CAISSON_PSM_PREFETCH=") + e + ": expected 0 to 2^30 cells");
+    return index_t(v);
   }();
   // CAISSON_PSM_MIN_BLOCKS=0 (uncapped), 2, 3 (the default) or 4: launch_psm_with.
   int psm_min_blocks_ = [] {
