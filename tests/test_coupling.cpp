@@ -302,14 +302,17 @@ TEST(Coupling, TileSplitIsTheOnePass) {
 // The populations' addresses of one parity given to the coupled kernel (CAISSON_PSM_SLOTS=1, the default: AaSlots,
 // computed once on the host; on the GPU C3's kernels, on the CPU compiled for D3Q27 in double with a body force)
 // against the addresses computed in the kernel: bit for bit the same populations, forces and torques after even and odd steps,
-// for each operator (without LES: the variant's configuration). And so does the slots' variant that prefetches the
-// cells ahead (CAISSON_PSM_PREFETCH=300: a hint, the same values; its own instantiation).
+// for each operator (without LES: the variant's configuration). And so do the slots' variants that prefetch the
+// cells ahead (CAISSON_PSM_PREFETCH=300: a hint) and that stage each tile's populations a tile ahead
+// (CAISSON_PSM_STAGED=1: here in the CPU's emulation of the GPU's steps, stage and staged, tile by tile).
 TEST(Coupling, SlotsGivenAreTheSlotsComputed) {
-  for (int op = 0; op < 6; ++op) {
+  for (int op = 0; op < 9; ++op) {
     setenv("CAISSON_PSM_SLOTS", "1", 1);
-    setenv("CAISSON_PSM_PREFETCH", op < 3 ? "0" : "300", 1);
+    setenv("CAISSON_PSM_PREFETCH", op >= 3 && op < 6 ? "300" : "0", 1);
+    setenv("CAISSON_PSM_STAGED", op >= 6 ? "1" : "0", 1);
     auto a = coupled_box(op % 3, Precision::Double, "1", "1", "1", "1", 0);
     unsetenv("CAISSON_PSM_PREFETCH");
+    unsetenv("CAISSON_PSM_STAGED");
     setenv("CAISSON_PSM_SLOTS", "0", 1);
     auto c = coupled_box(op % 3, Precision::Double, "1", "1", "1", "1", 0);
     unsetenv("CAISSON_PSM_SLOTS");

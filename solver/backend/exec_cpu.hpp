@@ -17,6 +17,22 @@ struct CpuExec {
     for (index_t i = 0; i < n; ++i) f(i);
   }
 
+  // The CUDA backend's staged tiles (exec_cuda.cuh, for_each_staged) in the same steps: each tile's values staged
+  // into a buffer, then its cells' steps from them (for the tests of a functor's stage and staged).
+  template <class T, int Q, int MIN_BLOCKS, int BLOCK = 256, class F>
+  static void for_each_staged(index_t n, const F& f) {
+    const index_t tiles = (n + BLOCK - 1) / BLOCK;
+#pragma omp parallel
+    {
+      std::vector<T> buf(static_cast<std::size_t>(Q) * BLOCK);
+#pragma omp for schedule(static)
+      for (index_t t = 0; t < tiles; ++t) {
+        for (int l = 0; l < BLOCK; ++l) f.stage(t * BLOCK + l, buf.data() + l, BLOCK);
+        for (int l = 0; l < BLOCK && t * BLOCK + l < n; ++l) f.staged(t * BLOCK + l, buf.data() + l, BLOCK);
+      }
+    }
+  }
+
   // p[0..n) = 0 (the CUDA backend's is a memset)
   template <class T>
   static void zero(T* p, index_t n) { for_each(n, ZeroFill<T>{p}); }

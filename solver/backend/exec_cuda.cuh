@@ -21,6 +21,30 @@ __global__ void __launch_bounds__(BLOCK, MIN_BLOCKS) caisson_for_each_bounded_ke
   if (i < n) f(i);
 }
 
+// Tiles of BLOCK cells with their Q values a cell staged through shared memory (the coupled kernel's populations,
+// fluid_solver_impl.hpp): each block takes tiles b, b + gridDim, ... and, while it computes one, has the next one's
+// values copied into the other half of its buffer by cp.async, so that the loads are in flight during the arithmetic
+// instead of before it. F::stage(i, dst, stride) issues cell i's copies to dst[q * stride]; F::staged(i, src, stride)
+// is the cell's step from them. A thread reads only the values it staged itself: no barrier.
+template <class F, class T, int Q, int BLOCK, int MIN_BLOCKS>
+__global__ void __launch_bounds__(BLOCK, MIN_BLOCKS) caisson_staged_tiles_kernel(F f, index_t n, index_t tiles) {
+  extern __shared__ __align__(16) unsigned char caisson_staged_smem[];
+  T* buf = reinterpret_cast<T*>(caisson_staged_smem) + threadIdx.x;
+  index_t t = blockIdx.x;
+  int half = 0;
+  if (t < tiles) f.stage(t * BLOCK + threadIdx.x, buf, BLOCK);
+  copy_async_commit();
+  for (; t < tiles; t += gridDim.x, half ^= 1) {
+    const index_t next = t + gridDim.x;
+    if (next < tiles) f.stage(next * BLOCK + threadIdx.x, buf + (half ^ 1) * (Q * BLOCK), BLOCK);
+    copy_async_commit();
+    copy_async_wait<1>();  // this tile's copies have landed (the next tile's may still be in flight)
+    const index_t i = t * BLOCK + threadIdx.x;
+    if (i < n) f.staged(i, buf + half * (Q * BLOCK), BLOCK);
+  }
+  copy_async_wait<0>();
+}
+
 // Two-stage reduction: each block reduces a grid-stride share in shared memory and writes one partial;
 // the partials are summed on the host in block order, so the result is deterministic for a given size.
 // (Hand-written instead of thrust::transform_reduce, whose headers cost ~17 s of nvcc time per use.)
@@ -76,6 +100,26 @@ struct CudaExec {
     if (n <= 0) return;
     const index_t blocks = (n + BLOCK - 1) / BLOCK;
     caisson_for_each_bounded_kernel<F, BLOCK, MIN_BLOCKS><<<static_cast<unsigned>(blocks), BLOCK, 0, stream()>>>(f, n);
+    CAISSON_CUDA_CHECK(cudaGetLastError());
+  }
+  // caisson_staged_tiles_kernel over n cells: as many blocks as fit the multiprocessors at once (MIN_BLOCKS each), each
+  // with 2 Q BLOCK values of T in shared memory.
+  template <class T, int Q, int MIN_BLOCKS, int BLOCK = 256, class F>
+  static void for_each_staged(index_t n, const F& f) {
+    if (n <= 0) return;
+    auto kernel = caisson_staged_tiles_kernel<F, T, Q, BLOCK, MIN_BLOCKS>;
+    constexpr int bytes = 2 * Q * BLOCK * int(sizeof(T));
+    static const int resident = [&] {
+      int dev = 0, sms = 0, per = 0;
+      CAISSON_CUDA_CHECK(cudaGetDevice(&dev));
+      CAISSON_CUDA_CHECK(cudaDeviceGetAttribute(&sms, cudaDevAttrMultiProcessorCount, dev));
+      CAISSON_CUDA_CHECK(cudaFuncSetAttribute(kernel, cudaFuncAttributeMaxDynamicSharedMemorySize, bytes));
+      CAISSON_CUDA_CHECK(cudaOccupancyMaxActiveBlocksPerMultiprocessor(&per, kernel, BLOCK, bytes));
+      return sms * (per > 0 ? per : 1);
+    }();
+    const index_t tiles = (n + BLOCK - 1) / BLOCK;
+    const index_t blocks = tiles < resident ? tiles : resident;
+    kernel<<<static_cast<unsigned>(blocks), BLOCK, bytes, stream()>>>(f, n, tiles);
     CAISSON_CUDA_CHECK(cudaGetLastError());
   }
   // p[0..n) = 0 by the driver's memset in the launches' stream (wide stores: a ZeroFill kernel of one int a thread

@@ -64,6 +64,30 @@ CAISSON_HD CAISSON_FORCEINLINE void prefetch_l2(const void* p) {
   __builtin_prefetch(p);
 #endif
 }
+// A copy of a value of 4 or 8 bytes from global into shared memory that does not hold up the thread (the GPU's
+// cp.async, in the group that copy_async_commit closes; copy_async_wait<N> waits until at most N groups are left in
+// flight), or a plain copy.
+template <class T>
+CAISSON_HD CAISSON_FORCEINLINE void copy_async(T* dst_shared, const T* src) {
+#if defined(__CUDA_ARCH__)
+  static_assert(sizeof(T) == 4 || sizeof(T) == 8, "cp.async of 4 or 8 bytes");
+  const unsigned d = static_cast<unsigned>(__cvta_generic_to_shared(dst_shared));
+  asm volatile("cp.async.ca.shared.global [%0], [%1], %2;" ::"r"(d), "l"(src), "n"(int(sizeof(T))) : "memory");
+#else
+  *dst_shared = *src;
+#endif
+}
+CAISSON_HD CAISSON_FORCEINLINE void copy_async_commit() {
+#if defined(__CUDA_ARCH__)
+  asm volatile("cp.async.commit_group;" ::: "memory");
+#endif
+}
+template <int N>
+CAISSON_HD CAISSON_FORCEINLINE void copy_async_wait() {
+#if defined(__CUDA_ARCH__)
+  asm volatile("cp.async.wait_group %0;" ::"n"(N) : "memory");
+#endif
+}
 CAISSON_HD inline void atomic_or(unsigned* p, unsigned v) {
 #if defined(__CUDA_ARCH__)
   atomicOr(p, v);

@@ -488,7 +488,10 @@ struct StreamCollideFreeTiles : StreamCollide<L, T, LES, FORCE> {
 //   cells further on (CAISSON_PSM_PREFETCH), which a block started later will load: the coupled kernel waits on its
 //   loads at a quarter occupancy (Nsight Compute, session 18: 46% of its stalls), and a load the L2 holds returns
 //   sooner than one from memory. A hint only: the same values.
-constexpr int kPsmOneLaunch = 1, kPsmEarlySlot = 2, kPsmEven = 4, kPsmOdd = 8, kPsmSlots = 16, kPsmPrefetch = 32;
+//   kPsmStaged (with kPsmSlots): the populations staged through shared memory, a tile ahead (the launcher's
+//   for_each_staged: while a block computes one tile, the next tile's loads are in flight; CAISSON_PSM_STAGED).
+constexpr int kPsmOneLaunch = 1, kPsmEarlySlot = 2, kPsmEven = 4, kPsmOdd = 8, kPsmSlots = 16, kPsmPrefetch = 32,
+              kPsmStaged = 64;
 template <class L, class T, bool LES, bool FORCE, int OP = -1, int XV = 0>
 struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   using Base = StreamCollide<L, T, LES, FORCE>;
@@ -519,6 +522,25 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   static constexpr bool prefetch_ahead = (XV & kPsmPrefetch) != 0;
   static_assert(!prefetch_ahead || slots_given, "kPsmPrefetch: with the slots given");
   index_t prefetch = 0, prefetch_end = 0;  // with prefetch_ahead: the distance in cells; the cells i < prefetch_end do
+  static constexpr bool staged_tiles = (XV & kPsmStaged) != 0;
+  static_assert(!staged_tiles || slots_given, "kPsmStaged: with the slots given");
+  // with staged_tiles: the cells whose links all lie in the arrays (every fluid cell's do); stage() takes the
+  // nearest of them for any other cell (its values are not used: only a fluid cell loads populations)
+  index_t stage_lo = 0, stage_hi = 0;
+
+  // staged_tiles: cell i's populations copied to dst[q * stride], and then its step from them.
+  CAISSON_HD CAISSON_FORCEINLINE void stage(index_t i, T* dst, int stride) const {
+    if constexpr (staged_tiles) {
+      const index_t j = i < stage_lo ? stage_lo : (i > stage_hi ? stage_hi : i);
+      prefetch_l2(flags + j);  // this cell's flag, count and first slot, read when its step comes
+      prefetch_l2(c.count + j);
+      prefetch_l2(c.id + j);
+      prefetch_l2(c.eps + j);
+CAISSON_UNROLL
+      for (int q = 0; q < L::Q; ++q) copy_async(dst + q * stride, f + (j + slots.load[q]));
+    }
+  }
+  CAISSON_HD void staged(index_t i, const T* src, int stride) const { step<true>(i, src, stride); }
   CAISSON_HD const AaSlots<L::Q>* slots_or_null() const { return slots_given ? &slots : nullptr; }
   CAISSON_HD int op() const { return OP >= 0 ? OP : op_; }
 
@@ -546,7 +568,9 @@ struct StreamCollidePsm : StreamCollide<L, T, LES, FORCE> {
   // a warp runs the covered collision on all its cells: for a cell no solid covers (B = 0) it is the plain collision,
   // the solids' terms all zero and the fluid share written as t - B (t - f), which is t exactly at B = 0. With
   // warp_uniform 2 every cell of the covered tiles does, the warps with no covered cell too.
-  CAISSON_HD void operator()(index_t i) const {
+  CAISSON_HD void operator()(index_t i) const { step<false>(i, nullptr, 0); }
+  template <bool STAGED>
+  CAISSON_HD CAISSON_FORCEINLINE void step(index_t i, const T* src, int stride) const {
     if constexpr (prefetch_ahead) {
       if (i < prefetch_end) {
         const index_t j = i + prefetch;
@@ -572,7 +596,8 @@ CAISSON_UNROLL
     }
     if (cell::type(fl) == cell::Fluid) {
       R fq[L::Q];
-      load_populations<L, T, R, 0, fixed_parity>(f, flags, g, n, i, fl, parity(), bt, fq, slots_or_null());
+      load_populations<L, T, R, 0, fixed_parity, STAGED>(f, flags, g, n, i, fl, parity(), bt, fq, slots_or_null(), src,
+                                                         stride);
 #if defined(__CUDA_ARCH__)
       // (marked is the same for a block's cells: a block of the GPU's launch is one tile)
       const bool covered =

@@ -589,6 +589,11 @@ class FluidSolverT final : public FluidSolver {
       using Psm = StreamCollidePsm<L, T, LES, FORCE, decltype(op_c)::value, XV>;
       Psm k{base, cells(), solids_, w, op, only, psm_warp_sums_, psm_warp_uniform_};
       if constexpr (Psm::slots_given) k.slots = aa_slots<L>(g_, pitch_, k.parity());
+      if constexpr (Psm::staged_tiles) {  // the cells whose links lie in the arrays (every fluid cell)
+        const index_t reach = g_.offset(1, 1, 1);
+        k.stage_lo = reach;
+        k.stage_hi = n_ > 2 * reach ? n_ - 1 - reach : reach;
+      }
       if constexpr (Psm::prefetch_ahead) {  // the cells ahead within the block, with their farthest link
         const index_t reach = psm_prefetch_ + g_.offset(1, 1, 1);
         k.prefetch = psm_prefetch_;
@@ -608,7 +613,9 @@ class FluidSolverT final : public FluidSolver {
       // (the tile-uniform path): capped for 2 blocks 14.41 ms, 3 12.77 ms, 4 14.61 ms; blocks of 128 capped for 5 (96
       // registers, no spill) 11.88 against 11.73 ms on an H200, taken out again.
       if constexpr ((c3 || c3_half) && decltype(op_c)::value == int(SolidOperator::NobleTorczynski)) {
-        if constexpr (Psm::fixed_parity) {
+        if constexpr (Psm::staged_tiles) {
+          return Exec::template for_each_staged<T, L::Q, 3>(n_, k);
+        } else if constexpr (Psm::fixed_parity) {
           return Exec::template for_each_bounded<3>(n_, k);  // (the parity's kernels at the default cap only)
         } else if constexpr (c3) {
           if (psm_min_blocks_ == 2) return Exec::template for_each_bounded<2>(n_, k);
@@ -617,6 +624,7 @@ class FluidSolverT final : public FluidSolver {
         }
       }
 #endif
+      if constexpr (Psm::staged_tiles && Exec::backend == Backend::Cpu) return Exec::template for_each_staged<T, L::Q, 3>(n_, k);
       if constexpr (!Psm::fixed_parity || Exec::backend == Backend::Cpu) Exec::for_each(n_, k);
     };
     using X0 = std::integral_constant<int, 0>;
@@ -643,9 +651,11 @@ class FluidSolverT final : public FluidSolver {
           if (xv == D) {
             // the step's parity compiled in (CAISSON_PSM_PARITY; the defaults' variant and register cap only)
             // (CAISSON_PSM_SLOTS=1: with both parities compiled, the populations' addresses from the step's AaSlots)
-            if (psm_min_blocks_ == 3 && psm_parity_ == 2 && psm_slots_)
+            if (psm_min_blocks_ == 3 && psm_parity_ == 2 && psm_slots_) {
+              if (psm_staged_) return by_parity(NT{}, std::integral_constant<int, kPsmSlots + kPsmStaged>{});
               return psm_prefetch_ ? by_parity(NT{}, std::integral_constant<int, kPsmSlots + kPsmPrefetch>{})
                                    : by_parity(NT{}, std::integral_constant<int, kPsmSlots>{});
+            }
             if (psm_min_blocks_ == 3 && psm_parity_ >= 1 && !odd)
               return run(NT{}, std::integral_constant<int, D + kPsmEven>{});
             if (psm_min_blocks_ == 3 && psm_parity_ == 2 && odd)
@@ -662,9 +672,11 @@ class FluidSolverT final : public FluidSolver {
       if constexpr (std::is_same_v<L, D3Q27> && std::is_same_v<T, double>) {
         if (xv == kPsmOneLaunch) return run(Any{}, std::integral_constant<int, kPsmOneLaunch>{});
         if constexpr (!LES && FORCE) {  // the slots' variant for its test (with a body force, as the test's box)
-          if (xv == D && psm_slots_)
+          if (xv == D && psm_slots_) {
+            if (psm_staged_) return by_parity(Any{}, std::integral_constant<int, kPsmSlots + kPsmStaged>{});
             return psm_prefetch_ ? by_parity(Any{}, std::integral_constant<int, kPsmSlots + kPsmPrefetch>{})
                                  : by_parity(Any{}, std::integral_constant<int, kPsmSlots>{});
+          }
         }
         if (xv == D) return run(Any{}, std::integral_constant<int, D>{});
       }
@@ -812,6 +824,14 @@ class FluidSolverT final : public FluidSolver {
     if (v < 0 || v > (1LL << 30))
       throw InputError(std::string("CAISSON_PSM_PREFETCH=") + e + ": expected 0 to 2^30 cells");
     return index_t(v);
+  }();
+  // CAISSON_PSM_STAGED=1 (0, the default: off): with the slots, C3's float kernels take their populations staged
+  // through shared memory a tile ahead (psm.hpp, kPsmStaged; exec_cuda.cuh, for_each_staged: blocks that stay and
+  // take tile after tile, each tile's cp.async copies in flight while the one before it is computed). Built in session
+  // 21 for the device to measure. On the CPU the slots' variant of their test, in the same steps.
+  bool psm_staged_ = [] {
+    const char* e = std::getenv("CAISSON_PSM_STAGED");
+    return e && e[0] == '1';
   }();
   // CAISSON_PSM_MIN_BLOCKS=0 (uncapped), 2, 3 (the default) or 4: launch_psm_with.
   int psm_min_blocks_ = [] {

@@ -105,15 +105,18 @@ AaSlots<L::Q> aa_slots(const BlockGeometry& g, index_t n, int odd) {
 // OWN_APART (GPU): the odd step's own-slot loads of the boundaries from an index the compiler cannot relate to the
 // populations' loads (an empty asm): in the coupled kernel with the parity compiled in, ptxas otherwise spilled 312
 // instead of 84 bytes (the same loads, the same values). slots: the step's AaSlots (the same addresses), or null.
-template <class L, class T, class R, int HINT = 0, bool OWN_APART = false>
+// STAGED: the Q values already loaded, at staged[q * sstride] (the coupled kernel's staged tiles: the same values).
+template <class L, class T, class R, int HINT = 0, bool OWN_APART = false, bool STAGED = false>
 CAISSON_HD CAISSON_FORCEINLINE void load_populations(const T* __restrict__ f, const std::uint8_t* __restrict__ flags,
                                                      const BlockGeometry& g, index_t n, index_t i, std::uint8_t fl,
                                                      int odd, const BoundaryTable& bt, R* fq,
-                                                     const AaSlots<L::Q>* slots = nullptr) {
+                                                     const AaSlots<L::Q>* slots = nullptr,
+                                                     const T* staged = nullptr, int sstride = 0) {
   constexpr int Q = L::Q;
 CAISSON_UNROLL
   for (int q = 0; q < Q; ++q) {
-    if (slots) fq[q] = R(load_hint<HINT>(f + (i + slots->load[q])));
+    if constexpr (STAGED) fq[q] = R(staged[q * sstride]);
+    else if (slots) fq[q] = R(load_hint<HINT>(f + (i + slots->load[q])));
     else if (odd) fq[q] = R(load_hint<HINT>(f + (L::opposite(q) * n + i - g.offset(L::cx(q), L::cy(q), L::cz(q)))));
     else fq[q] = R(load_hint<HINT>(f + (q * n + i)));
   }
