@@ -150,18 +150,20 @@ std::vector<std::vector<std::pair<int, float>>> cell_lists(const MappedCells& m)
 // The incremental mapping (a remap distance d = 0.05 cells) against the full mapping of every sphere at the centre
 // where the incremental one last mapped it (the test's own rule: a sphere mapped again once it lies more than d from
 // there; all of them when the box moves): the same cells with the same fractions after every one of 14 mappings,
-// with the CPU's mapping by rows, per cell, and per cell with the GPU's 256 threads a sphere (CAISSON_MAP_LANES; the
-// forgetting takes as many). The spheres move slowly (0.004 to 0.02 cells a step: mapped
+// with the CPU's mapping by rows, per cell, per cell with the GPU's 256 threads a sphere (CAISSON_MAP_LANES; the
+// forgetting takes as many), and with the moved spheres listed on the backend (CAISSON_MAP_LIST=1). The spheres move slowly (0.004 to 0.02 cells a step: mapped
 // again every few steps), fast (0.3) and across the periodic x face (the centre wrapped, 30 cells off); the walls at
 // y = 0 and 13 cut some. The cells' slots hold the mapping at the mapped centres, not at the current ones: a mapping
 // of the current centres differs (checked too), and the mapping work counts the spheres mapped.
 TEST(Coupling, IncrementalMappingIsTheFullMappingAtTheMappedCentres) {
-  // by rows (the CPU's default), per cell with one thread a moved sphere, per cell with the GPU's 256 lanes a sphere
-  for (const char* way : {"0", "1", "1/256"}) {
+  // by rows (the CPU's default), per cell with one thread a moved sphere, per cell with the GPU's 256 lanes a sphere,
+  // the list on the backend
+  for (const char* way : {"0", "1", "1/256", "L"}) {
     const std::string spec = way;
     const char* per_cell = spec.substr(0, 1) == "1" ? "1" : "0";
     setenv("CAISSON_MAP_PER_CELL", per_cell, 1);
     if (spec.size() > 2) setenv("CAISSON_MAP_LANES", spec.substr(2).c_str(), 1);
+    if (spec == "L") setenv("CAISSON_MAP_LIST", "1", 1);
     FluidSetup s = make_box_setup(30, 13, 24, {true, false, true}, LatticeKind::D3Q27);
     s.tau = 0.6;
     FluidSetup sd = s;
@@ -170,6 +172,7 @@ TEST(Coupling, IncrementalMappingIsTheFullMappingAtTheMappedCentres) {
     auto full = FluidSolver::create(s, Backend::Cpu, Precision::Double);
     unsetenv("CAISSON_MAP_PER_CELL");
     unsetenv("CAISSON_MAP_LANES");
+    unsetenv("CAISSON_MAP_LIST");
     SolidSet set;
     const double r[] = {1.2, 2.6, 3.4, 4.1, 1.9, 2.2, 3.0, 1.5, 2.8, 3.7};
     for (int k = 0; k < 10; ++k) set.add_sphere({1.3 + 2.9 * k, 1.1 + 1.13 * k, 2.5 + 2.2 * k}, r[k]);

@@ -180,12 +180,20 @@ struct MapSpheresT {
   // the cube, neighbouring lanes neighbouring cells along x: the incremental mapping, whose launches go over every
   // sphere and find few that moved (12.5 million threads for C3's cubes otherwise, nearly all of them leaving at once).
   int lanes = 0;
+  // listed (the GPU's incremental mapping, CAISSON_MAP_LIST): the spheres to map are listed[0 .. *listed_count), a
+  // list ListMoved built on the backend (no count copied to the host), and the launch's `stride` threads take the cells
+  // of their cubes in turn (work item w: sphere listed[w / side^3], cell w % side^3), so that a few moved spheres' cells
+  // are spread over many threads and the launch's size does not depend on the number of spheres.
+  const int* listed = nullptr;
+  const unsigned* listed_count = nullptr;
+  unsigned stride = 0;
   CAISSON_HD int chunks() const { return (side + chunk - 1) / chunk; }
   // The threads of one launch: for `mapped` spheres
   CAISSON_HD index_t threads(index_t mapped) const {
     return lanes > 0 ? mapped * lanes : mapped * side * side * chunks();
   }
   CAISSON_HD void operator()(index_t k) const {
+    if (listed) return by_list(k);
     if (lanes > 0) return by_lanes(k);
     // 32-bit division (64-bit division costs several times more on both backends); the launch checks the range.
     const unsigned plane = unsigned(side) * unsigned(side), per = plane * unsigned(chunks());
@@ -205,6 +213,16 @@ struct MapSpheresT {
       for (unsigned l = unsigned(k) % unsigned(lanes); l < cube; l += unsigned(lanes))
         cell(p, xp, R, int(l % unsigned(side)), int(l / unsigned(side) % unsigned(side)), int(l / plane));
     });
+  }
+  CAISSON_HD void by_list(index_t k) const {
+    const unsigned plane = unsigned(side) * unsigned(side), cube = plane * unsigned(side);
+    const unsigned work = *listed_count * cube;  // (the solver checks that every sphere's cube fits in 32 bits)
+    for (unsigned w = unsigned(k); w < work; w += stride) {
+      const int p = listed[w / cube];  // a moved sphere: no test
+      const unsigned l = w % cube;
+      cell(p, FORGET ? moved.at[p] : s.x[p], s.r[p], int(l % unsigned(side)), int(l / unsigned(side) % unsigned(side)),
+           int(l / plane));
+    }
   }
   // Sphere p's cells by `cells(centre, radius)`, unless the filter leaves it: at its current centre, or to forget
   // it (FORGET) at the centre it was last mapped at.
@@ -281,6 +299,18 @@ struct CompactCells {
       }
       c.count[i] = std::uint8_t(kept + (n - stored));
     }
+  }
+};
+
+// The spheres the filter keeps (that moved), listed in `list` in any order; `count` their number (zero before).
+struct ListMoved {
+  const Vec3* x;
+  MovedFilter moved;
+  int* list;
+  unsigned* count;
+  CAISSON_HD void operator()(index_t k) const {
+    if (moved.skip(x[k], int(k))) return;
+    list[atomic_add_integer(count, 1u)] = int(k);
   }
 };
 

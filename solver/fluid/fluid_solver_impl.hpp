@@ -451,11 +451,30 @@ class FluidSolverT final : public FluidSolver {
     const bool incremental = setup_.remap_distance > 0 && !some && !remap_full_ && ns == at_.size() &&
                              same_boxes(boxes) && since_full_ + 1 < kFullRemapEvery;
     MovedFilter moved{};
+    // The incremental mapping's spheres listed on the backend (ListMoved; the GPU's way with CAISSON_MAP_LIST), and
+    // the threads of its launches (MapSpheresT::listed)
+    const bool listed = incremental && map_list_;
+    constexpr unsigned kListThreads = 1u << 18;
+    const int side = mapping_side();
+    if (listed && double(ns) * side * side * side >= 4294967296.0)
+      throw CapabilityError("coupling: " + std::to_string(ns) + " spheres of radius " + std::to_string(rmax_) +
+                            " cells are more than the listed mapping addresses");
+    auto list_in = [&](auto& m) {
+      m.listed = listed_.data();
+      m.listed_count = listed_count_.data();
+      m.stride = kListThreads;
+    };
     if (incremental) {
       moved = MovedFilter{at_.data(), setup_.remap_distance * setup_.remap_distance};
-      // On the CPU the moved spheres listed first (the launches then go over them only: a thread there costs more
-      // than its test); on the GPU every sphere's threads test it (no copy to the host in the step).
-      if constexpr (Exec::backend == Backend::Cpu) {
+      // On the CPU the moved spheres listed first on the host (the launches then go over them only: a thread there
+      // costs more than its test); on the GPU every sphere's threads test it (no copy to the host in the step), or
+      // with CAISSON_MAP_LIST the list is built on the device.
+      if (listed) {
+        if (listed_.size() != ns) listed_.resize(ns);
+        if (listed_count_.size() != 1) listed_count_.resize(1);
+        Exec::zero(listed_count_.data(), 1);
+        Exec::for_each(ns, ListMoved{sx_.data(), moved, listed_.data(), listed_count_.data()});
+      } else if constexpr (Exec::backend == Backend::Cpu) {
         moved_list_.clear();
         for (index_t k = 0; k < ns; ++k)
           if (!moved.skip(sx_.data()[k], int(k))) moved_list_.push_back(int(k));
@@ -463,10 +482,12 @@ class FluidSolverT final : public FluidSolver {
         mapped = index_t(moved_list_.size());
       }
       if (mapped > 0) {
-        ForgetSpheres forget{solids_, cs, flags_.data(), g_, mapping_side(), setup_.overlap_samples, only, moved,
+        ForgetSpheres forget{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples, only, moved,
                              dirty_.data()};
+        forget.chunk = mapping_chunk(side);
         forget.lanes = incremental_lanes();
-        Exec::for_each(forget.threads(mapped), forget);
+        if (listed) list_in(forget);
+        Exec::for_each(listed ? index_t(kListThreads) : forget.threads(mapped), forget);
         const index_t words = dirty_.size();
         Exec::for_each((words + CompactCells::kWords - 1) / CompactCells::kWords,
                        CompactCells{cs, dirty_.data(), words});
@@ -481,15 +502,16 @@ class FluidSolverT final : public FluidSolver {
     }
     ++mappings_;
     if (mapped > 0) {
-      const int side = mapping_side();
       MapSpheres per_cell{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples, only, moved};
       // By default the column in the fewest chunks of at most 16 cells, evenly (C3's 25 cells: 13 + 12)
       per_cell.chunk = mapping_chunk(side);
       if (incremental) per_cell.lanes = incremental_lanes();
+      if (listed) list_in(per_cell);
       if (double(mapped) * side * side * (map_per_cell_ ? per_cell.chunks() : 1) >= 4294967296.0)
         throw CapabilityError("coupling: " + std::to_string(mapped) + " spheres of radius " + std::to_string(rmax_) +
                               " cells are more than one mapping launch addresses");
-      if (map_per_cell_)  // one thread per cell of the cube, or per chunk of a column (the GPU's default)
+      if (listed) Exec::for_each(index_t(kListThreads), per_cell);
+      else if (map_per_cell_)  // one thread per cell of the cube, or per chunk of a column (the GPU's default)
         Exec::for_each(per_cell.threads(mapped), per_cell);
       else {
         const MapSphereRows rows{solids_, cs, flags_.data(), g_, side, setup_.overlap_samples, only, moved};
@@ -864,6 +886,14 @@ class FluidSolverT final : public FluidSolver {
     if (v < 1 || v > 64) throw InputError(std::string("CAISSON_MAP_CHUNK=") + e + ": expected 1 to 64 cells");
     return v;
   }();
+  // CAISSON_MAP_LIST=1: the incremental mapping's moved spheres listed on the backend and its launches over a fixed
+  // number of threads taking their cubes' cells in turn (psm.hpp, ListMoved, MapSpheresT::listed), instead of every
+  // sphere's threads testing whether it moved (the GPU) or a list built on the host (the CPU). Built in session 21,
+  // off until measured.
+  bool map_list_ = [] {
+    const char* e = std::getenv("CAISSON_MAP_LIST");
+    return e && e[0] == '1';
+  }();
   int map_lanes_ = [] {
     const char* e = std::getenv("CAISSON_MAP_LANES");
     if (!e || !e[0]) return 0;
@@ -879,6 +909,8 @@ class FluidSolverT final : public FluidSolver {
   // bit each), the spheres the incremental mappings mapped (on the backend), the last full mapping's boxes and radii
   static constexpr int kFullRemapEvery = 1000;
   std::vector<int> moved_list_;  // the CPU: the spheres an incremental mapping maps
+  Buffer<int, Exec> listed_;               // CAISSON_MAP_LIST: the same, listed on the backend (ListMoved)
+  Buffer<unsigned, Exec> listed_count_;    // and their number
   Buffer<Vec3, Exec> at_;
   Buffer<unsigned, Exec> dirty_;
   Buffer<unsigned long long, Exec> spheres_mapped_;
