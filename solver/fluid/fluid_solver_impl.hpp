@@ -551,11 +551,11 @@ class FluidSolverT final : public FluidSolver {
                                      hi[1] - lo[1]});
     }
   }
-  // Threads a sphere in the incremental mapping's launches (psm.hpp, MapSpheresT::lanes): on the CPU one (its
-  // launches go over the moved spheres only); on the GPU by default 0, the mapping's own threads (a cell, or a chunk of
-  // a column, each: 12.5 million for C3, nearly all leaving at once; 0.19 ms a step on the H200, session 20).
-  // CAISSON_MAP_LANES=N chooses on any backend: 256 on the GPU, a block for every sphere, is built and tested on the
-  // CPU, not yet measured on a GPU.
+  // Threads a sphere in the incremental mapping's launches without the list on the backend (psm.hpp,
+  // MapSpheresT::lanes): on the CPU one (its launches go over the moved spheres only); on the GPU 0, the mapping's own
+  // threads (a chunk of a column each: 12.5 million for C3, nearly all leaving at once). CAISSON_MAP_LANES=N chooses
+  // on any backend. H200, C3, with CAISSON_MAP_LIST=0 (session 21): the mapping 0.235-0.238 ms with 0, 0.248-0.250
+  // with 256 (a block a sphere: its few moved spheres' blocks take 61 turns each).
   int incremental_lanes() const { return map_lanes_ > 0 ? map_lanes_ : Exec::backend == Backend::Cuda ? 0 : 1; }
   // Cells of a column along z one thread of the per-cell mapping maps: CAISSON_MAP_CHUNK, or by default the column in
   // the fewest chunks of at most 16 cells, evenly (C3's 25 cells: 13 + 12)
@@ -886,13 +886,14 @@ class FluidSolverT final : public FluidSolver {
     if (v < 1 || v > 64) throw InputError(std::string("CAISSON_MAP_CHUNK=") + e + ": expected 1 to 64 cells");
     return v;
   }();
-  // CAISSON_MAP_LIST=1: the incremental mapping's moved spheres listed on the backend and its launches over a fixed
-  // number of threads taking their cubes' cells in turn (psm.hpp, ListMoved, MapSpheresT::listed), instead of every
-  // sphere's threads testing whether it moved (the GPU) or a list built on the host (the CPU). Built in session 21,
-  // off until measured.
+  // The incremental mapping's moved spheres listed on the backend and its launches over a fixed number of threads
+  // taking their cubes' cells in turn (psm.hpp, ListMoved, MapSpheresT::listed): the GPU's default; CAISSON_MAP_LIST=0
+  // has every sphere's threads test whether it moved instead, and on the CPU (a list built on the host by default)
+  // CAISSON_MAP_LIST=1 takes the GPU's way. H200, paper-size C3 (session 21, alternated): the mapping 0.235-0.238 ms
+  // a step with 0, 0.132-0.142 with 1; 8.598-8.619 -> 8.495-8.504 ms a step.
   bool map_list_ = [] {
     const char* e = std::getenv("CAISSON_MAP_LIST");
-    return e && e[0] == '1';
+    return e && e[0] ? e[0] == '1' : Exec::backend == Backend::Cuda;
   }();
   int map_lanes_ = [] {
     const char* e = std::getenv("CAISSON_MAP_LANES");
