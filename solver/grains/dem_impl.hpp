@@ -577,18 +577,23 @@ class DemSystemT final : public DemSystem {
     k.sorted_xr = xs_.data();
     for (int a = 0; a < 3; ++a) k.period_f[a] = grid_.periodic[a] ? float(grid_.period[a]) : 0.0f;
   }
-  // A switch NAME of 0 or 1 (unset: 0), read once at construction.
-  static int off_on_from_env(const char* name) {
+  // A switch NAME of 0 or 1 (unset: unset), read once at construction.
+  static int off_on_from_env(const char* name, int unset = 0) {
     const char* e = std::getenv(name);
-    if (!e || !*e) return 0;
+    if (!e || !*e) return unset;
     const std::string v(e);
     if (v == "0" || v == "1") return v == "1";
     throw InputError(fmt::format("{}={}: expected 0 or 1", name, v));
   }
-  // CAISSON_DEM_FILTER=1: the candidates tested in float first (sorted_positions). CAISSON_DEM_BATCH=1: the functor
+  // CAISSON_DEM_FILTER=1: the candidates tested in float first (sorted_positions); unset, on on the CPU and off on the
+  // GPU, as measured: the CPU's DEM of C3's 4.4-cell bed (9989 grains, `caisson bench coupled --backend cpu`, 2-core
+  // machine, session 22) 3.49-3.93 against 4.27-4.34 ms a step in alternated runs (`bench dem`'s loose gas within its
+  // spread either way); the H100's 1e6 grains 13% slower with it (session 14). CAISSON_DEM_BATCH=1: the functor
   // lists a particle's touching candidates before it evaluates them (ContactForces::batch). The same results bit for
   // bit either way.
-  static int contact_filter_from_env() { return off_on_from_env("CAISSON_DEM_FILTER"); }
+  static int contact_filter_from_env() {
+    return off_on_from_env("CAISSON_DEM_FILTER", Exec::backend == Backend::Cpu ? 1 : 0);
+  }
   static int contact_batch_from_env() { return off_on_from_env("CAISSON_DEM_BATCH"); }
   // CAISSON_DEM_GRAPH: 1 (or unset): run_steps replays pairs of steps as a CUDA graph where it can (replay_pairs);
   // 0: every kernel launched one by one, as before graphs (the same results bit for bit: the same kernels, the same
