@@ -658,6 +658,13 @@ class FluidSolverT final : public FluidSolver {
       return odd ? run(op_c, std::integral_constant<int, X + kPsmOdd>{})
                  : run(op_c, std::integral_constant<int, X + kPsmEven>{});
     };
+    // The slots' variant (CAISSON_PSM_SLOTS) by parity, with its tiles staged (CAISSON_PSM_STAGED) or the cells ahead
+    // prefetched (CAISSON_PSM_PREFETCH) when asked
+    auto by_slots = [&](auto op_c) {
+      if (psm_staged_) return by_parity(op_c, std::integral_constant<int, kPsmSlots + kPsmStaged>{});
+      if (psm_prefetch_) return by_parity(op_c, std::integral_constant<int, kPsmSlots + kPsmPrefetch>{});
+      return by_parity(op_c, std::integral_constant<int, kPsmSlots>{});
+    };
     if constexpr (Exec::backend == Backend::Cuda) {
       using S = SolidOperator;
       using NT = std::integral_constant<int, int(S::NobleTorczynski)>;
@@ -674,9 +681,7 @@ class FluidSolverT final : public FluidSolver {
             // the step's parity compiled in (CAISSON_PSM_PARITY; the defaults' variant and register cap only)
             // (CAISSON_PSM_SLOTS=1: with both parities compiled, the populations' addresses from the step's AaSlots)
             if (psm_min_blocks_ == 3 && psm_parity_ == 2 && psm_slots_) {
-              if (psm_staged_) return by_parity(NT{}, std::integral_constant<int, kPsmSlots + kPsmStaged>{});
-              return psm_prefetch_ ? by_parity(NT{}, std::integral_constant<int, kPsmSlots + kPsmPrefetch>{})
-                                   : by_parity(NT{}, std::integral_constant<int, kPsmSlots>{});
+              return by_slots(NT{});
             }
             if (psm_min_blocks_ == 3 && psm_parity_ >= 1 && !odd)
               return run(NT{}, std::integral_constant<int, D + kPsmEven>{});
@@ -695,9 +700,7 @@ class FluidSolverT final : public FluidSolver {
         if (xv == kPsmOneLaunch) return run(Any{}, std::integral_constant<int, kPsmOneLaunch>{});
         if constexpr (!LES && FORCE) {  // the slots' variant for its test (with a body force, as the test's box)
           if (xv == D && psm_slots_) {
-            if (psm_staged_) return by_parity(Any{}, std::integral_constant<int, kPsmSlots + kPsmStaged>{});
-            return psm_prefetch_ ? by_parity(Any{}, std::integral_constant<int, kPsmSlots + kPsmPrefetch>{})
-                                 : by_parity(Any{}, std::integral_constant<int, kPsmSlots>{});
+            return by_slots(Any{});
           }
         }
         if (xv == D) return run(Any{}, std::integral_constant<int, D>{});

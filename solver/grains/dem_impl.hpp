@@ -577,7 +577,7 @@ class DemSystemT final : public DemSystem {
     k.sorted_xr = xs_.data();
     for (int a = 0; a < 3; ++a) k.period_f[a] = grid_.periodic[a] ? float(grid_.period[a]) : 0.0f;
   }
-  // A switch NAME of 0 or 1 (unset: unset), read once at construction.
+  // A switch NAME of 0 or 1 (not set: the value `unset`), read once at construction.
   static int off_on_from_env(const char* name, int unset = 0) {
     const char* e = std::getenv(name);
     if (!e || !*e) return unset;
