@@ -386,7 +386,8 @@ TEST(Coupling, RowPathEqualsScalarPath) {
 // Noble and Torczynski's operator in its regrouped form (one symmetric and one antisymmetric increment a pair, the
 // density parts cancelled, psm.hpp solid_collision_nt) against the terms as written (solid_collision_common), on
 // random cells in double: the same populations and G to round-off (1e-13 of the populations' scale). At B = 0 the
-// regrouped form is the plain TRT collision exactly.
+// regrouped form is the plain TRT collision to round-off too (its pair terms gathered by the pairs' sums and
+// differences, session 23; it was the plain collision bit for bit before).
 template <class L, bool FORCE>
 void check_regrouped_nt() {
   using K = StreamCollidePsm<L, double, false, FORCE>;
@@ -426,7 +427,7 @@ void check_regrouped_nt() {
       double plain[L::Q];
       std::copy(f0, f0 + L::Q, plain);
       collide_trt<L, double, false, FORCE>(plain, p);
-      for (int q = 0; q < L::Q; ++q) EXPECT_EQ(b[q], plain[q]) << "q " << q << " at B = 0";
+      for (int q = 0; q < L::Q; ++q) EXPECT_NEAR(b[q], plain[q], 1e-13 * L::w(q)) << "q " << q << " at B = 0";
     }
   }
   std::printf("  Q%d force %d: regrouped against written, populations %.3e, G %.3e\n", L::Q, int(FORCE), worst, worst_g);

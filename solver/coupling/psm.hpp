@@ -596,8 +596,9 @@ CAISSON_UNROLL
   // A warp whose cells are part covered and part not would run both collisions one after the other (the lanes of the
   // other kind idle): in a bed nearly every warp of 32 cells along x holds pore and grain cells. With warp_uniform such
   // a warp runs the covered collision on all its cells: for a cell no solid covers (B = 0) it is the plain collision,
-  // the solids' terms all zero and the fluid share written as t - B (t - f), which is t exactly at B = 0. With
-  // warp_uniform 2 every cell of the covered tiles does, the warps with no covered cell too.
+  // the solids' terms all zero (Noble-Torczynski's regrouped form: the plain collision to round-off; the common form:
+  // the fluid share written as t - B (t - f), which is t exactly at B = 0). With warp_uniform 2 every cell of the
+  // covered tiles does, the warps with no covered cell too.
   CAISSON_HD void operator()(index_t i) const { step<false>(i, nullptr, 0); }
   template <bool STAGED>
   CAISSON_HD CAISSON_FORCEINLINE void step(index_t i, const T* src, int stride) const {
@@ -813,8 +814,8 @@ CAISSON_UNROLL
   // (the density parts of the solids' and the fluid's equilibria cancel in s; the rest population likewise). The
   // (1 - B) of the TRT terms is taken into the rates (and Guo's factors): (1 - B) lambda once a cell instead of once a
   // term. G, the populations' part of the solids' momentum, is 2 sum_q c_q (f_qbar - f_q + feq_anti(u)): the factor 2
-  // once, at the end (exact). About a third fewer operations a pair than the common form; at B = 0 s and a are the
-  // plain TRT increments, exactly.
+  // once, at the end (exact). At B = 0 s and a are the plain TRT increments; the pairs below compute them gathered
+  // by P and M (at B = 0 the plain collision to round-off).
   template <class W>
   CAISSON_HD CAISSON_FORCEINLINE void solid_collision_nt(W* fq, const TrtState<W>& st, W Bsum, const SolidSums<W>& m,
                                                          W& gx, W& gy, W& gz) const {
@@ -828,25 +829,41 @@ CAISSON_UNROLL
       const W f0 = fq[0];
       fq[0] = f0 + (trt_rest<L, W, FORCE>(f0, sc) - W(L::w(0)) * rT);
     }
+    // The pairs: trt_pair's terms expanded (feq_s = w (drho + rho (4.5 cu^2 - 1.5 usq)), feq_anti = 3 w rho cu, with
+    // cu = c_q . u) and gathered with s and a by the pair's sum P = f_q + f_qbar and difference M = f_q - f_qbar:
+    //   f~_q = hp + hm,  f~_qbar = hp - hm,
+    //   hp = P / 2 + s = (1 + lp) / 2 P + w (K0 + 4.5 rho (c.M.c - (lp + B) cu^2)),  K0 = lp (1.5 rho usq - drho) - rho T
+    //   hm = M / 2 + a = ((1 + lm) / 2 - B) M + 3 w rho (c.V + (B - lm) cu)
+    // (lp, lm: the rates scaled by 1 - B; Guo's terms, with a force, added as trt_pair has them), and the pair's part of
+    // G, halved, d = (f_qbar - f_q) + feq_anti = 3 w rho cu - M. The same terms as trt_pair's sym and anti with s and a
+    // (Coupling.RegroupedNobleTorczynski: to round-off), in fewer operations: the PTX of C3's configuration (D3Q27,
+    // float, no force) has 357 float operations for the covered cell's moments and collision, against 557 with s and
+    // a formed as written (docs/PERFORMANCE.md, session 23). The populations themselves are no longer needed once P
+    // and M are formed (the moments formed them: moments<LEAN>).
+    const W lp = sc.lp, lm = sc.lm;
+    const W Ap = W(0.5) + W(0.5) * lp, Am = (W(0.5) + W(0.5) * lm) - Bsum;
+    const W K0 = lp * (W(1.5) * rho * st.usq - st.drho) - rT, cB = lp + Bsum, bl = Bsum - lm;
     gx = W(0), gy = W(0), gz = W(0);
 CAISSON_UNROLL
     for (int q = 1; q < Q; q += 2) {
       const int qb = q + 1;
       const int cx = L::cx(q), cy = L::cy(q), cz = L::cz(q);
-      const W f0q = fq[q], f0b = fq[qb];
-      W sym, anti;
-      trt_pair<L, W, FORCE, true>(q, f0q, f0b, sc, sym, anti);
+      const W P = fq[q] + fq[qb], M = fq[q] - fq[qb];
       const W w = W(L::w(q));
-      const W cu = cdot(cx, cy, cz, st.ux, st.uy, st.uz);  // trt_pair's (the same value)
+      const W cu = cdot(cx, cy, cz, st.ux, st.uy, st.uz);
       const W wr3 = w * rho * W(3);
-      const W fa = wr3 * cu;                                // trt_pair's feq_anti
       const W cV = cdot(cx, cy, cz, m.Vx, m.Vy, m.Vz);
       const W cMc = c_M_c(cx, cy, cz, m);
-      const W s = sym + w * (r45 * (cMc - Bsum * cu * cu) - rT);
-      const W d = (f0b - f0q) + fa;  // this pair's part of G, halved (along c_q)
-      const W a = anti + (Bsum * d + wr3 * cV);
-      fq[q] = f0q + (s + a);
-      fq[qb] = f0b + (s - a);
+      W hp = Ap * P + w * (K0 + r45 * (cMc - cB * (cu * cu)));
+      W hm = Am * M + wr3 * (cV + bl * cu);
+      if constexpr (FORCE) {
+        const W cF = cdot(cx, cy, cz, st.fx, st.fy, st.fz);
+        hp = hp + sc.gp * w * (W(9) * cu * cF - W(3) * st.uF);
+        hm = hm + sc.gm * w * W(3) * cF;
+      }
+      const W d = wr3 * cu - M;
+      fq[q] = hp + hm;
+      fq[qb] = hp - hm;
       gx = add_c(gx, cx, d); gy = add_c(gy, cy, d); gz = add_c(gz, cz, d);
     }
     gx = W(2) * gx, gy = W(2) * gy, gz = W(2) * gz;

@@ -176,7 +176,9 @@ CAISSON_FORCEINLINE void stream_collide_chunk_covered(const Psm& k, const Collis
     m.Mxx.v[l] = one.Mxx, m.Myy.v[l] = one.Myy, m.Mzz.v[l] = one.Mzz;
     m.Mxy.v[l] = one.Mxy, m.Mxz.v[l] = one.Mxz, m.Myz.v[l] = one.Myz;
   }
-  const TrtState<W> st = trt_state<L, W, Psm::kLes, Psm::kForce>(fq, p, W(1) - Bsum);
+  // (LEAN: the moments from the pairs' sums and differences, which the regrouped collision takes too: as the
+  // scalar path's collide())
+  const TrtState<W> st = trt_state<L, W, Psm::kLes, Psm::kForce, true>(fq, p, W(1) - Bsum);
   W gx, gy, gz;
   k.solid_collision(fq, p, st, Bsum, m, gx, gy, gz);
   store_chunk<V, ODD>(base, i0, fq);

@@ -195,22 +195,32 @@ CAISSON_UNROLL
   }
 }
 
-// Density and velocity (with the half-force shift) of one cell's populations. LEAN: the momentum's sums without the
-// products (add_c: no FMA for the zero components; a product by +-1 is exact, so the same values but for the sign of
-// a zero sum), as the coupled collision takes them (coupling/psm.hpp).
+// Density and velocity (with the half-force shift) of one cell's populations. LEAN, as the coupled collision takes
+// them (coupling/psm.hpp): from the pairs' sums P = f_q + f_qbar and differences M = f_q - f_qbar (q odd, qbar = q + 1
+// its opposite), the density from the 13 sums and each momentum component from the 9 differences whose direction
+// has it, without products (add_c: c_q's components are -1, 0, 1). The pair terms need the same P and M (trt_pair's
+// fp and fm, the collision's outputs and G in psm.hpp's solid_collision_nt), so the compiler forms each once: 66
+// additions a D3Q27 cell for the moments and the pairs' P and M instead of 103 (the 27 values one by one into each
+// sum). The same sums regrouped: round-off.
 template <class L, class R, bool LEAN = false>
 CAISSON_HD CAISSON_FORCEINLINE void moments(const R* fq, R fx, R fy, R fz, R& rho, R& ux, R& uy, R& uz) {
-  // (LEAN: from -0, so that the first term is no addition: -0 + x is x for every x, 0 + x not for x = -0)
-  const R z0 = LEAN ? R(-0.0) : R(0);
-  R drho = z0, jx = z0, jy = z0, jz = z0;
+  R drho, jx, jy, jz;
+  if constexpr (LEAN) {
+    // (from -0, so that the first term is no addition: -0 + x is x for every x, 0 + x not for x = -0)
+    drho = fq[0], jx = R(-0.0), jy = R(-0.0), jz = R(-0.0);
 CAISSON_UNROLL
-  for (int q = 0; q < L::Q; ++q) {
-    drho += fq[q];
-    if constexpr (LEAN) {
-      jx = add_c(jx, L::cx(q), fq[q]);
-      jy = add_c(jy, L::cy(q), fq[q]);
-      jz = add_c(jz, L::cz(q), fq[q]);
-    } else {
+    for (int q = 1; q < L::Q; q += 2) {
+      const R P = fq[q] + fq[q + 1], M = fq[q] - fq[q + 1];
+      drho += P;
+      jx = add_c(jx, L::cx(q), M);
+      jy = add_c(jy, L::cy(q), M);
+      jz = add_c(jz, L::cz(q), M);
+    }
+  } else {
+    drho = jx = jy = jz = R(0);
+CAISSON_UNROLL
+    for (int q = 0; q < L::Q; ++q) {
+      drho += fq[q];
       jx += R(L::cx(q)) * fq[q];
       jy += R(L::cy(q)) * fq[q];
       jz += R(L::cz(q)) * fq[q];
