@@ -584,7 +584,7 @@ CAISSON_UNROLL
     // CPU: each solid's velocity at the cell centre and lever arm as solid_sums found them, for the force sums (the
     // GPU finds them again there: registers cost it more than the arithmetic)
     R v[kCellSolidSlots][3];
-    double r[kCellSolidSlots][3];
+    R r[kCellSolidSlots][3];
 #endif
   };
 
@@ -928,16 +928,18 @@ CAISSON_UNROLL
     const int sid = slot_of(cv.id, k);
     R vx, vy, vz;
 #if defined(__CUDA_ARCH__)
-    double xc, yc, zc, rx, ry, rz;  // the lever once, for the velocity and the torque
+    double xc, yc, zc;
+    R rx, ry, rz;  // the lever once, for the velocity and the torque
     centre(cv, xc, yc, zc);
     solid_velocity(sid, xc, yc, zc, vx, vy, vz, rx, ry, rz);
 #else
     vx = cv.v[k][0], vy = cv.v[k][1], vz = cv.v[k][2];
-    const double rx = cv.r[k][0], ry = cv.r[k][1], rz = cv.r[k][2];
+    const R rx = cv.r[k][0], ry = cv.r[k][1], rz = cv.r[k][2];
 #endif
+    // the force and the torque in the collision's precision R (a float expression in float; the sums over cells and
+    // the solids' totals in double)
     const R b = -slot_of(cv.B, k), arho = a * cv.rho;
-    const double fx = double(b * (cv.gx + arho * vx)), fy = double(b * (cv.gy + arho * vy)),
-                 fz = double(b * (cv.gz + arho * vz));
+    const R fx = b * (cv.gx + arho * vx), fy = b * (cv.gy + arho * vy), fz = b * (cv.gz + arho * vz);
     v[0] = S(fx), v[1] = S(fy), v[2] = S(fz);
     v[3] = v[4] = v[5] = S(0);
     if (sid < s.nspheres) {
@@ -964,21 +966,27 @@ CAISSON_UNROLL
     xc = cv.x + g.ox + 0.5, yc = cv.y + g.oy + 0.5, zc = cv.z + g.oz + 0.5;
   }
   // Velocity of solid sid at (xc, yc, zc): U + Omega x r for a sphere (r by minimum image along periodic axes), the
-  // box's translation for a box; with the lever r (zero for a box).
+  // box's translation for a box; with the lever r (zero for a box). The lever's difference of positions in double
+  // (the positions are), the lever and the velocity then in the collision's precision R: in float the cell's float
+  // velocity from float arithmetic (was double arithmetic rounded once: fewer of the GPU's half-rate double
+  // operations, session 23).
   CAISSON_HD CAISSON_FORCEINLINE void solid_velocity(int sid, double xc, double yc, double zc, R& vx, R& vy,
                                                      R& vz) const {
-    double rx, ry, rz;
+    R rx, ry, rz;
     solid_velocity(sid, xc, yc, zc, vx, vy, vz, rx, ry, rz);
   }
   CAISSON_HD CAISSON_FORCEINLINE void solid_velocity(int sid, double xc, double yc, double zc, R& vx, R& vy, R& vz,
-                                                     double& rx, double& ry, double& rz) const {
-    rx = ry = rz = 0;
+                                                     R& rx, R& ry, R& rz) const {
+    rx = ry = rz = R(0);
     if (sid < s.nspheres) {
-      lever(sid, xc, yc, zc, rx, ry, rz);
+      double dx, dy, dz;
+      lever(sid, xc, yc, zc, dx, dy, dz);
+      rx = R(dx), ry = R(dy), rz = R(dz);
       const Vec3 vp = s.v[sid], wp = s.w[sid];
-      vx = R(vp.x + wp.y * rz - wp.z * ry);
-      vy = R(vp.y + wp.z * rx - wp.x * rz);
-      vz = R(vp.z + wp.x * ry - wp.y * rx);
+      const R wx = R(wp.x), wy = R(wp.y), wz = R(wp.z);
+      vx = R(vp.x) + wy * rz - wz * ry;
+      vy = R(vp.y) + wz * rx - wx * rz;
+      vz = R(vp.z) + wx * ry - wy * rx;
     } else {
       const SolidBox& bx = s.box[sid - s.nspheres];
       vx = R(bx.v[0]); vy = R(bx.v[1]); vz = R(bx.v[2]);
