@@ -440,6 +440,44 @@ TEST(Coupling, RegroupedNobleTorczynski) {
   check_regrouped_nt<D3Q19, false>();
 }
 
+// The covered cells' coordinates by double-precision reciprocals (psm.hpp cell_coords) against the block's own by
+// division: every cell of small odd-sized blocks, and for the paper-size C3 block (740 x 140 x 870) and a long thin
+// one the cells on both sides of every row boundary (where a floor by a rounded quotient would go wrong first) and
+// random cells.
+TEST(Coupling, CellCoordinatesByReciprocals) {
+  using K = StreamCollidePsm<D3Q19, double, false, false>;
+  auto check = [](int nx, int ny, int nz, bool every) {
+    K k{};
+    k.g.nx = nx, k.g.ny = ny, k.g.nz = nz;
+    k.set_coord_reciprocals();
+    ASSERT_GT(k.inv_sx, 0.0);
+    long bad = 0, n = 0;
+    auto one = [&](index_t i) {
+      int x, y, z, a, b, c;
+      k.cell_coords(i, x, y, z);
+      k.g.coords(i, a, b, c);
+      bad += (x != a || y != b || z != c);
+      ++n;
+    };
+    const index_t cells = k.g.cells();
+    if (every) {
+      for (index_t i = 0; i < cells; ++i) one(i);
+    } else {
+      for (index_t r = 1; r * k.g.sx() < cells; ++r)
+        for (index_t d = -1; d <= 0; ++d) one(r * k.g.sx() + d);
+      std::mt19937_64 rng(3);
+      for (int t = 0; t < 200000; ++t) one(index_t(rng() % std::uint64_t(cells)));
+      one(cells - 1);
+    }
+    EXPECT_EQ(bad, 0) << nx << " x " << ny << " x " << nz << ": " << bad << " of " << n;
+  };
+  check(7, 5, 3, true);
+  check(31, 1, 9, true);
+  check(148, 28, 174, true);
+  check(740, 140, 870, false);
+  check(4093, 3, 20000, false);
+}
+
 TEST(Coupling, SlotOverflowIsReported) {
   FluidSetup s = make_box_setup(8, 8, 8, {true, true, true}, LatticeKind::D3Q19);
   auto f = FluidSolver::create(s, Backend::Cpu, Precision::Double);

@@ -571,6 +571,28 @@ CAISSON_UNROLL
     }
   }
   CAISSON_HD void staged(index_t i, const T* src, int stride) const { step<true>(i, src, stride); }
+
+  // A covered cell's coordinates by double-precision reciprocals of the block's row length and rows a layer (set by
+  // set_coord_reciprocals; 0: BlockGeometry::coords32's 32-bit divisions). row = floor((u + 1/2) / w) as
+  // u (1/w) + 1/(2w): the exact quotient's fraction lies at least 1/(2w) from an integer, and the computed one is off
+  // by at most about (u / w) 2^-52 (the reciprocals' and the result's roundings), less than 1/(2w) for any u < 2^51:
+  // the floor is the exact quotient (Coupling.CellCoordinatesByReciprocals). A GPU divides 32-bit integers in about
+  // 16 instructions; this takes a conversion, a double FMA and a conversion back (the coupled kernel's covered cells,
+  // session 23).
+  double inv_sx = 0, half_inv_sx = 0, inv_rows = 0, half_inv_rows = 0;
+  void set_coord_reciprocals() {
+    const double w = double(g.sx()), h = double(g.ny + 2);
+    inv_sx = 1.0 / w, half_inv_sx = 0.5 / w, inv_rows = 1.0 / h, half_inv_rows = 0.5 / h;
+  }
+  CAISSON_HD CAISSON_FORCEINLINE void cell_coords(index_t i, int& x, int& y, int& z) const {
+    if (inv_sx == 0 || i >= (index_t(1) << 32)) return g.coords32(i, x, y, z);
+    const unsigned u = unsigned(i), w = unsigned(g.sx()), h = unsigned(g.ny + 2);
+    const unsigned row = unsigned(double(u) * inv_sx + half_inv_sx);
+    const unsigned layer = unsigned(double(row) * inv_rows + half_inv_rows);
+    x = int(u - row * w) - 1;
+    y = int(row - layer * h) - 1;
+    z = int(layer) - 1;
+  }
   CAISSON_HD const AaSlots<L::Q>* slots_or_null() const { return slots_given ? &slots : nullptr; }
   CAISSON_HD int op() const { return OP >= 0 ? OP : op_; }
 
@@ -639,7 +661,7 @@ CAISSON_UNROLL
       if (!covered) {
         collide_trt<L, R, LES, FORCE>(fq, p);
       } else {
-        g.coords32(i, cv.x, cv.y, cv.z);
+        cell_coords(i, cv.x, cv.y, cv.z);
         collide(i, nc, fq, cv, id0, e0);
       }
       store_populations<L, T, R>(f, g, n, i, parity(), fq, p.step, slots_or_null());

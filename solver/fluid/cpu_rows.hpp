@@ -167,7 +167,7 @@ CAISSON_FORCEINLINE void stream_collide_chunk_covered(const Psm& k, const Collis
     one = {0, 0, 0, 0, 0, 0, 0, 0, 0};
     R B = 0;
     if (nc[l] != 0) {
-      k.g.coords32(i, cv[l].x, cv[l].y, cv[l].z);
+      k.cell_coords(i, cv[l].x, cv[l].y, cv[l].z);
       B = k.solid_weights(i, nc[l], cv[l]);
       k.solid_sums(nc[l], cv[l], one);
     }

@@ -610,6 +610,7 @@ class FluidSolverT final : public FluidSolver {
       if (only && !(XV & kPsmOneLaunch)) Exec::for_each(n_, StreamCollideFreeTiles<L, T, LES, FORCE>{base, only});
       using Psm = StreamCollidePsm<L, T, LES, FORCE, decltype(op_c)::value, XV>;
       Psm k{base, cells(), solids_, w, op, only, psm_warp_sums_, psm_warp_uniform_};
+      k.set_coord_reciprocals();
       if constexpr (Psm::slots_given) k.slots = aa_slots<L>(g_, pitch_, k.parity());
       if constexpr (Psm::staged_tiles) {  // the cells whose links lie in the arrays (every fluid cell)
         const index_t reach = g_.offset(1, 1, 1);
