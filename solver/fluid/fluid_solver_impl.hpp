@@ -639,6 +639,13 @@ class FluidSolverT final : public FluidSolver {
         if constexpr (Psm::staged_tiles) {
           return Exec::template for_each_staged<T, L::Q, 3>(n_, k);
         } else if constexpr (Psm::fixed_parity) {
+          if constexpr (Psm::slots_given && !Psm::prefetch_ahead) {  // the defaults' kernels: CAISSON_PSM_BLOCK
+            if (psm_block_ == kPsmBlock128) return Exec::template for_each_bounded<6, 128>(n_, k);
+            if (psm_block_ == kPsmBlock64) return Exec::template for_each_bounded<12, 64>(n_, k);
+            if constexpr (c3) {
+              if (psm_block_ == kPsmBlock128x7) return Exec::template for_each_bounded<7, 128>(n_, k);
+            }
+          }
           return Exec::template for_each_bounded<3>(n_, k);  // (the parity's kernels at the default cap only)
         } else if constexpr (c3) {
           if (psm_min_blocks_ == 2) return Exec::template for_each_bounded<2>(n_, k);
@@ -858,6 +865,22 @@ class FluidSolverT final : public FluidSolver {
   bool psm_staged_ = [] {
     const char* e = std::getenv("CAISSON_PSM_STAGED");
     return e && e[0] == '1';
+  }();
+  // CAISSON_PSM_BLOCK: the threads a block of C3's default coupled kernels (the slots' variant, each parity compiled
+  // in; float and half storage) with the same 80 registers a thread: 256 (the default, 3 blocks a multiprocessor), 128
+  // (6) or 64 (12); or 128x7 (float only: 7 blocks of 128, 72 registers). The same cells a thread and the same numbers;
+  // a block retires when its last warp does, so smaller blocks leave fewer warps' places idle behind a slow warp (the
+  // kernel's achieved occupancy, 25-27%, is below its theoretical 37.5%: Nsight Compute, session 19). A block stays
+  // within one tile of 256 cells (the tiles' marks are a block's).
+  static constexpr int kPsmBlock256 = 0, kPsmBlock128 = 1, kPsmBlock64 = 2, kPsmBlock128x7 = 3;
+  int psm_block_ = [] {
+    const char* e = std::getenv("CAISSON_PSM_BLOCK");
+    const std::string v = e ? e : "";
+    if (v.empty() || v == "256") return kPsmBlock256;
+    if (v == "128") return kPsmBlock128;
+    if (v == "64") return kPsmBlock64;
+    if (v == "128x7") return kPsmBlock128x7;
+    throw InputError("CAISSON_PSM_BLOCK=" + v + ": expected 256, 128, 64 or 128x7");
   }();
   // CAISSON_PSM_MIN_BLOCKS=0 (uncapped), 2, 3 (the default) or 4: launch_psm_with.
   int psm_min_blocks_ = [] {
