@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <random>
 #include <gtest/gtest.h>
+#include "core/error.hpp"
 #include "coupling/overlap.hpp"
 #include "coupling/psm.hpp"
 #include "fluid/lattice.hpp"
@@ -594,4 +595,25 @@ TEST(CouplingValidation, FixedBedQuick) {
   std::printf("  fixed-bed D 8 PSM (bounce-back, B_tau): k / k_KC = %.3f\n", k_psm);
   EXPECT_GT(k_psm, k_ref);
   EXPECT_LT(k_psm, 2.5);
+}
+
+// CAISSON_PSM_BLOCK (the threads a block of C3's coupled kernels on the GPU) is read when a solver is made, on any
+// backend: a value other than 256, 128, 64 or 128x7 is refused with an error that names the variable and the value,
+// and each accepted one makes a solver.
+TEST(Coupling, BlockSwitchRejectsOtherValues) {
+  const FluidSetup s = make_box_setup(8, 8, 8, {true, true, true}, LatticeKind::D3Q27);
+  auto made = [&](const char* v) -> std::string {
+    setenv("CAISSON_PSM_BLOCK", v, 1);
+    std::string out = "made";
+    try {
+      FluidSolver::create(s, Backend::Cpu, Precision::Float);
+    } catch (const InputError& e) {
+      out = e.what();
+    }
+    unsetenv("CAISSON_PSM_BLOCK");
+    return out;
+  };
+  for (const char* v : {"256", "128", "64", "128x7"}) EXPECT_EQ(made(v), "made") << v;
+  for (const char* v : {"100", "32", "128x6", "x"})
+    EXPECT_EQ(made(v), std::string("CAISSON_PSM_BLOCK=") + v + ": expected 256, 128, 64 or 128x7");
 }
