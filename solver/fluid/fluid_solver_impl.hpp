@@ -867,17 +867,18 @@ class FluidSolverT final : public FluidSolver {
     return e && e[0] == '1';
   }();
   // CAISSON_PSM_BLOCK: the threads a block of C3's default coupled kernels (the slots' variant, each parity compiled
-  // in; float and half storage) with the same 80 registers a thread: 256 (the default, 3 blocks a multiprocessor), 128
-  // (6) or 64 (12); or 128x7 (float only: 7 blocks of 128, 72 registers). The same cells a thread and the same numbers;
+  // in; float and half storage) with the same 80 registers a thread: 128 (the default, 6 blocks a multiprocessor), 256
+  // (3) or 64 (12); or 128x7 (float only: 7 blocks of 128, 72 registers). The same cells a thread and the same numbers;
   // a block retires when its last warp does, so smaller blocks leave fewer warps' places idle behind a slow warp (the
   // kernel's achieved occupancy, 25-27%, is below its theoretical 37.5%: Nsight Compute, session 19). A block stays
-  // within one tile of 256 cells (the tiles' marks are a block's).
+  // within one tile of 256 cells. H100, paper-size C3, 30 steps (session 24): 9.101 ms a step with 256, 8.699 with
+  // 128, 8.775 with 64, 9.067 with 128x7.
   static constexpr int kPsmBlock256 = 0, kPsmBlock128 = 1, kPsmBlock64 = 2, kPsmBlock128x7 = 3;
   int psm_block_ = [] {
     const char* e = std::getenv("CAISSON_PSM_BLOCK");
     const std::string v = e ? e : "";
-    if (v.empty() || v == "256") return kPsmBlock256;
-    if (v == "128") return kPsmBlock128;
+    if (v == "256") return kPsmBlock256;
+    if (v.empty() || v == "128") return kPsmBlock128;
     if (v == "64") return kPsmBlock64;
     if (v == "128x7") return kPsmBlock128x7;
     throw InputError("CAISSON_PSM_BLOCK=" + v + ": expected 256, 128, 64 or 128x7");
