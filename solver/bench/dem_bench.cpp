@@ -65,6 +65,7 @@ std::string bench_dem(const BenchOptions& o) {
       steps = std::max<long long>(5, (long long)(1.0 / per));
     }
     dem->sums();  // synchronises
+    const long long builds0 = dem->neighbour_list_builds();
     const auto t0 = now();
     dem->advance(int(steps));
     const DemSums sums = dem->sums();
@@ -72,6 +73,10 @@ std::string bench_dem(const BenchOptions& o) {
     const double pps = double(n) * steps / wall;
     const double coord = sums.coordination_sum / double(n);
     fmt::print("{:>10} {:>8} {:>12.2f} {:>14.4g} {:>10.2f}\n", n, steps, wall / steps * 1e6, pps, coord);
+    // The neighbour list (CAISSON_DEM_LIST): its builds during the timed steps.
+    const long long builds = dem->neighbour_list_builds() - builds0;
+    if (builds0 > 0) fmt::print("{:>10} neighbour list: {} builds in {} steps ({:.3g} a step)\n", "", builds, steps,
+                                double(builds) / steps);
     toml::table r;
     r.insert("case", "dem");
     r.insert("backend", to_string(o.backend));
@@ -90,6 +95,7 @@ std::string bench_dem(const BenchOptions& o) {
     r.insert("particle_steps_per_s", pps);
     r.insert("seconds_per_step", wall / steps);
     r.insert("mean_coordination", coord);
+    if (builds0 > 0) r.insert("list_builds_per_step", double(builds) / steps);
     r.insert("packing", "FCC, 3 mm +-1%, touching; periodic x y, floor, gravity");
     if (head.empty()) head = r;
     runs.push_back(r);

@@ -194,9 +194,19 @@ inline void launch_bounded_functor(const F& f, index_t n, int min_blocks) {
   else if (min_blocks == 10) CudaExec::for_each_bounded<10, 64>(n, f);
   else CudaExec::for_each_bounded<12, 64>(n, f);
 }
+// The neighbour list's ways (ContactForces::list): also with min_blocks 0, uncapped as for_each launches the functor,
+// whose own operator() does not take them.
+template <class F>
+inline void launch_list_functor(const F& f, index_t n, int min_blocks) {
+  if (min_blocks == 0) CudaExec::for_each(n, f, 64);
+  else launch_bounded_functor(f, n, min_blocks);
+}
 inline void launch_contact_functor_bounded(const ContactForces& k, index_t n, int min_blocks) {
   const bool filter = k.sorted_xr != nullptr;
-  if (k.batch) {
+  if (k.list) {
+    if (k.batch) launch_list_functor(ContactPath<true, false, true>{k}, n, min_blocks);
+    else launch_list_functor(ContactPath<false, false, true>{k}, n, min_blocks);
+  } else if (k.batch) {
     if (filter) launch_bounded_functor(ContactPath<true, true>{k}, n, min_blocks);
     else launch_bounded_functor(ContactPath<true, false>{k}, n, min_blocks);
   } else {

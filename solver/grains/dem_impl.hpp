@@ -13,6 +13,7 @@
 // launches the same kernels with the same arguments in the same order, so both give the same results bit for bit
 // (test_grains_gpu). What the graph saves per step has not been measured yet.
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstddef>
 #include <cstdlib>
@@ -62,7 +63,12 @@ class DemSystemT final : public DemSystem {
     }
     contact_batch_ = contact_batch_from_env();
     contact_filter_ = contact_filter_from_env();
-    build_grid(std::max(c.cell_size, 2 * rmax));
+    // The neighbour list serves the per-particle functor only: the CUDA group kernel walks its cells.
+    const double list_fraction = list_skin_from_env();
+    if (contact_lanes_ == 0) list_skin_ = list_fraction * 2 * rmax;
+    // With the list, cells of the largest diameter plus the skin, so that the build's 27 cells hold every partner
+    // within its reach (BuildNeighbourList).
+    build_grid(std::max(c.cell_size, 2 * rmax + list_skin_));
     radius_.upload(s.radius);
     mass_.upload(m);
     inv_mass_.upload(im);
@@ -83,11 +89,17 @@ class DemSystemT final : public DemSystem {
     hx_[1].upload(std::vector<Vec3>(empty.size()));
     keys_.resize(n_), ids_.resize(n_), skeys_.resize(n_), sids_.resize(n_);
     cell_start_.resize(grid_.cells() + 1);
-    overflow_.upload(std::vector<int>{0});
+    overflow_.upload(std::vector<int>{0, 0});
+    if (list_skin_ > 0) {
+      list_.resize(index_t(n_) * kListSlots);
+      list_count_.resize(n_);
+      x_ref_.resize(n_);
+      list_flags_.upload(std::vector<int>{0, 0, 0});
+    }
     set_planes(c.planes);
-    // Forces at t = 0 (no motion yet, so the springs do not stretch).
+    // Forces at t = 0 (no motion yet, so the springs do not stretch), with the neighbour list's first build.
     if (n_ > 0) launch(n_, CellKeys{x_.data(), grid_, keys_.data(), ids_.data()});
-    forces(0.0);
+    forces(0.0, true);
     if (any_free_box()) update_box_forces();
     check_overflow();
   }
@@ -291,15 +303,23 @@ class DemSystemT final : public DemSystem {
     hist_ = 0;
     hp_[0].upload(s.history_partner);
     hx_[0].upload(s.history_spring);
-    overflow_.upload(std::vector<int>{0});
+    overflow_.upload(std::vector<int>{0, 0});
     steps_ = s.steps;
     wrapped_ = s.wrapped;
     // The cell order of the current positions, as the last force evaluation left it (contacts() reads it; every
-    // step sorts again before its forces).
+    // step sorts again before its forces), and the neighbour list of these positions. The list is not part of the
+    // state: with it, a restart's contacts come in the order of this build, the same contacts as the run that wrote
+    // the state, at round-off from it.
     if (n_ > 0) {
       launch(n_, CellKeys{x_.data(), grid_, keys_.data(), ids_.data()});
       sort_by_cell();
+      build_list(kernel(arrays(), 0.0), true);
     }
+  }
+
+  long long neighbour_list_builds() const override {
+    if (list_skin_ <= 0) return 0;
+    return list_flags_.download()[2];
   }
 
   const DemConfig& config() const override { return cfg_; }
@@ -347,6 +367,9 @@ class DemSystemT final : public DemSystem {
       if constexpr (Exec::backend == Backend::Cuda)
         if (recording_) put_key_bytes(recording_->kick_drift[recording_step_], kd);
       launch(n_, kd);
+      if (list_skin_ > 0)
+        launch(n_, NeighbourListCheck{x_.data(), x_ref_.data(), grid_, 0.25 * list_skin_ * list_skin_,
+                                      list_flags_.data(), hist_});
     }
     step_host_begin(kick, dt);
     forces(dt);
@@ -367,7 +390,9 @@ class DemSystemT final : public DemSystem {
   // A replayed graph launches the kernels with the arguments they had at capture, so everything baked into it is in
   // the key below, compared byte for byte before each call's replays: the kernels' argument structs of both steps
   // (every buffer pointer, the grid, the walls, gravity, the contact law, dt, the history buffers of each step, ...),
-  // CUB's temporary storage and its size, the count buffer, the sizes and launch shapes. Whatever changes between
+  // CUB's temporary storage and its size, the count buffer, the sizes and launch shapes (the neighbour list's kernels
+  // take the contact kernel's arguments, buffers allocated once, the skin, and the history index at the step's start,
+  // which the slot fixes: the key covers them too). Whatever changes between
   // calls (set_gravity, set_planes, set_box, import_state, a reallocated buffer or a regrown scratch) shows up in
   // it and the pair is captured again; nothing needs a hook. The key is recorded while capturing (what the steps
   // actually launched) and compared with the one built for the next replay.
@@ -478,6 +503,7 @@ class DemSystemT final : public DemSystem {
     k.max_radius = rmax_;
     k.wrapped = wrapped_;
     k.batch = contact_batch_;
+    if (list_skin_ > 0) k.list = self->list_.data(), k.list_count = self->list_count_.data();
     return k;
   }
 
@@ -517,10 +543,12 @@ class DemSystemT final : public DemSystem {
       launch(cell_count_.size(), ZeroFill<int>{cell_count_.data()});
     }
   }
-  void forces(double dt) {
+  // rebuild_list: the neighbour list built whatever the check said (the first evaluation, an input change).
+  void forces(double dt, bool rebuild_list = false) {
     if (n_ == 0) return;
     sort_by_cell();
     ContactForces k = kernel(arrays(), dt);
+    build_list(k, rebuild_list);
     sorted_positions(k);
     if constexpr (Exec::backend == Backend::Cuda)
       if (recording_) put_key_bytes(recording_->contacts[recording_step_], k);
@@ -529,12 +557,17 @@ class DemSystemT final : public DemSystem {
   }
   // The contact kernel, the bulk of a step. CPU: chunks of 64 particles (its cost varies with the neighbours).
   // CUDA: contact_lanes_ lanes per particle (contact_groups.cuh), or 0: one thread per particle (the functor).
+  // With the neighbour list (k.list) the functor's way through the list, ContactPath<BATCH, false, true>.
   void launch_contacts(const ContactForces& k) const {
     if constexpr (Exec::backend == Backend::Cuda) {
-      if (contact_lanes_ > 0 || contact_min_blocks_ > 0) {
+      if (contact_lanes_ > 0 || contact_min_blocks_ > 0 || k.list) {
         ContactLaunch<Exec>::run(k, n_, contact_lanes_, contact_min_blocks_);
         return;
       }
+    } else if (k.list) {
+      if (k.batch) launch(n_, ContactPath<true, false, true>{k}, 64);
+      else launch(n_, ContactPath<false, false, true>{k}, 64);
+      return;
     }
     launch(n_, k, 64);
   }
@@ -569,7 +602,7 @@ class DemSystemT final : public DemSystem {
   // The float copy of the positions in cell order for the functor's first test of its candidates
   // (ContactForces::sorted_xr), where contact_filter_ asks for it and the kernel allows it.
   void sorted_positions(ContactForces& k) {
-    if (!contact_filter_ || !k.filter_allowed()) return;
+    if (!contact_filter_ || !k.filter_allowed() || k.list) return;
     if constexpr (Exec::backend == Backend::Cuda)
       if (contact_lanes_ > 0) return;  // the group kernel visits its candidates its own way
     if (xs_.size() != index_t(n_)) xs_.resize(n_);
@@ -611,7 +644,33 @@ class DemSystemT final : public DemSystem {
   void forces_at_rest() {
     if (n_ == 0) return;
     launch(n_, CellKeys{x_.data(), grid_, keys_.data(), ids_.data()});
-    forces(0.0);
+    forces(0.0, true);
+  }
+  // The neighbour list's build after the sort, for the contact kernel k (kernels.hpp: BuildNeighbourList): launched
+  // every step, its threads return at once unless this step's check asked for a build, or always.
+  void build_list(const ContactForces& k, bool always) {
+    if (list_skin_ <= 0) return;
+    BuildNeighbourList b{k, list_skin_, list_.data(), list_count_.data(), x_ref_.data(), list_flags_.data(),
+                         overflow_.data() + 1, hist_, always ? 1 : 0};
+    b.k.max_radius = rmax_ + list_skin_;
+    launch(n_, b, 64);
+  }
+  // CAISSON_DEM_LIST: unset or 0: no neighbour list (the contact kernel walks the 27 neighbour cells of each particle
+  // every step); a number in (0, 1]: the list's skin as a fraction of the largest diameter (0.1: partners within 1.1
+  // diameters listed). Off by default until measured on a GPU. The CUDA group kernel (CAISSON_DEM_WARP, 16 lanes by
+  // default below 2e5 particles) does not use it. Read once, at construction.
+  static double list_skin_from_env() {
+    const char* e = std::getenv("CAISSON_DEM_LIST");
+    if (!e || !*e) return 0;
+    const std::string v(e);
+    char* end = nullptr;
+    const double f = std::strtod(e, &end);  // a number, digits first (no sign, space, nan or inf), and nothing after
+    const bool number = (std::isdigit(static_cast<unsigned char>(e[0])) || e[0] == '.') && *end == '\0';
+    if (number && f == 0) return 0;
+    if (!number || !(f > 0 && f <= 1))
+      throw InputError(fmt::format("CAISSON_DEM_LIST={}: expected 0 (no neighbour list) or the list's skin as a "
+                                   "fraction of the largest diameter, above 0 and at most 1 (e.g. 0.1)", v));
+    return f;
   }
   void adjust_force(Buffer<Vec3, Exec>& input, const std::vector<Vec3>& value, Buffer<Vec3, Exec>& total) {
     std::vector<Vec3> old = input.download(), tot = total.download();
@@ -663,6 +722,11 @@ class DemSystemT final : public DemSystem {
       throw InstabilityError(fmt::format(
           "dem step {}: a particle has more than {} contacts (history slots); overlaps are far too large", steps_,
           kHistorySlots));
+    if (o[1])
+      throw InstabilityError(fmt::format(
+          "dem step {}: a particle has more than {} partners within the neighbour list's skin ({:.4g} of the largest "
+          "diameter, CAISSON_DEM_LIST); a smaller skin, or overlaps are far too large", steps_, kListSlots,
+          list_skin_ / (2 * rmax_)));
   }
 
   DemConfig cfg_;
@@ -673,7 +737,8 @@ class DemSystemT final : public DemSystem {
   double box_fz_[kMaxBoxes] = {0, 0, 0, 0};
   Buffer<double, Exec> radius_, mass_, inv_mass_, inv_inertia_, contact_force_, max_overlap_;
   Buffer<Vec3, Exec> x_, v_, w_, f_, t_, disp_, f_ext_, f_hydro_, t_hydro_, box_force_;
-  Buffer<int, Exec> coordination_, keys_, ids_, skeys_, sids_, cell_start_, overflow_;
+  Buffer<int, Exec> coordination_, keys_, ids_, skeys_, sids_, cell_start_;
+  Buffer<int, Exec> overflow_;  // [0]: more contacts than history slots; [1]: more partners than list slots
   Buffer<int, Exec> hp_[2];   // history: partner ids, [i * kHistorySlots + slot]; current is hist_
   Buffer<Vec3, Exec> hx_[2];  // history: tangential springs
   int hist_ = 0;
@@ -683,6 +748,11 @@ class DemSystemT final : public DemSystem {
   int contact_filter_ = 0;      // sorted_positions (contact_filter_from_env)
   Buffer<PosRadius, Exec> xs_;  // sorted_positions' copy
   int contact_batch_ = 0;       // the functor's ContactForces::batch (contact_batch_from_env)
+  // The neighbour list (list_skin_from_env; kernels.hpp: NeighbourListCheck, BuildNeighbourList): the skin (0: no
+  // list), the partners and their count, the positions at the build, the rebuild requests by parity and the builds.
+  double list_skin_ = 0;
+  Buffer<int, Exec> list_, list_count_, list_flags_;
+  Buffer<Vec3, Exec> x_ref_;
   int contact_min_blocks_ = 0;  // CUDA, the functor: its registers capped (contact_min_blocks_from_env; 0: not)
   int contact_lanes_ = 0;  // CUDA: lanes per particle of the contact kernel (0: one thread per particle)
   // CUDA: the sort by cell as a counting sort (kernels.hpp; the default: at 1e4 particles 153.5 us a step against

@@ -148,6 +148,9 @@ class DemSystem {
   // this system holds every grain (one process, or the replicated scheme under mpirun). Virtual so that a
   // library without the solver's symbols (the Catalyst adaptor) can ask.
   virtual const std::vector<int>* owned_grain_ids() const { return nullptr; }
+  // The neighbour list's builds since creation (CAISSON_DEM_LIST; the first force evaluation's included); 0 without
+  // a list.
+  virtual long long neighbour_list_builds() const { return 0; }
 };
 
 std::unique_ptr<DemSystem> make_dem_cpu(const DemConfig& c, const Spheres& s);

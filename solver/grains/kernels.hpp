@@ -6,6 +6,8 @@
 //                            counting sort yields both at once)
 //   ContactForces   all contacts of one particle, in a fixed order, summed per particle (no atomics)
 //   Kick        v += dt/2 F/m, w += dt/2 T/I
+// With the neighbour list (CAISSON_DEM_LIST): NeighbourListCheck after KickDrift, BuildNeighbourList after the sort,
+// and ContactForces over the listed partners.
 #include "grains/dem_types.hpp"
 
 namespace caisson {
@@ -188,6 +190,9 @@ CAISSON_HD inline ContactResult spring_dashpot(const ContactLaw& law, double m_e
 }
 
 constexpr int kTouchBatch = 8;  // ContactForces::batch: touching candidates listed before their evaluation
+// The neighbour list's entries a particle (BuildNeighbourList): a sphere of an FCC packing of equal spheres has 12
+// partners within a skin of 0.1 diameters and 18 within 0.5; a particle with more sets the list's overflow flag.
+constexpr int kListSlots = 32;
 
 struct ContactForces {
   ParticleArrays p;
@@ -214,6 +219,11 @@ struct ContactForces {
   // The id a sphere partner is known by in the history and the records: partner_id[j] (a distributed DEM's global
   // ids, grains/dem_distributed.hpp), or j itself when null.
   const int* partner_id = nullptr;
+  // The neighbour list (CAISSON_DEM_LIST, BuildNeighbourList), or null: where set, the sphere candidates of particle i
+  // are its list_count[i] listed partners list[i * kListSlots + k], in their order, instead of the particles of its 27
+  // neighbour cells (particle<BATCH, FILTER, true>).
+  const int* list = nullptr;
+  const int* list_count = nullptr;
   // The per-particle evaluation (operator()): 0 each touching candidate at once; 1 listed first, then evaluated in
   // batches (the same results bit for bit).
   int batch = 0;
@@ -499,17 +509,42 @@ struct ContactForces {
     p.t[i] = T;
   }
 
+  // The 27 neighbour cells of h's cell (oz, oy, ox from -1 to 1) that neighbour_cell keeps, as runs of the sorted
+  // particles: cells(from, to) for the sorted positions from..to-1, in that order. The kept cells of a row along x
+  // are consecutive cells unless the row wraps a periodic x axis: their particles are then one run of the sorted
+  // ids, visited in the same order as cell by cell (one pair of bounds loaded instead of one a cell).
+  template <class Cells>
+  CAISSON_HD CAISSON_FORCEINLINE void walk_cells(const Neighbourhood& h, const Cells& cells) const {
+    for (int oz = -1; oz <= 1; ++oz)
+      for (int oy = -1; oy <= 1; ++oy) {
+        int c[3], n = 0;
+        for (int ox = -1; ox <= 1; ++ox) {
+          const int cell = neighbour_cell(h, oz, oy, ox);
+          if (cell >= 0) c[n++] = cell;
+        }
+        if (n == 0) continue;
+        bool run = true;
+        for (int k = 1; k < n; ++k) run = run && c[k] == c[k - 1] + 1;
+        if (run) cells(cell_start[c[0]], cell_start[c[n - 1] + 1]);
+        else
+          for (int k = 0; k < n; ++k) cells(cell_start[c[k]], cell_start[c[k] + 1]);
+      }
+  }
+
   // All contacts of particle i, in the order: spheres of the 27 neighbouring cells (oz, oy, ox from -1 to 1, the
   // cell's particles in sorted order; the same order on every backend), planes, boxes. The group kernel gives
-  // the same contacts in the same slots, and the same sums in the same order.
-  // The ways through the candidates (batch, sorted_xr) chosen at run time; particle<BATCH, FILTER> has one way's code
-  // only (the CUDA launch of the functor takes it: ContactPath, contact_groups.cuh).
+  // the same contacts in the same slots, and the same sums in the same order. With the neighbour list (LIST) the
+  // spheres come in the list's order instead: the cell walk's at the list's last build.
+  // The ways through the candidates (batch, sorted_xr) chosen at run time; particle<BATCH, FILTER, LIST> has one way's
+  // code only (the CUDA launch of the functor takes it: ContactPath, contact_groups.cuh). The list's ways are launched
+  // as ContactPath only (DemSystemT::launch_contacts), so that the kernel of this operator carries none of their code.
   CAISSON_HD void operator()(index_t i) const {
     if (batch) sorted_xr ? particle<true, true>(i) : particle<true, false>(i);
     else sorted_xr ? particle<false, true>(i) : particle<false, false>(i);
   }
-  template <bool BATCH, bool FILTER>
+  template <bool BATCH, bool FILTER, bool LIST = false>
   CAISSON_HD CAISSON_FORCEINLINE void particle(index_t i) const {
+    static_assert(!(FILTER && LIST), "the float test is for candidates in cell order, the list holds particle ids");
     const Self s = self(i);
     const int* hp = hist_partner_old + i * kHistorySlots;
     Vec3 F{}, T{};
@@ -547,43 +582,34 @@ struct ContactForces {
         listed = 0;
       }
     };
-    const SelfF sf = FILTER ? self_float(s) : SelfF{};
-    auto candidates = [&](int from, int to) {  // the sorted particles from..to-1
-      for (int q = from; q < to; ++q) {
-        if constexpr (FILTER)
-          if (!near_in_float(sf, q)) continue;
-        const int j = sorted_ids[q];
-        if (j == i) continue;
-        if constexpr (BATCH) {
-          if (!sphere_near(s, j)) continue;
-          touching[listed++] = j;
-          if (listed == kTouchBatch) evaluate();
-        } else {
-          Touch t;
-          if (!sphere_touch(s, j, t)) continue;
-          add(t);
-          ++spheres;
-        }
+    auto candidate = [&](int j) {  // sphere j != i
+      if constexpr (BATCH) {
+        if (!sphere_near(s, j)) return;
+        touching[listed++] = j;
+        if (listed == kTouchBatch) evaluate();
+      } else {
+        Touch t;
+        if (!sphere_touch(s, j, t)) return;
+        add(t);
+        ++spheres;
       }
     };
-    const Neighbourhood h = neighbourhood(s);
-    for (int oz = -1; oz <= 1; ++oz)
-      for (int oy = -1; oy <= 1; ++oy) {
-        int c[3], n = 0;
-        for (int ox = -1; ox <= 1; ++ox) {
-          const int cell = neighbour_cell(h, oz, oy, ox);
-          if (cell >= 0) c[n++] = cell;
+    if constexpr (LIST) {
+      const int* row = list + i * kListSlots;
+      const int m = list_count[i];
+      for (int k = 0; k < m; ++k) candidate(row[k]);
+    } else {
+      const SelfF sf = FILTER ? self_float(s) : SelfF{};
+      walk_cells(neighbourhood(s), [&](int from, int to) {  // the sorted particles from..to-1
+        for (int q = from; q < to; ++q) {
+          if constexpr (FILTER)
+            if (!near_in_float(sf, q)) continue;
+          const int j = sorted_ids[q];
+          if (j == i) continue;
+          candidate(j);
         }
-        if (n == 0) continue;
-        // The kept cells of a row along x are consecutive cells unless the row wraps a periodic x axis: their
-        // particles are then one run of the sorted ids, visited in the same order as cell by cell (one pair of
-        // bounds loaded instead of one a cell).
-        bool run = true;
-        for (int k = 1; k < n; ++k) run = run && c[k] == c[k - 1] + 1;
-        if (run) candidates(cell_start[c[0]], cell_start[c[n - 1] + 1]);
-        else
-          for (int k = 0; k < n; ++k) candidates(cell_start[c[k]], cell_start[c[k] + 1]);
-      }
+      });
+    }
     evaluate();
     for (int k = 0; k < walls.nplanes; ++k) {
       Touch t;
@@ -602,10 +628,76 @@ struct ContactForces {
 
 // The functor with one way through the candidates compiled in (ContactForces::particle): the CUDA launch's kernel
 // then holds that way's code and registers only.
-template <bool BATCH, bool FILTER>
+template <bool BATCH, bool FILTER, bool LIST = false>
 struct ContactPath {
   ContactForces k;
-  CAISSON_HD void operator()(index_t i) const { k.template particle<BATCH, FILTER>(i); }
+  CAISSON_HD void operator()(index_t i) const { k.template particle<BATCH, FILTER, LIST>(i); }
+};
+
+// The neighbour list (a Verlet list, CAISSON_DEM_LIST; dem_impl.hpp launches both kernels every step, with no host
+// round trip): the partners of each particle closer than the sum of the radii plus a skin, found by the cell walk of
+// ContactForces, and kept until some particle has moved more than half the skin since the list was built. Until
+// then no pair outside the list can touch: a pair apart by more than r_i + r_j + skin at the build has come closer by
+// at most the skin. The rebuild requests: flags[p] for the steps of parity p (the history index at the step's
+// start: consecutive steps alternate, and so do the steps of a replayed graph), written by NeighbourListCheck and read
+// by the build; each check clears the other parity's request, which the step before it has read, so no reset kernel
+// is needed. flags[2] counts the builds.
+
+// Whether a particle has moved more than half the skin since the list's build (x_ref): then every particle's list is
+// built again in this step. Minimum image along periodic axes, so a wrap into the periodic range moves nothing.
+struct NeighbourListCheck {
+  const Vec3* x;
+  const Vec3* x_ref;
+  GridGeom g;
+  double half_skin2;  // (skin / 2)^2
+  int* flags;
+  int parity;
+  CAISSON_HD void operator()(index_t i) const {
+    if (i == 0) flags[1 - parity] = 0;
+    const Vec3 d = g.separation(x_ref[i], x[i]);
+    if (dot(d, d) > half_skin2) flags[parity] = 1;  // every writer stores the same value
+  }
+};
+
+// The list of particle i where the check asked for it (or always): the cell walk of ContactForces::particle, in its
+// order, over a reach enlarged by the skin (k.max_radius holds the largest radius plus the skin, and the grid's
+// cells are at least the largest diameter plus the skin, so the 27 cells hold every partner within it), listing
+// each sphere j != i closer than r_i + r_j + skin (and 1e-9 of its square, against the rounding of the distances);
+// the particle's position is kept in x_ref. More than kListSlots partners set *overflow (the host reports it).
+struct BuildNeighbourList {
+  ContactForces k;  // after the sort: sorted_ids and cell_start current
+  double skin;
+  int* list;   // [i * kListSlots + k]
+  int* count;  // [i]
+  Vec3* x_ref;
+  int* flags;
+  int* overflow;
+  int parity;
+  int always;  // 1: build whatever the flags say, and clear both requests (nothing reads them meanwhile)
+  CAISSON_HD void operator()(index_t i) const {
+    if (!always && !flags[parity]) return;
+    if (i == 0) {
+      ++flags[2];
+      if (always) flags[0] = flags[1] = 0;
+    }
+    const ContactForces::Self s = k.self(i);
+    int* row = list + i * kListSlots;
+    int m = 0;
+    k.walk_cells(k.neighbourhood(s), [&](int from, int to) {
+      for (int q = from; q < to; ++q) {
+        const int j = k.sorted_ids[q];
+        if (j == i) continue;
+        const Vec3 d = k.separation(s.x, k.p.x[j]);
+        const double reach = s.r + k.p.radius[j] + skin;
+        if (dot(d, d) >= reach * reach * (1 + 1e-9)) continue;
+        if (m < kListSlots) row[m] = j;
+        else *overflow = 1;  // every writer stores the same value
+        ++m;
+      }
+    });
+    count[i] = m < kListSlots ? m : kListSlots;
+    x_ref[i] = s.x;
+  }
 };
 
 struct SumParticles {
