@@ -4,6 +4,8 @@
 #include <cstdio>
 #include <fstream>
 #include <random>
+#include <set>
+#include <utility>
 #include <gtest/gtest.h>
 #include "core/error.hpp"
 #include "core/scene.hpp"
@@ -285,6 +287,236 @@ TEST(GrainsValidation, PourQuick) {  // 1000 spheres; the full 2000-sphere pour 
   ValidateOptions o;
   o.quick = true;
   expect_pass(validate_dem_pour(o));
+}
+
+// ---- The neighbour list (CAISSON_DEM_LIST) against the cell walk ----
+namespace {
+// A system made with CAISSON_DEM_LIST=list (nullptr: unset).
+std::unique_ptr<DemSystem> dem_with_list(const DemConfig& c, const Spheres& s, const char* list) {
+  if (list) ::setenv("CAISSON_DEM_LIST", list, 1);
+  else ::unsetenv("CAISSON_DEM_LIST");
+  std::unique_ptr<DemSystem> dem;
+  try {
+    dem = DemSystem::create(c, s, Backend::Cpu);
+  } catch (...) {
+    ::unsetenv("CAISSON_DEM_LIST");
+    throw;
+  }
+  ::unsetenv("CAISSON_DEM_LIST");
+  return dem;
+}
+std::set<std::pair<int, int>> contact_pairs(const DemSystem& dem) {  // walls included (j < 0)
+  std::set<std::pair<int, int>> p;
+  for (auto& c : dem.contacts()) p.insert({c.i, c.j});
+  return p;
+}
+// `calls` advances of `steps` steps each with the list (skin `skin`) and without; after each, the coordination of
+// every particle and the set of contact pairs compared. The largest differences at the end relative to the largest
+// displacement, speed and spin.
+struct ListAgreement {
+  int calls_differ = 0;  // calls after which the contacts differed
+  long long contacts = 0, builds = 0;
+  double dx = 0, dv = 0, dw = 0;
+};
+ListAgreement compare_with_list(const DemConfig& c, const Spheres& s, const char* skin, int calls, int steps) {
+  auto walk = dem_with_list(c, s, nullptr), listed = dem_with_list(c, s, skin);
+  EXPECT_EQ(walk->neighbour_list_builds(), 0);
+  EXPECT_EQ(listed->neighbour_list_builds(), 1);  // the first force evaluation's
+  ListAgreement a;
+  for (int k = 0; k < calls; ++k) {
+    walk->advance(steps);
+    listed->advance(steps);
+    const auto pairs = contact_pairs(*walk);
+    a.contacts += (long long)pairs.size();
+    a.calls_differ += walk->coordination() != listed->coordination() || pairs != contact_pairs(*listed);
+  }
+  a.builds = listed->neighbour_list_builds();
+  const Spheres x = walk->state(), y = listed->state();
+  const auto disp = walk->displacements();
+  double xs = 0, vs = 0, ws = 0;
+  for (size_t i = 0; i < x.size(); ++i) {
+    a.dx = std::max(a.dx, length(x.position[i] - y.position[i]));
+    a.dv = std::max(a.dv, length(x.velocity[i] - y.velocity[i]));
+    a.dw = std::max(a.dw, length(x.angular_velocity[i] - y.angular_velocity[i]));
+    xs = std::max(xs, length(disp[i]));
+    vs = std::max(vs, length(x.velocity[i]));
+    ws = std::max(ws, length(x.angular_velocity[i]));
+  }
+  a.dx /= xs, a.dv /= vs, a.dw /= ws;
+  std::printf("  skin %s: %d x %d steps, %lld contacts sampled, %lld list builds; differences at the end: "
+              "|dx| %.3e of the largest displacement, |dv| %.3e of the largest speed, |dw| %.3e of the largest spin\n",
+              skin, calls, steps, a.contacts, a.builds, a.dx, a.dv, a.dw);
+  return a;
+}
+// The pour of test_grains_gpu: n spheres of 2.7 to 3.3 mm on a jittered lattice over a floor, periodic along x,
+// gravity, colliding from the first steps on.
+void pour_bed(long long n, DemConfig& c, Spheres& s) {
+  const double side = 10 * 3e-3;
+  LooseSpec L;
+  L.lo = {0, 0, 0};
+  L.hi = {side, side, 1};
+  L.diameter_min = 2.7e-3, L.diameter_max = 3.3e-3, L.density = 2650;
+  L.count = n;
+  L.seed = 11;
+  L.spacing = 1.02;
+  L.jitter_speed = 0.2;
+  L.periodic = {true, false, false};
+  s = loose_spheres(L);
+  for (auto& x : s.position) x.z -= 0.5 * 1.02 * 3.3e-3 - 0.5 * 3.3e-3 + 1e-5;  // bottom row just above the floor
+  double top = 0;
+  for (auto& x : s.position) top = std::max(top, x.z);
+  c.collision_time = 8.8e-4;
+  c.restitution = 0.926;
+  c.friction = 0.16;
+  c.poisson = 0.245;
+  c.dt = 8.8e-4 / 40;
+  c.gravity = {0, 0, -9.81};
+  c.lo = {0, 0, 0};
+  c.hi = {side, side, top + 3.3e-3};
+  c.periodic = {true, false, false};
+  add_domain_planes(c, false);
+}
+}  // namespace
+
+// With the list the contacts are the cell walk's after every call, and the trajectories agree to round-off: the
+// contacts of a particle come in another order (the list's is the cell walk's at its build, and the list's grid has
+// cells wider by the skin), so its sums differ in the last bits, and in a dense, colliding bed such differences grow
+// over the steps. Two beds: the dense frictional gas of the periodic box (512 spheres moving at up to 0.5 m/s, many
+// crossing cells and the periodic faces), compared after every step, and the 1000-sphere pour (gravity, floor and
+// walls, periodic x), every 10 steps. Tolerances: the differences relative to the largest displacement, speed and spin
+// at most 1e-10 (seen: 1e-13 and below; an error in the contacts, a missed or a spurious one, gives 1e-3 or more).
+// The list is built again now and then, not every step.
+TEST(Grains, NeighbourListGivesTheCellWalksContacts) {
+  {
+    const double side = 0.03, r = 1.5e-3;
+    const Spheres s = random_gas(512, side, r, 5, 0.5);
+    const ListAgreement a = compare_with_list(periodic_box(side, 0.8, 0.3), s, "0.1", 400, 1);
+    EXPECT_EQ(a.calls_differ, 0);
+    EXPECT_GT(a.contacts, 400 * 20);
+    EXPECT_GT(a.builds, 5);
+    EXPECT_LT(a.builds, 400 / 4);
+    EXPECT_LT(a.dx, 1e-10);
+    EXPECT_LT(a.dv, 1e-10);
+    EXPECT_LT(a.dw, 1e-10);
+  }
+  {
+    DemConfig c;
+    Spheres s;
+    pour_bed(1000, c, s);
+    const ListAgreement a = compare_with_list(c, s, "0.1", 100, 10);
+    EXPECT_EQ(a.calls_differ, 0);
+    EXPECT_GT(a.contacts, 100 * 100);
+    EXPECT_GT(a.builds, 5);
+    EXPECT_LT(a.builds, 1000 / 4);
+    EXPECT_LT(a.dx, 1e-10);
+    EXPECT_LT(a.dv, 1e-10);
+    EXPECT_LT(a.dw, 1e-10);
+  }
+}
+
+// A sphere shot along x through a periodic face into a row of resting spheres at 0.006 of a diameter a step, with a
+// skin of 0.02 diameters: it moves more than half the skin every two steps, so only the check's rebuilds within each
+// call (no host in between) let the list follow it. Its contacts, and those down the row, are the cell walk's after
+// every step; a missed rebuild misses the first impact.
+TEST(Grains, NeighbourListFollowsAFastSphere) {
+  const double D = 3e-3, L = 12 * D;
+  DemConfig c;
+  c.collision_time = 8.8e-4;
+  c.restitution = 0.9;
+  c.friction = 0.3;
+  c.poisson = 0.245;
+  c.dt = 8.8e-4 / 40;
+  c.lo = {0, 0, 0};
+  c.hi = {L, 4 * D, 4 * D};
+  c.periodic = {true, false, false};
+  add_domain_planes(c);
+  Spheres s;
+  const double speed = 0.006 * D / c.dt;
+  s.add({L - 1.5 * D, 2 * D, 2 * D}, 0.5 * D, 2650, {speed, 0, 0});  // crosses x = L after 250 steps
+  for (int k = 0; k < 6; ++k)  // at 1.3 diameters, slightly off the line
+    s.add({(1 + 1.3 * k) * D, 2 * D + 0.05 * D * (k % 2 ? 1 : -1), 2 * D}, 0.5 * D, 2650);
+  auto walk = dem_with_list(c, s, nullptr), listed = dem_with_list(c, s, "0.02");
+  int differ = 0, projectile = 0, row_end = 0;
+  const int steps = 2000;
+  for (int k = 0; k < steps; ++k) {
+    walk->advance(1);
+    listed->advance(1);
+    const auto a = walk->coordination(), b = listed->coordination();
+    differ += a != b || contact_pairs(*walk) != contact_pairs(*listed);
+    projectile += a[0];
+    row_end += a[6];
+  }
+  const long long builds = listed->neighbour_list_builds();
+  std::printf("  %d steps: projectile in contact %d steps, the row's last sphere %d; %lld list builds\n", steps,
+              projectile, row_end, builds);
+  EXPECT_EQ(differ, 0);
+  EXPECT_GT(projectile, 20);  // its impact, about a collision time (40 steps)
+  EXPECT_GT(row_end, 10);     // the impulse went down the row
+  EXPECT_GT(builds, 250);     // every two steps during the approach and on
+}
+
+// A lone sphere crossing a periodic face: the list is built again exactly when it has moved more than half the skin
+// since the last build (every 4 steps: 3.5 of its steps make half the skin), neither at the wrap (its position jumps
+// by a period) nor later.
+TEST(Grains, NeighbourListRebuildsByDisplacementAcrossAPeriodicFace) {
+  const double D = 3e-3, L = 10 * D, skin = 0.1 * D;
+  DemConfig c = periodic_box(L, 0.9, 0.3);
+  Spheres s;
+  s.add({L - 0.42 * D, 0.5 * L, 0.5 * L}, 0.5 * D, 2650, {0.5 * skin / 3.5 / c.dt, 0, 0});  // wraps at step 30
+  auto dem = dem_with_list(c, s, "0.1");
+  ASSERT_EQ(dem->neighbour_list_builds(), 1);
+  int wrapped_at = -1, wrong = 0;
+  for (int k = 1; k <= 200; ++k) {
+    dem->advance(1);
+    if (wrapped_at < 0 && dem->state().position[0].x < 0.5 * L) wrapped_at = k;
+    wrong += dem->neighbour_list_builds() != 1 + k / 4;
+  }
+  std::printf("  wrapped at step %d; %lld builds in 200 steps\n", wrapped_at, dem->neighbour_list_builds());
+  EXPECT_GT(wrapped_at, 0);
+  EXPECT_NE(wrapped_at % 4, 0);  // a wrap that rebuilt would show
+  EXPECT_EQ(wrong, 0);
+}
+
+// More partners within the skin than list slots (40 small spheres around a large one, none touching it): reported,
+// as the history's overflow is; the cell walk runs the same bed.
+TEST(Grains, NeighbourListOverflowIsReported) {
+  DemConfig c;
+  c.collision_time = 1e-3;
+  c.dt = 1e-4;
+  c.lo = {-0.05, -0.05, -0.05};
+  c.hi = {0.05, 0.05, 0.05};
+  Spheres s;
+  s.add({0, 0, 0}, 0.01, 1000);
+  for (int k = 0; k < 40; ++k) {  // a Fibonacci sphere of radius 0.0115: gaps of 0.0005 to the large sphere
+    const double z = 1 - (k + 0.5) / 20.0, rho = std::sqrt(1 - z * z), a = k * kPi * (3 - std::sqrt(5.0));
+    s.add(0.0115 * Vec3{rho * std::cos(a), rho * std::sin(a), z}, 0.001, 1000);
+  }
+  EXPECT_NO_THROW(dem_with_list(c, s, nullptr)->advance(2));
+  try {
+    dem_with_list(c, s, "0.1");  // skin 0.002: all 40 within it
+    FAIL() << "no overflow reported";
+  } catch (const InstabilityError& e) {
+    EXPECT_NE(std::string(e.what()).find("neighbour list"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Grains, NeighbourListSwitchRejectsOtherValues) {
+  const double side = 0.012, r = 1.2e-3;
+  const Spheres s = random_gas(27, side, r, 5, 0.2);
+  const DemConfig c = periodic_box(side, 0.9, 0.3);
+  EXPECT_EQ(dem_with_list(c, s, "0")->neighbour_list_builds(), 0);
+  EXPECT_EQ(dem_with_list(c, s, "")->neighbour_list_builds(), 0);
+  EXPECT_EQ(dem_with_list(c, s, "0.25")->neighbour_list_builds(), 1);
+  for (const char* bad : {"yes", "-0.1", "0.1x", " 0.1", "+0.1", "1.5", "nan", "inf", "1e400"}) {
+    try {
+      dem_with_list(c, s, bad);
+      ADD_FAILURE() << "CAISSON_DEM_LIST=" << bad << " accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(std::string("CAISSON_DEM_LIST=") + bad + ":"), std::string::npos)
+          << e.what();
+    }
+  }
+  EXPECT_EQ(::getenv("CAISSON_DEM_LIST"), nullptr);
 }
 
 // ---- scenes and bed files ----

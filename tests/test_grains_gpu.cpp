@@ -78,6 +78,49 @@ TEST(GrainsGpu, PourMatchesCpu) {
   EXPECT_EQ(cpu->coordination(), gpu->coordination());
 }
 
+// The neighbour list (CAISSON_DEM_LIST=0.1) on the GPU's per-particle kernel (CAISSON_DEM_WARP=0) against the CPU's
+// list: the pour above, to the same tolerances; the list built again now and then on both.
+TEST(GrainsGpu, PourWithNeighbourListMatchesCpu) {
+  ASSERT_TRUE(cuda_device_available());
+  Pour p = pour(1000);
+  setenv("CAISSON_DEM_LIST", "0.1", 1);
+  setenv("CAISSON_DEM_WARP", "0", 1);
+  auto cpu = DemSystem::create(p.c, p.s, Backend::Cpu);
+  auto gpu = DemSystem::create(p.c, p.s, Backend::Cuda);
+  unsetenv("CAISSON_DEM_LIST");
+  unsetenv("CAISSON_DEM_WARP");
+  long long contacts = 0;
+  for (int k = 0; k < 10; ++k) {
+    cpu->advance(100);
+    gpu->advance(100);
+    contacts += (long long)cpu->contacts().size();
+  }
+  const Spheres a = cpu->state(), b = gpu->state();
+  const auto da = cpu->displacements();
+  double dx = 0, dv = 0, dw = 0, xs = 0, vs = 0, ws = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    dx = std::max(dx, length(a.position[i] - b.position[i]));
+    dv = std::max(dv, length(a.velocity[i] - b.velocity[i]));
+    dw = std::max(dw, length(a.angular_velocity[i] - b.angular_velocity[i]));
+    xs = std::max(xs, length(da[i]));
+    vs = std::max(vs, length(a.velocity[i]));
+    ws = std::max(ws, length(a.angular_velocity[i]));
+  }
+  const long long cpu_builds = cpu->neighbour_list_builds(), gpu_builds = gpu->neighbour_list_builds();
+  std::printf("  1000 steps, %lld contacts sampled, list builds: CPU %lld, GPU %lld; max |dx| %.3e of largest "
+              "displacement %.3e; |dv| %.3e of %.3e; |dw| %.3e of %.3e\n", contacts, cpu_builds, gpu_builds, dx, xs,
+              dv, vs, dw, ws);
+  EXPECT_GT(contacts, 1000);
+  EXPECT_GT(cpu_builds, 5);
+  EXPECT_LT(cpu_builds, 1000 / 4);
+  EXPECT_GT(gpu_builds, 5);
+  EXPECT_LT(gpu_builds, 1000 / 4);
+  EXPECT_LT(dx, 1e-5 * xs);
+  EXPECT_LT(dv, 1e-5 * vs);
+  EXPECT_LT(dw, 1e-5 * ws);
+  EXPECT_EQ(cpu->coordination(), gpu->coordination());
+}
+
 TEST(GrainsGpu, FreeBoxAndSubCyclingMatchCpu) {
   ASSERT_TRUE(cuda_device_available());
   Pour p = pour(300);
@@ -224,6 +267,20 @@ TEST(GrainsGpu, GraphMatchesWithFunctorAndRadixSort) {
   const GraphRun plain = run_graph_bed(p, "0", true), graph = run_graph_bed(p, "1", true);
   unsetenv("CAISSON_DEM_WARP");
   unsetenv("CAISSON_DEM_SORT");
+  EXPECT_EQ(graph.counts.captures, 3);
+  expect_identical(plain, graph);
+}
+
+// With the neighbour list the replayed steps also hold its check and its build (the rebuild requests alternate with
+// the steps' parity, on the device): the same results bit for bit as kernel by kernel.
+TEST(GrainsGpu, GraphMatchesWithNeighbourList) {
+  ASSERT_TRUE(cuda_device_available());
+  setenv("CAISSON_DEM_WARP", "0", 1);
+  setenv("CAISSON_DEM_LIST", "0.1", 1);
+  const Pour p = graph_bed();
+  const GraphRun plain = run_graph_bed(p, "0", true), graph = run_graph_bed(p, "1", true);
+  unsetenv("CAISSON_DEM_WARP");
+  unsetenv("CAISSON_DEM_LIST");
   EXPECT_EQ(graph.counts.captures, 3);
   expect_identical(plain, graph);
 }
