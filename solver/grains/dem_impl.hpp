@@ -66,6 +66,13 @@ class DemSystemT final : public DemSystem {
     // The neighbour list serves the per-particle functor only: the CUDA group kernel walks its cells.
     const double list_fraction = list_skin_from_env();
     if (contact_lanes_ == 0) list_skin_ = list_fraction * 2 * rmax;
+    // The list's kernel uncapped unless CAISSON_DEM_MIN_BLOCKS says otherwise: 164 registers and no spill, against
+    // 128 registers and 140 bytes spilled capped for 8 blocks (H200, `caisson bench dem`, 10^6 grains, skin 0.1,
+    // session 24: 1198 against 1250 us a step).
+    if (list_skin_ > 0) {
+      const char* e = std::getenv("CAISSON_DEM_MIN_BLOCKS");
+      if (!e || !*e) contact_min_blocks_ = 0;
+    }
     // With the list, cells of the largest diameter plus the skin, so that the build's 27 cells hold every partner
     // within its reach (BuildNeighbourList).
     build_grid(std::max(c.cell_size, 2 * rmax + list_skin_));
@@ -587,9 +594,9 @@ class DemSystemT final : public DemSystem {
     throw InputError(fmt::format("CAISSON_DEM_WARP={}: expected 0 (one thread per particle), 1 or 32 (a warp per "
                                  "particle), 16 or 8 (lanes per particle)", v));
   }
-  // CAISSON_DEM_MIN_BLOCKS: 8 (or unset): the functor in a kernel whose registers are capped for 8 blocks of 64
-  // threads a multiprocessor (166 registers uncapped: 12 warps a multiprocessor, too few to hide the neighbour loads'
-  // latency); 10 or 12: capped for that many; 0: the functor's kernel as for_each launches it, uncapped. Read once.
+  // CAISSON_DEM_MIN_BLOCKS: 8 (or unset; with the neighbour list unset is 0, above): the functor in a kernel whose
+  // registers are capped for 8 blocks of 64 threads a multiprocessor (166 registers uncapped: 12 warps a
+  // multiprocessor, too few to hide the neighbour loads' latency); 10 or 12: capped for that many; 0: the functor's kernel as for_each launches it, uncapped. Read once.
   // H200, `caisson bench dem --size 1000000` (session 9): uncapped 2763 us a step, capped for 8 / 10 / 12 blocks
   // 2493 / 2566 / 2924 us.
   static int contact_min_blocks_from_env() {
