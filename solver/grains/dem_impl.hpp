@@ -664,8 +664,10 @@ class DemSystemT final : public DemSystem {
   }
   // CAISSON_DEM_LIST: unset or 0: no neighbour list (the contact kernel walks the 27 neighbour cells of each particle
   // every step); a number in (0, 1]: the list's skin as a fraction of the largest diameter (0.1: partners within 1.1
-  // diameters listed). Off by default until measured on a GPU. The CUDA group kernel (CAISSON_DEM_WARP, 16 lanes by
-  // default below 2e5 particles) does not use it. Read once, at construction.
+  // diameters listed). Off by default: the list is not part of a checkpoint's state, so a restarted run continues at
+  // round-off with it, not bit for bit. With 0.1 the 10^6-grain bed's step takes 1198 instead of 2539 us on an H200
+  // and 1369 instead of 2676 on an H100 (`caisson bench dem`, session 24). The CUDA group kernel (CAISSON_DEM_WARP, 16
+  // lanes by default below 2e5 particles) does not use it. Read once, at construction.
   static double list_skin_from_env() {
     const char* e = std::getenv("CAISSON_DEM_LIST");
     if (!e || !*e) return 0;
