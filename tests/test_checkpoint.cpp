@@ -132,6 +132,9 @@ void expect_bitwise(const Outcome& a, const Outcome& b) {
   expect_same(x.box_force, y.box_force, "box forces");
   expect_same(x.history_partner, y.history_partner, "contact history partners");
   expect_same(x.history_spring, y.history_spring, "contact history springs");
+  expect_same(x.neighbour_list, y.neighbour_list, "neighbour lists");
+  expect_same(x.neighbour_count, y.neighbour_count, "neighbour counts");
+  expect_same(x.neighbour_reference, y.neighbour_reference, "neighbour list positions");
   ASSERT_EQ(x.boxes.size(), y.boxes.size());
   for (size_t k = 0; k < x.boxes.size(); ++k) {
     EXPECT_EQ(std::memcmp(&x.boxes[k].lo, &y.boxes[k].lo, sizeof(Vec3)), 0) << "box " << k;
@@ -169,17 +172,24 @@ INSTANTIATE_TEST_SUITE_P(Scenes, Restart,
                          });
 
 // The small bucket with its bed of 345 grains (fixed wall, and the wall free and steered): grains, contact history,
-// the wall, the coupling's held forces and the piping detector continue bit for bit.
+// the wall, the coupling's held forces and the piping detector continue bit for bit. And so with the DEM's neighbour
+// list (bucket_small_list: CAISSON_DEM_LIST=0.1, the list and its build's positions in the checkpoint).
 class GrainRestart : public ::testing::TestWithParam<const char*> {};
 
 TEST_P(GrainRestart, ContinuesBitForBit) {
   ASSERT_TRUE(checkpoint_available()) << "this test is built only with HDF5";
-  const char* name = GetParam();
-  Scene sc = scene(name);
-  fs::path dir = tmpdir(name);
+  const std::string param = GetParam(), suffix = "_list";
+  const bool list =
+      param.size() > suffix.size() && param.compare(param.size() - suffix.size(), suffix.size(), suffix) == 0;
+  const std::string name = list ? param.substr(0, param.size() - suffix.size()) : param;
+  Scene sc = scene(name.c_str());
+  fs::path dir = tmpdir(param);
   const long long N = 30;  // steering at 15 before, at 40 and 47 after the checkpoint
+  if (list) setenv("CAISSON_DEM_LIST", "0.1", 1);
   Outcome a = straight(sc, Precision::Double, 2 * N), b = restarted(sc, Precision::Double, N, 2 * N, dir);
+  unsetenv("CAISSON_DEM_LIST");
   expect_bitwise(a, b);
+  EXPECT_EQ(a.end.dem.neighbour_count.size(), list ? 345u : 0u);
   ASSERT_TRUE(a.end.has_grains);
   EXPECT_EQ(a.end.dem.position.size(), 345u);
   EXPECT_EQ(a.end.dem.steps, 2 * N * sc.particles.dem.substeps);
@@ -195,7 +205,7 @@ TEST_P(GrainRestart, ContinuesBitForBit) {
   if (sc.coupling.remap_distance_cells > 0) {
     ASSERT_EQ(a.end.mapping.centres.size(), 345u);
     std::printf("  %s: %lld grains mapped in %lld mappings (%lld of every grain); the restarted part %lld in %lld\n",
-                name, a.work.spheres, a.work.mappings, a.work.full, b.work.spheres, b.work.mappings);
+                param.c_str(), a.work.spheres, a.work.mappings, a.work.full, b.work.spheres, b.work.mappings);
     EXPECT_LT(double(a.work.spheres), 0.5 * 345 * double(a.work.mappings));
     EXPECT_EQ(a.work.full, 1);
   } else {
@@ -204,7 +214,7 @@ TEST_P(GrainRestart, ContinuesBitForBit) {
   fs::remove_all(dir);
 }
 INSTANTIATE_TEST_SUITE_P(Bucket, GrainRestart, ::testing::Values("bucket_small", "bucket_small_free",
-                                                                 "bucket_small_remap"));
+                                                                 "bucket_small_remap", "bucket_small_list"));
 
 TEST(Checkpoint, RefusesAnOlderFormatVersion) {
   ASSERT_TRUE(checkpoint_available()) << "this test is built only with HDF5";

@@ -2,6 +2,7 @@
 // a poured bed, the scene keys and the bed file.
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <random>
 #include <set>
@@ -498,6 +499,50 @@ TEST(Grains, NeighbourListOverflowIsReported) {
   } catch (const InstabilityError& e) {
     EXPECT_NE(std::string(e.what()).find("neighbour list"), std::string::npos) << e.what();
   }
+}
+
+// A state's neighbour list (checkpoints carry it, so that a restart continues bit for bit: test_checkpoint's
+// bucket_small_list) is taken only when it fits this system: another size, a count past the list's slots or a partner
+// that is not another particle is refused, naming it; a state without a list makes the system build one.
+TEST(Grains, NeighbourListOfAStateIsChecked) {
+  const double side = 0.012, r = 1.2e-3;
+  const Spheres s = random_gas(27, side, r, 5, 0.2);
+  const DemConfig c = periodic_box(side, 0.9, 0.3);
+  auto a = dem_with_list(c, s, "0.25");
+  a->advance(20);
+  const DemState good = a->export_state();
+  ASSERT_EQ(good.neighbour_count.size(), 27u);
+  ASSERT_EQ(good.neighbour_list.size(), 27u * kListSlots);
+  auto refused = [&](DemState st, const std::string& what) {
+    auto b = dem_with_list(c, s, "0.25");
+    try {
+      b->import_state(st);
+      ADD_FAILURE() << "accepted: " << what;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+    }
+  };
+  DemState st = good;
+  st.neighbour_reference.pop_back();
+  refused(st, "a neighbour list of 27 counts, 26 positions");
+  st = good;
+  st.neighbour_count[3] = kListSlots + 1;
+  refused(st, "particle 3 has 33 listed neighbours");
+  st = good;
+  st.neighbour_count[5] = 1, st.neighbour_list[5 * kListSlots] = 5;
+  refused(st, "particle 5 lists neighbour 5, not another particle");
+  auto b = dem_with_list(c, s, "0.25");
+  const long long before = b->neighbour_list_builds();
+  st = good;
+  st.neighbour_list.clear(), st.neighbour_count.clear(), st.neighbour_reference.clear();
+  b->import_state(st);
+  EXPECT_EQ(b->neighbour_list_builds(), before + 1);  // built from the state's positions
+  auto d = dem_with_list(c, s, "0.25");
+  d->import_state(good);
+  EXPECT_EQ(d->neighbour_list_builds(), before);  // taken as it is
+  d->advance(10), a->advance(10);
+  const DemState x = a->export_state(), y = d->export_state();
+  EXPECT_EQ(0, std::memcmp(x.position.data(), y.position.data(), x.position.size() * sizeof(Vec3)));
 }
 
 TEST(Grains, NeighbourListSwitchRejectsOtherValues) {

@@ -263,6 +263,13 @@ class DemSystemT final : public DemSystem {
     box_force_.download(s.box_force);
     hp_[hist_].download(s.history_partner);
     hx_[hist_].download(s.history_spring);
+    if (list_skin_ > 0) {  // (the slots past a particle's count hold an earlier build's partners: cleared)
+      list_.download(s.neighbour_list);
+      list_count_.download(s.neighbour_count);
+      x_ref_.download(s.neighbour_reference);
+      for (size_t i = 0; i < s.neighbour_count.size(); ++i)
+        for (int k = s.neighbour_count[i]; k < kListSlots; ++k) s.neighbour_list[i * kListSlots + size_t(k)] = -1;
+    }
     s.boxes = boxes_;
     for (int k = 0; k < kMaxBoxes; ++k) s.box_force_z[k] = box_fz_[k];
     s.gravity = cfg_.gravity;
@@ -290,6 +297,26 @@ class DemSystemT final : public DemSystem {
     for (int p : s.history_partner)
       if (p < box_partner(kMaxBoxes - 1) || p >= n_)
         throw InputError(fmt::format("dem state: contact history names partner {}, not a particle or wall", p));
+    // A neighbour list in the state is taken as it is where this system keeps one (and left where it does not).
+    const bool list_given = list_skin_ > 0 && !s.neighbour_count.empty();
+    if (list_given) {
+      if (s.neighbour_count.size() != n || s.neighbour_reference.size() != n ||
+          s.neighbour_list.size() != n * size_t(kListSlots))
+        throw InputError(fmt::format("dem state: a neighbour list of {} counts, {} positions and {} partners, this "
+                                     "system's has {}, {} and {}", s.neighbour_count.size(),
+                                     s.neighbour_reference.size(), s.neighbour_list.size(), n, n,
+                                     n * size_t(kListSlots)));
+      for (size_t i = 0; i < n; ++i) {
+        const int m = s.neighbour_count[i];
+        if (m < 0 || m > kListSlots)
+          throw InputError(fmt::format("dem state: particle {} has {} listed neighbours (0 to {})", i, m, kListSlots));
+        for (int k = 0; k < m; ++k) {
+          const int j = s.neighbour_list[i * kListSlots + size_t(k)];
+          if (j < 0 || j >= n_ || size_t(j) == i)
+            throw InputError(fmt::format("dem state: particle {} lists neighbour {}, not another particle", i, j));
+        }
+      }
+    }
     set_planes(s.planes);
     cfg_.gravity = s.gravity;
     boxes_ = s.boxes;
@@ -314,13 +341,22 @@ class DemSystemT final : public DemSystem {
     steps_ = s.steps;
     wrapped_ = s.wrapped;
     // The cell order of the current positions, as the last force evaluation left it (contacts() reads it; every
-    // step sorts again before its forces), and the neighbour list of these positions. The list is not part of the
-    // state: with it, a restart's contacts come in the order of this build, the same contacts as the run that wrote
-    // the state, at round-off from it.
+    // step sorts again before its forces), and the neighbour list: the state's (the run continues bit for bit), or,
+    // from a state without one, built from these positions (the same contacts as the run that wrote the state, in the
+    // order of this build: at round-off from it). A step's check asks for a build by the flag of its parity, which
+    // the step before it cleared: both cleared here.
+    if (list_given) {
+      list_.upload(s.neighbour_list);
+      list_count_.upload(s.neighbour_count);
+      x_ref_.upload(s.neighbour_reference);
+      std::vector<int> flags = list_flags_.download();
+      flags[0] = flags[1] = 0;
+      list_flags_.upload(flags);
+    }
     if (n_ > 0) {
       launch(n_, CellKeys{x_.data(), grid_, keys_.data(), ids_.data()});
       sort_by_cell();
-      build_list(kernel(arrays(), 0.0), true);
+      if (!list_given) build_list(kernel(arrays(), 0.0), true);
     }
   }
 
@@ -664,8 +700,9 @@ class DemSystemT final : public DemSystem {
   }
   // CAISSON_DEM_LIST: unset or 0: no neighbour list (the contact kernel walks the 27 neighbour cells of each particle
   // every step); a number in (0, 1]: the list's skin as a fraction of the largest diameter (0.1: partners within 1.1
-  // diameters listed). Off by default: the list is not part of a checkpoint's state, so a restarted run continues at
-  // round-off with it, not bit for bit. With 0.1 the 10^6-grain bed's step takes 1198 instead of 2539 us on an H200
+  // diameters listed). Off by default: a grain with more than kListSlots partners within the skin (a wide size
+  // distribution) stops the run (InstabilityError), where the cell walk has no such limit; the list is part of the
+  // state (a restart continues bit for bit). With 0.1 the 10^6-grain bed's step takes 1198 instead of 2539 us on an H200
   // and 1369 instead of 2676 on an H100 (`caisson bench dem`, session 24). The CUDA group kernel (CAISSON_DEM_WARP, 16
   // lanes by default below 2e5 particles) does not use it. Read once, at construction.
   static double list_skin_from_env() {

@@ -69,6 +69,11 @@ struct DemState {
   std::vector<Vec3> box_force;           // [i * kMaxBoxes + k]
   std::vector<int> history_partner;      // [i * kHistorySlots + slot]
   std::vector<Vec3> history_spring;      // [i * kHistorySlots + slot]
+  // The neighbour list (CAISSON_DEM_LIST) as its last build left it, so that a restart visits the contacts in the
+  // same order and continues bit for bit: the partners [i * kListSlots + k], their number a particle, the positions at
+  // the build. Empty without a list (a system with a list then builds it again from the positions).
+  std::vector<int> neighbour_list, neighbour_count;
+  std::vector<Vec3> neighbour_reference;
   std::vector<BoxWall> boxes;
   std::array<double, kMaxBoxes> box_force_z{};  // the spheres' vertical force on each free box (last step)
   Vec3 gravity;

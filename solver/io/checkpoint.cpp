@@ -149,6 +149,11 @@ void write_bucket_state(hid_t f, const SimState& s) {
     write_ints(f, "grains/history_partner", d.history_partner);
     write_vec3(f, "grains/history_spring", d.history_spring);
     if (!d.id.empty()) write_ints(f, "grains/id", d.id);  // a rank's part of a distributed DEM
+    if (!d.neighbour_count.empty()) {  // the DEM's neighbour list (CAISSON_DEM_LIST), as its last build left it
+      write_ints(f, "grains/neighbour_list", d.neighbour_list);
+      write_ints(f, "grains/neighbour_count", d.neighbour_count);
+      write_vec3(f, "grains/neighbour_reference", d.neighbour_reference);
+    }
     std::vector<double> boxes;
     for (const BoxWall& b : d.boxes)
       boxes.insert(boxes.end(), {b.lo.x, b.lo.y, b.lo.z, b.hi.x, b.hi.y, b.hi.z, b.free_z ? 1.0 : 0.0, b.mass,
@@ -279,6 +284,11 @@ void read_bucket_state(Reader& r, SimState& s) {
   d.history_partner = r.ints("grains/history_partner");
   d.history_spring = r.vec3("grains/history_spring");
   if (H5Lexists(r.f, "grains/id", H5P_DEFAULT) > 0) d.id = r.ints("grains/id");
+  if (H5Lexists(r.f, "grains/neighbour_count", H5P_DEFAULT) > 0) {
+    d.neighbour_list = r.ints("grains/neighbour_list");
+    d.neighbour_count = r.ints("grains/neighbour_count");
+    d.neighbour_reference = r.vec3("grains/neighbour_reference");
+  }
   auto boxes = r.f64s("grains/boxes");
   if (boxes.size() % 10) throw H5Error("grains/boxes: not 10 values per box");
   for (size_t k = 0; k < boxes.size(); k += 10) {
