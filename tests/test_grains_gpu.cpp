@@ -9,6 +9,7 @@
 #include "core/error.hpp"
 #include "grains/bed.hpp"
 #include "grains/dem_system.hpp"
+#include "grain_pour.hpp"
 
 using namespace caisson;
 
@@ -19,31 +20,33 @@ struct Pour {
 };
 Pour pour(long long n) {
   Pour p;
-  const double D = 3e-3, side = 10 * D;
-  LooseSpec L;
-  L.lo = {0, 0, 0};
-  L.hi = {side, side, 1};
-  L.diameter_min = 2.7e-3, L.diameter_max = 3.3e-3, L.density = 2650;
-  L.count = n;
-  L.seed = 11;
-  L.spacing = 1.02;
-  L.jitter_speed = 0.2;  // collisions from the first steps on
-  L.periodic = {true, false, false};
-  p.s = loose_spheres(L);
-  for (auto& x : p.s.position) x.z -= 0.5 * 1.02 * 3.3e-3 - 0.5 * 3.3e-3 + 1e-5;  // bottom row just above the floor
-  double top = 0;
-  for (auto& x : p.s.position) top = std::max(top, x.z);
-  p.c.collision_time = 8.8e-4;
-  p.c.restitution = 0.926;
-  p.c.friction = 0.16;
-  p.c.poisson = 0.245;
-  p.c.dt = 8.8e-4 / 40;
-  p.c.gravity = {0, 0, -9.81};
-  p.c.lo = {0, 0, 0};
-  p.c.hi = {side, side, top + 3.3e-3};
-  p.c.periodic = {true, false, false};
-  add_domain_planes(p.c, false);
+  pour_bed(n, p.c, p.s);
   return p;
+}
+// The two backends advanced side by side, 10 x 100 steps: the largest differences of positions, speeds and spins at
+// the end, with the CPU's largest displacement, speed and spin as their scales, and the contacts sampled.
+struct Agreement {
+  long long contacts = 0;
+  double dx = 0, dv = 0, dw = 0, xs = 0, vs = 0, ws = 0;
+};
+Agreement advance_both(DemSystem& cpu, DemSystem& gpu) {
+  Agreement g;
+  for (int k = 0; k < 10; ++k) {
+    cpu.advance(100);
+    gpu.advance(100);
+    g.contacts += (long long)cpu.contacts().size();
+  }
+  const Spheres a = cpu.state(), b = gpu.state();
+  const auto da = cpu.displacements();
+  for (size_t i = 0; i < a.size(); ++i) {
+    g.dx = std::max(g.dx, length(a.position[i] - b.position[i]));
+    g.dv = std::max(g.dv, length(a.velocity[i] - b.velocity[i]));
+    g.dw = std::max(g.dw, length(a.angular_velocity[i] - b.angular_velocity[i]));
+    g.xs = std::max(g.xs, length(da[i]));
+    g.vs = std::max(g.vs, length(a.velocity[i]));
+    g.ws = std::max(g.ws, length(a.angular_velocity[i]));
+  }
+  return g;
 }
 }  // namespace
 
@@ -52,29 +55,13 @@ TEST(GrainsGpu, PourMatchesCpu) {
   Pour p = pour(1000);
   auto cpu = DemSystem::create(p.c, p.s, Backend::Cpu);
   auto gpu = DemSystem::create(p.c, p.s, Backend::Cuda);
-  long long contacts = 0;
-  for (int k = 0; k < 10; ++k) {
-    cpu->advance(100);
-    gpu->advance(100);
-    contacts += (long long)cpu->contacts().size();
-  }
-  const Spheres a = cpu->state(), b = gpu->state();
-  const auto da = cpu->displacements();
-  double dx = 0, dv = 0, dw = 0, xs = 0, vs = 0, ws = 0;
-  for (size_t i = 0; i < a.size(); ++i) {
-    dx = std::max(dx, length(a.position[i] - b.position[i]));
-    dv = std::max(dv, length(a.velocity[i] - b.velocity[i]));
-    dw = std::max(dw, length(a.angular_velocity[i] - b.angular_velocity[i]));
-    xs = std::max(xs, length(da[i]));
-    vs = std::max(vs, length(a.velocity[i]));
-    ws = std::max(ws, length(a.angular_velocity[i]));
-  }
+  const Agreement g = advance_both(*cpu, *gpu);
   std::printf("  1000 steps, %lld contacts sampled: max |dx| %.3e of largest displacement %.3e; |dv| %.3e of %.3e; "
-              "|dw| %.3e of %.3e\n", contacts, dx, xs, dv, vs, dw, ws);
-  EXPECT_GT(contacts, 1000);
-  EXPECT_LT(dx, 1e-5 * xs);
-  EXPECT_LT(dv, 1e-5 * vs);
-  EXPECT_LT(dw, 1e-5 * ws);
+              "|dw| %.3e of %.3e\n", g.contacts, g.dx, g.xs, g.dv, g.vs, g.dw, g.ws);
+  EXPECT_GT(g.contacts, 1000);
+  EXPECT_LT(g.dx, 1e-5 * g.xs);
+  EXPECT_LT(g.dv, 1e-5 * g.vs);
+  EXPECT_LT(g.dw, 1e-5 * g.ws);
   EXPECT_EQ(cpu->coordination(), gpu->coordination());
 }
 
@@ -89,35 +76,19 @@ TEST(GrainsGpu, PourWithNeighbourListMatchesCpu) {
   auto gpu = DemSystem::create(p.c, p.s, Backend::Cuda);
   unsetenv("CAISSON_DEM_LIST");
   unsetenv("CAISSON_DEM_WARP");
-  long long contacts = 0;
-  for (int k = 0; k < 10; ++k) {
-    cpu->advance(100);
-    gpu->advance(100);
-    contacts += (long long)cpu->contacts().size();
-  }
-  const Spheres a = cpu->state(), b = gpu->state();
-  const auto da = cpu->displacements();
-  double dx = 0, dv = 0, dw = 0, xs = 0, vs = 0, ws = 0;
-  for (size_t i = 0; i < a.size(); ++i) {
-    dx = std::max(dx, length(a.position[i] - b.position[i]));
-    dv = std::max(dv, length(a.velocity[i] - b.velocity[i]));
-    dw = std::max(dw, length(a.angular_velocity[i] - b.angular_velocity[i]));
-    xs = std::max(xs, length(da[i]));
-    vs = std::max(vs, length(a.velocity[i]));
-    ws = std::max(ws, length(a.angular_velocity[i]));
-  }
+  const Agreement g = advance_both(*cpu, *gpu);
   const long long cpu_builds = cpu->neighbour_list_builds(), gpu_builds = gpu->neighbour_list_builds();
   std::printf("  1000 steps, %lld contacts sampled, list builds: CPU %lld, GPU %lld; max |dx| %.3e of largest "
-              "displacement %.3e; |dv| %.3e of %.3e; |dw| %.3e of %.3e\n", contacts, cpu_builds, gpu_builds, dx, xs,
-              dv, vs, dw, ws);
-  EXPECT_GT(contacts, 1000);
+              "displacement %.3e; |dv| %.3e of %.3e; |dw| %.3e of %.3e\n", g.contacts, cpu_builds, gpu_builds, g.dx,
+              g.xs, g.dv, g.vs, g.dw, g.ws);
+  EXPECT_GT(g.contacts, 1000);
   EXPECT_GT(cpu_builds, 5);
   EXPECT_LT(cpu_builds, 1000 / 4);
   EXPECT_GT(gpu_builds, 5);
   EXPECT_LT(gpu_builds, 1000 / 4);
-  EXPECT_LT(dx, 1e-5 * xs);
-  EXPECT_LT(dv, 1e-5 * vs);
-  EXPECT_LT(dw, 1e-5 * ws);
+  EXPECT_LT(g.dx, 1e-5 * g.xs);
+  EXPECT_LT(g.dv, 1e-5 * g.vs);
+  EXPECT_LT(g.dw, 1e-5 * g.ws);
   EXPECT_EQ(cpu->coordination(), gpu->coordination());
 }
 
