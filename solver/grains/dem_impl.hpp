@@ -58,7 +58,6 @@ class DemSystemT final : public DemSystem {
     rmax_ = rmax;
     if constexpr (Exec::backend == Backend::Cuda) {
       contact_lanes_ = contact_lanes_from_env(n_);
-      contact_min_blocks_ = contact_min_blocks_from_env();
       graph_on_ = dem_graph_from_env();
     }
     contact_batch_ = contact_batch_from_env();
@@ -66,13 +65,7 @@ class DemSystemT final : public DemSystem {
     // The neighbour list serves the per-particle functor only: the CUDA group kernel walks its cells.
     const double list_fraction = list_skin_from_env();
     if (contact_lanes_ == 0) list_skin_ = list_fraction * 2 * rmax;
-    // The list's kernel uncapped unless CAISSON_DEM_MIN_BLOCKS says otherwise: 164 registers and no spill, against
-    // 128 registers and 140 bytes spilled capped for 8 blocks (H200, `caisson bench dem`, 10^6 grains, skin 0.1,
-    // session 24: 1198 against 1250 us a step).
-    if (list_skin_ > 0) {
-      const char* e = std::getenv("CAISSON_DEM_MIN_BLOCKS");
-      if (!e || !*e) contact_min_blocks_ = 0;
-    }
+    if constexpr (Exec::backend == Backend::Cuda) contact_min_blocks_ = contact_min_blocks_from_env(list_skin_ > 0);
     // With the list, cells of the largest diameter plus the skin, so that the build's 27 cells hold every partner
     // within its reach (BuildNeighbourList).
     build_grid(std::max(c.cell_size, 2 * rmax + list_skin_));
@@ -630,14 +623,15 @@ class DemSystemT final : public DemSystem {
     throw InputError(fmt::format("CAISSON_DEM_WARP={}: expected 0 (one thread per particle), 1 or 32 (a warp per "
                                  "particle), 16 or 8 (lanes per particle)", v));
   }
-  // CAISSON_DEM_MIN_BLOCKS: 8 (or unset; with the neighbour list unset is 0, above): the functor in a kernel whose
-  // registers are capped for 8 blocks of 64 threads a multiprocessor (166 registers uncapped: 12 warps a
-  // multiprocessor, too few to hide the neighbour loads' latency); 10 or 12: capped for that many; 0: the functor's kernel as for_each launches it, uncapped. Read once.
-  // H200, `caisson bench dem --size 1000000` (session 9): uncapped 2763 us a step, capped for 8 / 10 / 12 blocks
-  // 2493 / 2566 / 2924 us.
-  static int contact_min_blocks_from_env() {
+  // CAISSON_DEM_MIN_BLOCKS: 8 (unset without the neighbour list): the functor in a kernel whose registers are capped
+  // for 8 blocks of 64 threads a multiprocessor (166 registers uncapped: 12 warps a multiprocessor, too few to hide the
+  // neighbour loads' latency); 10 or 12: capped for that many; 0 (unset with the list): the functor's kernel as
+  // for_each launches it, uncapped. Read once. H200, `caisson bench dem --size 1000000` (session 9): uncapped 2763 us
+  // a step, capped for 8 / 10 / 12 blocks 2493 / 2566 / 2924 us; with the list (skin 0.1, session 24) uncapped 1198
+  // us (164 registers, no spill), capped for 8 blocks 1250 us (128 registers, 140 bytes spilled).
+  static int contact_min_blocks_from_env(bool list) {
     const char* e = std::getenv("CAISSON_DEM_MIN_BLOCKS");
-    if (!e || !*e) return 8;
+    if (!e || !*e) return list ? 0 : 8;
     const std::string v(e);
     if (v == "0" || v == "8" || v == "10" || v == "12") return std::atoi(e);
     throw InputError(fmt::format("CAISSON_DEM_MIN_BLOCKS={}: expected 0, 8, 10 or 12", v));
@@ -702,9 +696,9 @@ class DemSystemT final : public DemSystem {
   // every step); a number in (0, 1]: the list's skin as a fraction of the largest diameter (0.1: partners within 1.1
   // diameters listed). Off by default: a grain with more than kListSlots partners within the skin (a wide size
   // distribution) stops the run (InstabilityError), where the cell walk has no such limit; the list is part of the
-  // state (a restart continues bit for bit). With 0.1 the 10^6-grain bed's step takes 1198 instead of 2539 us on an H200
-  // and 1369 instead of 2676 on an H100 (`caisson bench dem`, session 24). The CUDA group kernel (CAISSON_DEM_WARP, 16
-  // lanes by default below 2e5 particles) does not use it. Read once, at construction.
+  // state (a restart continues bit for bit). With 0.1 the 10^6-grain bed's step takes 1198 instead of 2539 us on an
+  // H200 and 1369 instead of 2676 on an H100 (`caisson bench dem`, session 24). The CUDA group kernel
+  // (CAISSON_DEM_WARP, 16 lanes by default below 2e5 particles) does not use it. Read once, at construction.
   static double list_skin_from_env() {
     const char* e = std::getenv("CAISSON_DEM_LIST");
     if (!e || !*e) return 0;
