@@ -1,10 +1,11 @@
 #pragma once
-// The pour the grains' tests share (test_grains, test_grains_gpu): n spheres of 2.7 to 3.3 mm on a jittered lattice
-// over a floor, periodic along x, gravity and the seed's contact law with T_C = 40 dt, colliding from the first steps
-// on.
+// What the grains' tests share (test_grains, test_grains_gpu): the pour, n spheres of 2.7 to 3.3 mm on a jittered
+// lattice over a floor, periodic along x, gravity and the seed's contact law with T_C = 40 dt, colliding from the first
+// steps on; and the differences between two systems' states.
 #include <algorithm>
 #include "grains/bed.hpp"
 #include "grains/dem_system.hpp"
+#include "grains/dem_types.hpp"
 
 namespace caisson {
 
@@ -33,6 +34,26 @@ inline void pour_bed(long long n, DemConfig& c, Spheres& s) {
   c.hi = {side, side, top + 3.3e-3};
   c.periodic = {true, false, false};
   add_domain_planes(c, false);
+}
+
+// The largest differences of positions, speeds and spins between systems a and b, with a's largest displacement,
+// speed and spin as their scales.
+struct StateDifference {
+  double dx = 0, dv = 0, dw = 0, xs = 0, vs = 0, ws = 0;
+};
+inline StateDifference state_difference(const DemSystem& a, const DemSystem& b) {
+  StateDifference d;
+  const Spheres x = a.state(), y = b.state();
+  const auto disp = a.displacements();
+  for (size_t i = 0; i < x.size(); ++i) {
+    d.dx = std::max(d.dx, length(x.position[i] - y.position[i]));
+    d.dv = std::max(d.dv, length(x.velocity[i] - y.velocity[i]));
+    d.dw = std::max(d.dw, length(x.angular_velocity[i] - y.angular_velocity[i]));
+    d.xs = std::max(d.xs, length(disp[i]));
+    d.vs = std::max(d.vs, length(x.velocity[i]));
+    d.ws = std::max(d.ws, length(x.angular_velocity[i]));
+  }
+  return d;
 }
 
 }  // namespace caisson

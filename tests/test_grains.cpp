@@ -333,18 +333,8 @@ ListAgreement compare_with_list(const DemConfig& c, const Spheres& s, const char
     a.calls_differ += walk->coordination() != listed->coordination() || pairs != contact_pairs(*listed);
   }
   a.builds = listed->neighbour_list_builds();
-  const Spheres x = walk->state(), y = listed->state();
-  const auto disp = walk->displacements();
-  double xs = 0, vs = 0, ws = 0;
-  for (size_t i = 0; i < x.size(); ++i) {
-    a.dx = std::max(a.dx, length(x.position[i] - y.position[i]));
-    a.dv = std::max(a.dv, length(x.velocity[i] - y.velocity[i]));
-    a.dw = std::max(a.dw, length(x.angular_velocity[i] - y.angular_velocity[i]));
-    xs = std::max(xs, length(disp[i]));
-    vs = std::max(vs, length(x.velocity[i]));
-    ws = std::max(ws, length(x.angular_velocity[i]));
-  }
-  a.dx /= xs, a.dv /= vs, a.dw /= ws;
+  const StateDifference d = state_difference(*walk, *listed);
+  a.dx = d.dx / d.xs, a.dv = d.dv / d.vs, a.dw = d.dw / d.ws;
   std::printf("  skin %s: %d x %d steps, %lld contacts sampled, %lld list builds; differences at the end: "
               "|dx| %.3e of the largest displacement, |dv| %.3e of the largest speed, |dw| %.3e of the largest spin\n",
               skin, calls, steps, a.contacts, a.builds, a.dx, a.dv, a.dw);

@@ -23,29 +23,21 @@ Pour pour(long long n) {
   pour_bed(n, p.c, p.s);
   return p;
 }
-// The two backends advanced side by side, 10 x 100 steps: the largest differences of positions, speeds and spins at
-// the end, with the CPU's largest displacement, speed and spin as their scales, and the contacts sampled.
-struct Agreement {
+// The two backends advanced side by side, 10 x 100 steps: the differences at the end (state_difference, the CPU's
+// scales) and the contacts sampled.
+struct Agreement : StateDifference {
   long long contacts = 0;
-  double dx = 0, dv = 0, dw = 0, xs = 0, vs = 0, ws = 0;
 };
 Agreement advance_both(DemSystem& cpu, DemSystem& gpu) {
-  Agreement g;
+  long long contacts = 0;
   for (int k = 0; k < 10; ++k) {
     cpu.advance(100);
     gpu.advance(100);
-    g.contacts += (long long)cpu.contacts().size();
+    contacts += (long long)cpu.contacts().size();
   }
-  const Spheres a = cpu.state(), b = gpu.state();
-  const auto da = cpu.displacements();
-  for (size_t i = 0; i < a.size(); ++i) {
-    g.dx = std::max(g.dx, length(a.position[i] - b.position[i]));
-    g.dv = std::max(g.dv, length(a.velocity[i] - b.velocity[i]));
-    g.dw = std::max(g.dw, length(a.angular_velocity[i] - b.angular_velocity[i]));
-    g.xs = std::max(g.xs, length(da[i]));
-    g.vs = std::max(g.vs, length(a.velocity[i]));
-    g.ws = std::max(g.ws, length(a.angular_velocity[i]));
-  }
+  Agreement g;
+  static_cast<StateDifference&>(g) = state_difference(cpu, gpu);
+  g.contacts = contacts;
   return g;
 }
 }  // namespace
