@@ -57,31 +57,35 @@ TEST(GrainsGpu, PourMatchesCpu) {
   EXPECT_EQ(cpu->coordination(), gpu->coordination());
 }
 
-// The neighbour list (CAISSON_DEM_LIST=0.1) on the GPU's per-particle kernel (CAISSON_DEM_WARP=0) against the CPU's
-// list: the pour above, to the same tolerances; the list built again now and then on both.
+// The neighbour list (CAISSON_DEM_LIST=0.1) on the GPU against the CPU's list: the pour above, to the same
+// tolerances, with the list built again now and then on both; on each of the GPU's contact kernels
+// (CAISSON_DEM_WARP): the per-particle functor (0) and the group kernel with 8 and 16 lanes a particle.
 TEST(GrainsGpu, PourWithNeighbourListMatchesCpu) {
   ASSERT_TRUE(cuda_device_available());
   Pour p = pour(1000);
-  setenv("CAISSON_DEM_LIST", "0.1", 1);
-  setenv("CAISSON_DEM_WARP", "0", 1);
-  auto cpu = DemSystem::create(p.c, p.s, Backend::Cpu);
-  auto gpu = DemSystem::create(p.c, p.s, Backend::Cuda);
-  unsetenv("CAISSON_DEM_LIST");
-  unsetenv("CAISSON_DEM_WARP");
-  const Agreement g = advance_both(*cpu, *gpu);
-  const long long cpu_builds = cpu->neighbour_list_builds(), gpu_builds = gpu->neighbour_list_builds();
-  std::printf("  1000 steps, %lld contacts sampled, list builds: CPU %lld, GPU %lld; max |dx| %.3e of largest "
-              "displacement %.3e; |dv| %.3e of %.3e; |dw| %.3e of %.3e\n", g.contacts, cpu_builds, gpu_builds, g.dx,
-              g.xs, g.dv, g.vs, g.dw, g.ws);
-  EXPECT_GT(g.contacts, 1000);
-  EXPECT_GT(cpu_builds, 5);
-  EXPECT_LT(cpu_builds, 1000 / 4);
-  EXPECT_GT(gpu_builds, 5);
-  EXPECT_LT(gpu_builds, 1000 / 4);
-  EXPECT_LT(g.dx, 1e-5 * g.xs);
-  EXPECT_LT(g.dv, 1e-5 * g.vs);
-  EXPECT_LT(g.dw, 1e-5 * g.ws);
-  EXPECT_EQ(cpu->coordination(), gpu->coordination());
+  for (const char* lanes : {"0", "8", "16"}) {
+    SCOPED_TRACE(std::string("CAISSON_DEM_WARP=") + lanes);
+    setenv("CAISSON_DEM_LIST", "0.1", 1);
+    setenv("CAISSON_DEM_WARP", lanes, 1);  // read by the CUDA system only
+    auto cpu = DemSystem::create(p.c, p.s, Backend::Cpu);
+    auto gpu = DemSystem::create(p.c, p.s, Backend::Cuda);
+    unsetenv("CAISSON_DEM_LIST");
+    unsetenv("CAISSON_DEM_WARP");
+    const Agreement g = advance_both(*cpu, *gpu);
+    const long long cpu_builds = cpu->neighbour_list_builds(), gpu_builds = gpu->neighbour_list_builds();
+    std::printf("  lanes %s: 1000 steps, %lld contacts sampled, list builds: CPU %lld, GPU %lld; max |dx| %.3e of "
+                "largest displacement %.3e; |dv| %.3e of %.3e; |dw| %.3e of %.3e\n", lanes, g.contacts, cpu_builds,
+                gpu_builds, g.dx, g.xs, g.dv, g.vs, g.dw, g.ws);
+    EXPECT_GT(g.contacts, 1000);
+    EXPECT_GT(cpu_builds, 5);
+    EXPECT_LT(cpu_builds, 1000 / 4);
+    EXPECT_GT(gpu_builds, 5);
+    EXPECT_LT(gpu_builds, 1000 / 4);
+    EXPECT_LT(g.dx, 1e-5 * g.xs);
+    EXPECT_LT(g.dv, 1e-5 * g.vs);
+    EXPECT_LT(g.dw, 1e-5 * g.ws);
+    EXPECT_EQ(cpu->coordination(), gpu->coordination());
+  }
 }
 
 TEST(GrainsGpu, FreeBoxAndSubCyclingMatchCpu) {
@@ -236,16 +240,20 @@ TEST(GrainsGpu, GraphMatchesWithFunctorAndRadixSort) {
 
 // With the neighbour list the replayed steps also hold its check and its build (the rebuild requests alternate with
 // the steps' parity, on the device): the same results bit for bit as kernel by kernel.
+// Both contact kernels: the functor (CAISSON_DEM_WARP=0) and the group kernel (16 lanes).
 TEST(GrainsGpu, GraphMatchesWithNeighbourList) {
   ASSERT_TRUE(cuda_device_available());
-  setenv("CAISSON_DEM_WARP", "0", 1);
-  setenv("CAISSON_DEM_LIST", "0.1", 1);
   const Pour p = graph_bed();
-  const GraphRun plain = run_graph_bed(p, "0", true), graph = run_graph_bed(p, "1", true);
-  unsetenv("CAISSON_DEM_WARP");
-  unsetenv("CAISSON_DEM_LIST");
-  EXPECT_EQ(graph.counts.captures, 3);
-  expect_identical(plain, graph);
+  for (const char* lanes : {"0", "16"}) {
+    SCOPED_TRACE(std::string("CAISSON_DEM_WARP=") + lanes);
+    setenv("CAISSON_DEM_WARP", lanes, 1);
+    setenv("CAISSON_DEM_LIST", "0.1", 1);
+    const GraphRun plain = run_graph_bed(p, "0", true), graph = run_graph_bed(p, "1", true);
+    unsetenv("CAISSON_DEM_WARP");
+    unsetenv("CAISSON_DEM_LIST");
+    EXPECT_EQ(graph.counts.captures, 3);
+    expect_identical(plain, graph);
+  }
 }
 
 TEST(GrainsGpu, GraphSwitchRejectsOtherValues) {

@@ -18,6 +18,9 @@
 //    of the group then add one component each over the round's contacts in rank order (lane 7 takes the maximum
 //    of the ratios), which is the serial loop's order for every component; the running sums stay in those lanes.
 // The physics (sphere_touch, plane_touch, box_touch, contact, store, finish) is ContactForces' own.
+// With the neighbour list (LIST: ContactForces::list set) the candidates are the particle's listed partners instead
+// of its cells' particles: listed partner t to lane t % G in rounds of G, the list's order, as the functor's
+// particle<BATCH, false, true> takes them (the same slots and sums).
 //
 // Every loop that holds a shuffle, ballot or __syncwarp runs the same number of times in every lane of the warp
 // (group-uniform counts are made warp-uniform with a maximum over the warp), so the full-warp masks are exact;
@@ -85,7 +88,7 @@ __device__ __forceinline__ int contact_round(const ContactForces& k, ContactStag
   return slot + hits;
 }
 
-template <int G>
+template <int G, bool LIST>
 __global__ void __launch_bounds__(kContactBlock) contact_forces_groups(const ContactForces k, index_t n) {
   static_assert(G == 8 || G == 16 || G == 32, "a power of two from 8 (the 8 summed components) to 32 lanes");
   constexpr int kGroups = kContactBlock / G;
@@ -103,12 +106,26 @@ __global__ void __launch_bounds__(kContactBlock) contact_forces_groups(const Con
 
   const ContactForces::Self self = k.self(i);
   for (int s = l; s < kHistorySlots; s += G) S.hp[s] = k.hist_partner_old[i * kHistorySlots + s];
-  const ContactForces::Neighbourhood h = k.neighbourhood(self);
   double acc = 0;  // lanes 0..7: F.x F.y F.z T.x T.y T.z, |F| sum, worst ratio (all start at 0, as in the loop)
   int slot = 0;
   const ContactForces::Touch none{};
 
-  for (int chunk = 0; chunk < kChunks; ++chunk) {
+  if constexpr (LIST) {
+    const int m = active ? k.list_count[i] : 0;
+    const int* row = k.list + i * kListSlots;
+    const int mine = (m + G - 1) / G;
+    const int rounds = G == 32 ? mine : warp_max(mine);
+    __syncwarp();  // publishes S.hp before the first contact reads it
+    for (int r = 0; r < rounds; ++r) {
+      const int c = r * G + l;
+      bool hit = false;
+      ContactForces::Touch t = none;
+      if (c < m) hit = k.sphere_touch(self, row[c], t);
+      slot = contact_round<G>(k, S, i, self, hit, t, -1, slot, l, shift, acc);
+    }
+  }
+  const ContactForces::Neighbourhood h = LIST ? ContactForces::Neighbourhood{} : k.neighbourhood(self);
+  for (int chunk = 0; chunk < (LIST ? 0 : kChunks); ++chunk) {
     const int cid = chunk * G + l;
     int start = 0, count = 0;
     if (active && cid < kCells) {
@@ -178,9 +195,15 @@ inline void launch_contact_groups(const ContactForces& k, index_t n, int G, cuda
   if (n <= 0) return;
   const int groups = kContactBlock / G;
   const unsigned blocks = static_cast<unsigned>((n + groups - 1) / groups);
-  if (G == 8) contact_forces_groups<8><<<blocks, kContactBlock, 0, stream>>>(k, n);
-  else if (G == 16) contact_forces_groups<16><<<blocks, kContactBlock, 0, stream>>>(k, n);
-  else contact_forces_groups<32><<<blocks, kContactBlock, 0, stream>>>(k, n);
+  if (k.list) {
+    if (G == 8) contact_forces_groups<8, true><<<blocks, kContactBlock, 0, stream>>>(k, n);
+    else if (G == 16) contact_forces_groups<16, true><<<blocks, kContactBlock, 0, stream>>>(k, n);
+    else contact_forces_groups<32, true><<<blocks, kContactBlock, 0, stream>>>(k, n);
+  } else {
+    if (G == 8) contact_forces_groups<8, false><<<blocks, kContactBlock, 0, stream>>>(k, n);
+    else if (G == 16) contact_forces_groups<16, false><<<blocks, kContactBlock, 0, stream>>>(k, n);
+    else contact_forces_groups<32, false><<<blocks, kContactBlock, 0, stream>>>(k, n);
+  }
   CAISSON_CUDA_CHECK(cudaGetLastError());
 }
 

@@ -62,9 +62,7 @@ class DemSystemT final : public DemSystem {
     }
     contact_batch_ = contact_batch_from_env();
     contact_filter_ = contact_filter_from_env();
-    // The neighbour list serves the per-particle functor only: the CUDA group kernel walks its cells.
-    const double list_fraction = list_skin_from_env();
-    if (contact_lanes_ == 0) list_skin_ = list_fraction * 2 * rmax;
+    list_skin_ = list_skin_from_env() * 2 * rmax;
     if constexpr (Exec::backend == Backend::Cuda) contact_min_blocks_ = contact_min_blocks_from_env(list_skin_ > 0);
     // With the list, cells of the largest diameter plus the skin, so that the build's 27 cells hold every partner
     // within its reach (BuildNeighbourList).
@@ -543,9 +541,15 @@ class DemSystemT final : public DemSystem {
     return k;
   }
 
-  // Sort by cell, find the cells' first particles, evaluate every contact; the new history becomes current.
-  void sort_by_cell() {
+  // Sort by cell and find the cells' first particles. With the neighbour list only the list's build reads them: a
+  // step whose check asked for no build (and no build forced: always) skips the sort, on the CPU by the request
+  // itself, on the GPU inside the counting sort's kernels (the request is on the device; CUB's scan of the zero
+  // counts then leaves cell_start zero, read by nothing until the next build's sort), so the same list, contacts and
+  // results bit for bit. CUB's radix sort (CAISSON_DEM_SORT=radix) always sorts.
+  void sort_by_cell(bool always = true) {
+    const int* request = list_skin_ > 0 && !always ? list_flags_.data() + hist_ : nullptr;
     if constexpr (Exec::backend == Backend::Cpu) {
+      if (request && !*request) return;
       CellSort<Exec>::sort_cells(keys_.data(), sids_.data(), cell_start_.data(), n_, grid_.cells());
     } else {
       const size_t need = sort_temp_bytes();
@@ -557,7 +561,7 @@ class DemSystemT final : public DemSystem {
       if (count_sort_) {
         ensure_cell_count();
         CellSort<Exec>::count_sort(keys_.data(), cell_count_.data(), skeys_.data(), sids_.data(), cell_start_.data(),
-                                   n_, int(grid_.cells()), kCudaBlock, temp, need);
+                                   n_, int(grid_.cells()), kCudaBlock, temp, need, request);
         return;
       }
       CellSort<Exec>::sort(keys_.data(), ids_.data(), skeys_.data(), sids_.data(), n_, key_bits(), temp, need);
@@ -582,7 +586,7 @@ class DemSystemT final : public DemSystem {
   // rebuild_list: the neighbour list built whatever the check said (the first evaluation, an input change).
   void forces(double dt, bool rebuild_list = false) {
     if (n_ == 0) return;
-    sort_by_cell();
+    sort_by_cell(rebuild_list);
     ContactForces k = kernel(arrays(), dt);
     build_list(k, rebuild_list);
     sorted_positions(k);
@@ -697,8 +701,9 @@ class DemSystemT final : public DemSystem {
   // diameters listed). Off by default: a grain with more than kListSlots partners within the skin (a wide size
   // distribution) stops the run (InstabilityError), where the cell walk has no such limit; the list is part of the
   // state (a restart continues bit for bit). With 0.1 the 10^6-grain bed's step takes 1198 instead of 2539 us on an
-  // H200 and 1369 instead of 2676 on an H100 (`caisson bench dem`, session 24). The CUDA group kernel
-  // (CAISSON_DEM_WARP, 16 lanes by default below 2e5 particles) does not use it. Read once, at construction.
+  // H200 and 1369 instead of 2676 on an H100 (`caisson bench dem`, session 24, the per-particle functor). Both CUDA
+  // contact kernels take it (CAISSON_DEM_WARP: the group kernel's lanes share a particle's listed partners, session
+  // 25). Read once, at construction.
   static double list_skin_from_env() {
     const char* e = std::getenv("CAISSON_DEM_LIST");
     if (!e || !*e) return 0;

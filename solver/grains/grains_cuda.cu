@@ -40,14 +40,15 @@ struct CellSort<CudaExec> {
   }
   // The counting sort (kernels.hpp: CountCells, ScatterByCell, SortCellIds): count holds cells + 1 zeros on entry
   // and on return; cell_start gets cells + 1 entries, keys_out the sorted keys, ids_out the ids sorted stably.
-  // temp as for sort, temp_bytes >= count_sort_temp_bytes(...).
+  // temp as for sort, temp_bytes >= count_sort_temp_bytes(...). request (or null: always): a device flag, the sort
+  // done only where it is set (its kernels return at once otherwise, and cell_start is then zero).
   static void count_sort(const int* keys, int* count, int* keys_out, int* ids_out, int* cell_start, int n, int cells,
-                         int block, void* temp, size_t temp_bytes) {
-    CudaExec::for_each(n, CountCells{keys, count}, block);
+                         int block, void* temp, size_t temp_bytes, const int* request) {
+    CudaExec::for_each(n, CountCells{keys, count, request}, block);
     CAISSON_CUDA_CHECK(
         cub::DeviceScan::ExclusiveSum(temp, temp_bytes, count, cell_start, cells + 1, CudaExec::stream()));
-    CudaExec::for_each(n, ScatterByCell{keys, cell_start, count, ids_out}, block);
-    CudaExec::for_each(cells, SortCellIds{cell_start, ids_out, keys_out}, block);
+    CudaExec::for_each(n, ScatterByCell{keys, cell_start, count, ids_out, request}, block);
+    CudaExec::for_each(cells, SortCellIds{cell_start, ids_out, keys_out, request}, block);
   }
 };
 template <class Exec>

@@ -102,17 +102,25 @@ struct CellKeys {  // keys without moving (initial force evaluation)
 // The sort by cell as a counting sort with atomics (the GPU's CAISSON_DEM_SORT=count): the particles of each cell
 // counted, the counts' exclusive sum is cell_start, the ids scattered into their cells in any order (taking the
 // counts back to zero for the next sort), then each cell's ids put in ascending order: the stable sort's result.
+// request: null, or a flag on the device; where it is 0 the three kernels do nothing (DemSystemT::sort_by_cell: the
+// neighbour list's steps without a build).
 struct CountCells {
   const int* key;
   int* count;
-  CAISSON_HD void operator()(index_t i) const { atomic_increment(&count[key[i]]); }
+  const int* request;
+  CAISSON_HD void operator()(index_t i) const {
+    if (request && !*request) return;
+    atomic_increment(&count[key[i]]);
+  }
 };
 struct ScatterByCell {
   const int* key;
   const int* cell_start;
   int* count;
   int* ids_out;
+  const int* request;
   CAISSON_HD void operator()(index_t i) const {
+    if (request && !*request) return;
     const int c = key[i];
     ids_out[cell_start[c] + atomic_add_integer(&count[c], -1) - 1] = int(i);
   }
@@ -121,7 +129,9 @@ struct SortCellIds {
   const int* cell_start;
   int* ids;
   int* sorted_keys;
+  const int* request;
   CAISSON_HD void operator()(index_t c) const {
+    if (request && !*request) return;
     const int a = cell_start[c], b = cell_start[c + 1];
     for (int j = a + 1; j < b; ++j) {  // a cell holds a few particles: insertion sort
       const int v = ids[j];
