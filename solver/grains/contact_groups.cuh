@@ -228,6 +228,8 @@ inline void launch_contact_functor_bounded(const ContactForces& k, index_t n, in
   const bool filter = k.sorted_xr != nullptr;
   if (k.list) {
     if (k.batch) launch_list_functor(ContactPath<true, false, true>{k}, n, min_blocks);
+    else if (k.ahead == 1) launch_list_functor(ContactPath<false, false, true, 1>{k}, n, min_blocks);
+    else if (k.ahead == 2) launch_list_functor(ContactPath<false, false, true, 2>{k}, n, min_blocks);
     else launch_list_functor(ContactPath<false, false, true>{k}, n, min_blocks);
   } else if (k.batch) {
     if (filter) launch_bounded_functor(ContactPath<true, true>{k}, n, min_blocks);

@@ -75,6 +75,11 @@ struct ReplaceHydro {
 };
 
 // The particles' positions and radii in cell order, in float (PosRadius), after each sort.
+// A particle's position and radius in one 32-byte record (the list's partners loaded ahead from it: ContactForces::xr).
+struct alignas(32) PosRadiusD {
+  double x, y, z, r;
+};
+
 struct SortedPositions {
   const int* sorted_ids;
   const Vec3* x;
@@ -237,6 +242,12 @@ struct ContactForces {
   // The per-particle evaluation (operator()): 0 each touching candidate at once; 1 listed first, then evaluated in
   // batches (the same results bit for bit).
   int batch = 0;
+  // With the list and batch 0: 1 loads each listed partner's position and radius one partner ahead, before the
+  // previous partner's contact is evaluated and stored (particle<false, false, true, 1>; the same results bit for
+  // bit), so that the loads of a thread's partners overlap its arithmetic instead of following it; 2 the same from
+  // xr, the positions and radii as one record a particle (written by NeighbourListCheck; particle<..., 2>).
+  int ahead = 0;
+  const PosRadiusD* xr = nullptr;
   // When set: the particles in cell order in float (SortedPositions), and the candidates tested with them first, with
   // a margin that keeps every contact (near_in_float), so that most candidates cost one 16-byte load in sorted order
   // instead of an id and then the particle's position and radius; the exact test decides as before (the same contacts
@@ -395,11 +406,13 @@ struct ContactForces {
     double rs, d2;
     return sphere_near(s, j, d, rs, d2);
   }
-  CAISSON_HD bool sphere_touch(const Self& s, int j, Touch& t) const {
-    Vec3 d;
-    double rs, d2;
-    if (!sphere_near(s, j, d, rs, d2)) return false;
-    const double rj = p.radius[j];
+  CAISSON_HD bool sphere_touch(const Self& s, int j, Touch& t) const { return sphere_touch(s, j, p.x[j], p.radius[j], t); }
+  // The same with j's position xj and radius rj loaded by the caller (particle<..., AHEAD>); sphere_near's test.
+  CAISSON_HD bool sphere_touch(const Self& s, int j, const Vec3& xj, double rj, Touch& t) const {
+    const Vec3 d = separation(s.x, xj);
+    const double rs = s.r + rj;
+    const double d2 = dot(d, d);
+    if (d2 >= rs * rs) return false;
     const double dist = ::sqrt(d2);
     const Vec3 n = (1.0 / dist) * d;
     const double overlap = rs - dist;
@@ -552,9 +565,10 @@ struct ContactForces {
     if (batch) sorted_xr ? particle<true, true>(i) : particle<true, false>(i);
     else sorted_xr ? particle<false, true>(i) : particle<false, false>(i);
   }
-  template <bool BATCH, bool FILTER, bool LIST = false>
+  template <bool BATCH, bool FILTER, bool LIST = false, int AHEAD = 0>
   CAISSON_HD CAISSON_FORCEINLINE void particle(index_t i) const {
     static_assert(!(FILTER && LIST), "the float test is for candidates in cell order, the list holds particle ids");
+    static_assert(!AHEAD || (LIST && !BATCH), "the loads one partner ahead are the list's way without batches");
     const Self s = self(i);
     const int* hp = hist_partner_old + i * kHistorySlots;
     Vec3 F{}, T{};
@@ -604,7 +618,35 @@ struct ContactForces {
         ++spheres;
       }
     };
-    if constexpr (LIST) {
+    if constexpr (LIST && AHEAD > 0) {
+      const int* row = list + i * kListSlots;
+      const int m = list_count[i];
+      auto load = [&](int j, Vec3& x, double& r) {
+        if constexpr (AHEAD == 2) {
+          const PosRadiusD q = xr[j];
+          x = Vec3{q.x, q.y, q.z}, r = q.r;
+        } else {
+          x = p.x[j], r = p.radius[j];
+        }
+      };
+      int jn = m > 0 ? row[0] : int(i);  // the next partner (i itself where there is none: loads that go unused)
+      Vec3 xn;
+      double rn;
+      load(jn, xn, rn);
+      for (int k = 0; k < m; ++k) {
+        const int j = jn;
+        const Vec3 xj = xn;
+        const double rj = rn;
+        if (k + 1 < m) {
+          jn = row[k + 1];
+          load(jn, xn, rn);
+        }
+        Touch t;
+        if (!sphere_touch(s, j, xj, rj, t)) continue;
+        add(t);
+        ++spheres;
+      }
+    } else if constexpr (LIST) {
       const int* row = list + i * kListSlots;
       const int m = list_count[i];
       for (int k = 0; k < m; ++k) candidate(row[k]);
@@ -638,10 +680,10 @@ struct ContactForces {
 
 // The functor with one way through the candidates compiled in (ContactForces::particle): the CUDA launch's kernel
 // then holds that way's code and registers only.
-template <bool BATCH, bool FILTER, bool LIST = false>
+template <bool BATCH, bool FILTER, bool LIST = false, int AHEAD = 0>
 struct ContactPath {
   ContactForces k;
-  CAISSON_HD void operator()(index_t i) const { k.template particle<BATCH, FILTER, LIST>(i); }
+  CAISSON_HD void operator()(index_t i) const { k.template particle<BATCH, FILTER, LIST, AHEAD>(i); }
 };
 
 // The neighbour list (a Verlet list, CAISSON_DEM_LIST; dem_impl.hpp launches both kernels every step, with no host
@@ -655,6 +697,7 @@ struct ContactPath {
 
 // Whether a particle has moved more than half the skin since the list's build (x_ref): then every particle's list is
 // built again in this step. Minimum image along periodic axes, so a wrap into the periodic range moves nothing.
+// xr (or null): the positions and radii written as records for ContactForces::xr.
 struct NeighbourListCheck {
   const Vec3* x;
   const Vec3* x_ref;
@@ -662,10 +705,25 @@ struct NeighbourListCheck {
   double half_skin2;  // (skin / 2)^2
   int* flags;
   int parity;
+  const double* radius;
+  PosRadiusD* xr;
   CAISSON_HD void operator()(index_t i) const {
     if (i == 0) flags[1 - parity] = 0;
-    const Vec3 d = g.separation(x_ref[i], x[i]);
+    const Vec3 xi = x[i];
+    if (xr) xr[i] = PosRadiusD{xi.x, xi.y, xi.z, radius[i]};
+    const Vec3 d = g.separation(x_ref[i], xi);
     if (dot(d, d) > half_skin2) flags[parity] = 1;  // every writer stores the same value
+  }
+};
+
+// The records of ContactForces::xr where no check wrote them (a forced build: the first forces, an input change).
+struct FillPosRadius {
+  const Vec3* x;
+  const double* radius;
+  PosRadiusD* xr;
+  CAISSON_HD void operator()(index_t i) const {
+    const Vec3 xi = x[i];
+    xr[i] = PosRadiusD{xi.x, xi.y, xi.z, radius[i]};
   }
 };
 
