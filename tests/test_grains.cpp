@@ -464,11 +464,11 @@ TEST(Grains, NeighbourListOverflowIsReported) {
   }
 }
 
-// As Grains.ContactVariantsGiveTheSameStateBitForBit, with the neighbour list (CAISSON_DEM_LIST=0.1): its ways through the listed partners (CAISSON_DEM_BATCH=1;
-// CAISSON_DEM_LIST_AHEAD=1: each partner's position loaded one partner ahead, 2: from one record a particle) give the
-// state of the plain way bit for bit, and the same contacts, also when asked right after an input change (a forced
-// build: the records then come from it, not from a step's check). That test's gas, 3000 steps, the list built again
-// many times.
+// As Grains.ContactVariantsGiveTheSameStateBitForBit, with the neighbour list (CAISSON_DEM_LIST=0.1): its ways
+// through the listed partners (CAISSON_DEM_BATCH=1; CAISSON_DEM_LIST_AHEAD=1: each partner's position loaded one
+// partner ahead, 2: from one record a particle) give the state of the plain way bit for bit, and the same contacts,
+// also when asked right after an input change (a forced build: the records then come from it, not from a step's
+// check). That test's gas, 3000 steps, the list built again many times.
 TEST(Grains, NeighbourListWaysGiveTheSameStateBitForBit) {
   const double side = 0.03, r = 1.5e-3;
   const Spheres s = random_gas(512, side, r, 5, 0.5);

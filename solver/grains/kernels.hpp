@@ -406,7 +406,9 @@ struct ContactForces {
     double rs, d2;
     return sphere_near(s, j, d, rs, d2);
   }
-  CAISSON_HD bool sphere_touch(const Self& s, int j, Touch& t) const { return sphere_touch(s, j, p.x[j], p.radius[j], t); }
+  CAISSON_HD bool sphere_touch(const Self& s, int j, Touch& t) const {
+    return sphere_touch(s, j, p.x[j], p.radius[j], t);
+  }
   // The same with j's position xj and radius rj loaded by the caller (particle<..., AHEAD>); sphere_near's test.
   CAISSON_HD bool sphere_touch(const Self& s, int j, const Vec3& xj, double rj, Touch& t) const {
     const Vec3 d = separation(s.x, xj);
