@@ -464,11 +464,10 @@ TEST(Grains, NeighbourListOverflowIsReported) {
   }
 }
 
-// As Grains.ContactVariantsGiveTheSameStateBitForBit, with the neighbour list (CAISSON_DEM_LIST=0.1): its ways
-// through the listed partners (CAISSON_DEM_BATCH=1; CAISSON_DEM_LIST_AHEAD=1: each partner's position loaded one
-// partner ahead, 2: from one record a particle) give the state of the plain way bit for bit, and the same contacts,
-// also when asked right after an input change (a forced build: the records then come from it, not from a step's
-// check). That test's gas, 3000 steps, the list built again many times.
+// As Grains.ContactVariantsGiveTheSameStateBitForBit, with the neighbour list (CAISSON_DEM_LIST=0.1): its two ways
+// through the listed partners (the plain one loads each partner's position one partner ahead; CAISSON_DEM_BATCH=1
+// tests them all first, each loaded where it is tested) give the same state bit for bit and the same contacts, also
+// right after an input change (a forced build). That test's gas, 3000 steps, the list built again many times.
 TEST(Grains, NeighbourListWaysGiveTheSameStateBitForBit) {
   const double side = 0.03, r = 1.5e-3;
   const Spheres s = random_gas(512, side, r, 5, 0.5);
@@ -477,14 +476,12 @@ TEST(Grains, NeighbourListWaysGiveTheSameStateBitForBit) {
     std::set<std::pair<int, int>> first, last;
     long long builds;
   };
-  auto run = [&](const char* batch, const char* ahead) {
+  auto run = [&](const char* batch) {
     ::setenv("CAISSON_DEM_LIST", "0.1", 1);
     ::setenv("CAISSON_DEM_BATCH", batch, 1);
-    ::setenv("CAISSON_DEM_LIST_AHEAD", ahead, 1);
     auto dem = DemSystem::create(periodic_box(side, 0.8, 0.3), s, Backend::Cpu);
     ::unsetenv("CAISSON_DEM_LIST");
     ::unsetenv("CAISSON_DEM_BATCH");
-    ::unsetenv("CAISSON_DEM_LIST_AHEAD");
     Run out;
     dem->advance(1500);
     dem->set_gravity(dem->config().gravity);  // forces at rest and a forced build: the records from the build
@@ -495,25 +492,23 @@ TEST(Grains, NeighbourListWaysGiveTheSameStateBitForBit) {
     out.builds = dem->neighbour_list_builds();
     return out;
   };
-  const Run ref = run("0", "0");
+  const Run ref = run("0");
   std::printf("  %zu contacts after the input change, %zu at the end, %lld list builds\n", ref.first.size(),
               ref.last.size(), ref.builds);
   EXPECT_GT(ref.first.size(), 20u);
   EXPECT_GT(ref.last.size(), 20u);
   EXPECT_GT(ref.builds, 20);
-  for (auto [b, a] : {std::pair{"1", "0"}, std::pair{"0", "1"}, std::pair{"0", "2"}}) {
-    const Run st = run(b, a);
-    EXPECT_EQ(st.first, ref.first) << "batch " << b << " ahead " << a;
-    EXPECT_EQ(st.last, ref.last) << "batch " << b << " ahead " << a;
-    EXPECT_EQ(st.builds, ref.builds) << "batch " << b << " ahead " << a;
-    int differ = 0;
-    for (size_t i = 0; i < ref.state.size(); ++i)
-      for (int k = 0; k < 3; ++k)
-        differ += st.state.position[i][k] != ref.state.position[i][k] ||
-                  st.state.velocity[i][k] != ref.state.velocity[i][k] ||
-                  st.state.angular_velocity[i][k] != ref.state.angular_velocity[i][k];
-    EXPECT_EQ(differ, 0) << "batch " << b << " ahead " << a;
-  }
+  const Run st = run("1");
+  EXPECT_EQ(st.first, ref.first);
+  EXPECT_EQ(st.last, ref.last);
+  EXPECT_EQ(st.builds, ref.builds);
+  int differ = 0;
+  for (size_t i = 0; i < ref.state.size(); ++i)
+    for (int k = 0; k < 3; ++k)
+      differ += st.state.position[i][k] != ref.state.position[i][k] ||
+                st.state.velocity[i][k] != ref.state.velocity[i][k] ||
+                st.state.angular_velocity[i][k] != ref.state.angular_velocity[i][k];
+  EXPECT_EQ(differ, 0);
 }
 
 // A state's neighbour list (checkpoints carry it, so that a restart continues bit for bit: test_checkpoint's

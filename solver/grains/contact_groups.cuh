@@ -185,7 +185,6 @@ __global__ void __launch_bounds__(kContactBlock) contact_forces_groups(const Con
   if (!active) return;
   for (int s = l; s < kHistorySlots; s += G)
     if (s >= slot) k.clear_slot(i, s);
-  for (int b = k.walls.nboxes + l; b < kMaxBoxes; b += G) k.box_force[i * kMaxBoxes + b] = Vec3{};
   if (l == 0)
     k.finish(i, self, Vec3{sum[0], sum[1], sum[2]}, Vec3{sum[3], sum[4], sum[5]}, sum[6], sum[7], spheres);
 }
@@ -228,8 +227,6 @@ inline void launch_contact_functor_bounded(const ContactForces& k, index_t n, in
   const bool filter = k.sorted_xr != nullptr;
   if (k.list) {
     if (k.batch) launch_list_functor(ContactPath<true, false, true>{k}, n, min_blocks);
-    else if (k.ahead == 1) launch_list_functor(ContactPath<false, false, true, 1>{k}, n, min_blocks);
-    else if (k.ahead == 2) launch_list_functor(ContactPath<false, false, true, 2>{k}, n, min_blocks);
     else launch_list_functor(ContactPath<false, false, true>{k}, n, min_blocks);
   } else if (k.batch) {
     if (filter) launch_bounded_functor(ContactPath<true, true>{k}, n, min_blocks);

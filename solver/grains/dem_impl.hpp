@@ -61,7 +61,6 @@ class DemSystemT final : public DemSystem {
       graph_on_ = dem_graph_from_env();
     }
     contact_batch_ = contact_batch_from_env();
-    contact_ahead_ = contact_ahead_from_env();
     contact_filter_ = contact_filter_from_env();
     list_skin_ = list_skin_from_env() * 2 * rmax;
     if constexpr (Exec::backend == Backend::Cuda) contact_min_blocks_ = contact_min_blocks_from_env(list_skin_ > 0);
@@ -80,7 +79,8 @@ class DemSystemT final : public DemSystem {
     coordination_.resize(n_);
     contact_force_.resize(n_);
     max_overlap_.resize(n_);
-    box_force_.resize(index_t(n_) * kMaxBoxes);
+    box_force_.resize(index_t(n_) * kMaxBoxes);  // the slots past the boxes stay zero: the contacts write the boxes'
+    launch(box_force_.size(), ZeroVectors{box_force_.data()});
     const std::vector<int> empty(size_t(n_) * kHistorySlots, kNoPartner);
     hp_[0].upload(empty);
     hp_[1].upload(empty);
@@ -94,7 +94,7 @@ class DemSystemT final : public DemSystem {
       list_count_.resize(n_);
       x_ref_.resize(n_);
       list_flags_.upload(std::vector<int>{0, 0, 0});
-      if (contact_ahead_ == 2) xr_.resize(n_);
+
     }
     set_planes(c.planes);
     // Forces at t = 0 (no motion yet, so the springs do not stretch), with the neighbour list's first build.
@@ -208,6 +208,7 @@ class DemSystemT final : public DemSystem {
     p.max_overlap = smo.data();
     if (n_ > 0) {
       ContactForces k = kernel(p, 0.0);
+      launch(sb.size(), ZeroVectors{sb.data()});
       k.hist_partner_new = shp.data(), k.hist_xi_new = shx.data(), k.box_force = sb.data(), k.overflow = sov.data();
       k.record = rec.data();
       launch_contacts(k);
@@ -326,7 +327,12 @@ class DemSystemT final : public DemSystem {
     coordination_.upload(s.coordination);
     contact_force_.upload(s.contact_force_sum);
     max_overlap_.upload(s.max_overlap);
-    box_force_.upload(s.box_force);
+    {  // the slots past this system's boxes zero, as the contacts leave them
+      std::vector<Vec3> bf = s.box_force;
+      for (size_t i = 0; i < n; ++i)
+        for (size_t k = boxes_.size(); k < size_t(kMaxBoxes); ++k) bf[i * kMaxBoxes + k] = Vec3{};
+      box_force_.upload(bf);
+    }
     hist_ = 0;
     hp_[0].upload(s.history_partner);
     hx_[0].upload(s.history_spring);
@@ -350,7 +356,6 @@ class DemSystemT final : public DemSystem {
       launch(n_, CellKeys{x_.data(), grid_, keys_.data(), ids_.data()});
       sort_by_cell();
       if (!list_given) build_list(kernel(arrays(), 0.0), true);
-      fill_records();
     }
   }
 
@@ -406,8 +411,7 @@ class DemSystemT final : public DemSystem {
       launch(n_, kd);
       if (list_skin_ > 0)
         launch(n_, NeighbourListCheck{x_.data(), x_ref_.data(), grid_, 0.25 * list_skin_ * list_skin_,
-                                      list_flags_.data(), hist_, radius_.data(),
-                                      contact_ahead_ == 2 ? xr_.data() : nullptr});
+                                      list_flags_.data(), hist_});
     }
     step_host_begin(kick, dt);
     forces(dt);
@@ -541,8 +545,6 @@ class DemSystemT final : public DemSystem {
     k.max_radius = rmax_;
     k.wrapped = wrapped_;
     k.batch = contact_batch_;
-    k.ahead = contact_ahead_;
-    if (contact_ahead_ == 2) k.xr = self->xr_.data();
     if (list_skin_ > 0) k.list = self->list_.data(), k.list_count = self->list_count_.data();
     return k;
   }
@@ -593,7 +595,6 @@ class DemSystemT final : public DemSystem {
   void forces(double dt, bool rebuild_list = false) {
     if (n_ == 0) return;
     sort_by_cell(rebuild_list);
-    if (rebuild_list) fill_records();  // no check wrote them
     ContactForces k = kernel(arrays(), dt);
     build_list(k, rebuild_list);
     sorted_positions(k);
@@ -601,10 +602,6 @@ class DemSystemT final : public DemSystem {
       if (recording_) put_key_bytes(recording_->contacts[recording_step_], k);
     launch_contacts(k);
     hist_ = 1 - hist_;
-  }
-  // The positions and radii as ContactForces::xr's records, where it is used and no check wrote them.
-  void fill_records() {
-    if (list_skin_ > 0 && contact_ahead_ == 2) launch(n_, FillPosRadius{x_.data(), radius_.data(), xr_.data()});
   }
   // The contact kernel, the bulk of a step. CPU: chunks of 64 particles (its cost varies with the neighbours).
   // CUDA: contact_lanes_ lanes per particle (contact_groups.cuh), or 0: one thread per particle (the functor).
@@ -617,8 +614,6 @@ class DemSystemT final : public DemSystem {
       }
     } else if (k.list) {
       if (k.batch) launch(n_, ContactPath<true, false, true>{k}, 64);
-      else if (k.ahead == 1) launch(n_, ContactPath<false, false, true, 1>{k}, 64);
-      else if (k.ahead == 2) launch(n_, ContactPath<false, false, true, 2>{k}, 64);
       else launch(n_, ContactPath<false, false, true>{k}, 64);
       return;
     }
@@ -682,15 +677,6 @@ class DemSystemT final : public DemSystem {
     return off_on_from_env("CAISSON_DEM_FILTER", Exec::backend == Backend::Cpu ? 1 : 0);
   }
   static int contact_batch_from_env() { return off_on_from_env("CAISSON_DEM_BATCH"); }
-  // CAISSON_DEM_LIST_AHEAD=1: the functor's way through the list loads each partner's position one partner ahead;
-  // 2: the same from one record a particle (ContactForces::ahead, xr; the same results bit for bit).
-  static int contact_ahead_from_env() {
-    const char* e = std::getenv("CAISSON_DEM_LIST_AHEAD");
-    if (!e || !*e) return 0;
-    const std::string v(e);
-    if (v == "0" || v == "1" || v == "2") return std::atoi(e);
-    throw InputError(fmt::format("CAISSON_DEM_LIST_AHEAD={}: expected 0, 1 or 2", v));
-  }
   // CAISSON_DEM_GRAPH: 1 (or unset): run_steps replays pairs of steps as a CUDA graph where it can (replay_pairs);
   // 0: every kernel launched one by one, as before graphs (the same results bit for bit: the same kernels, the same
   // arguments, the same order). Read once, at construction.
@@ -716,6 +702,11 @@ class DemSystemT final : public DemSystem {
     BuildNeighbourList b{k, list_skin_, list_.data(), list_count_.data(), x_ref_.data(), list_flags_.data(),
                          overflow_.data() + 1, hist_, always ? 1 : 0};
     b.k.max_radius = rmax_ + list_skin_;
+    if constexpr (Exec::backend == Backend::Cuda)  // the build's request read once a thread (Strided)
+      if (!always && n_ > kStridedThreads) {
+        launch(kStridedThreads, Strided<BuildNeighbourList>{b, n_, kStridedThreads, list_flags_.data() + hist_}, 64);
+        return;
+      }
     launch(n_, b, 64);
   }
   // CAISSON_DEM_LIST: unset or 0: no neighbour list (the contact kernel walks the 27 neighbour cells of each particle
@@ -815,8 +806,6 @@ class DemSystemT final : public DemSystem {
   int contact_filter_ = 0;      // sorted_positions (contact_filter_from_env)
   Buffer<PosRadius, Exec> xs_;  // sorted_positions' copy
   int contact_batch_ = 0;       // the functor's ContactForces::batch (contact_batch_from_env)
-  int contact_ahead_ = 0;       // the list's ContactForces::ahead (contact_ahead_from_env)
-  Buffer<PosRadiusD, Exec> xr_;  // its records (contact_ahead_ 2)
   // The neighbour list (list_skin_from_env; kernels.hpp: NeighbourListCheck, BuildNeighbourList): the skin (0: no
   // list), the partners and their count, the positions at the build, the rebuild requests by parity and the builds.
   double list_skin_ = 0;

@@ -75,11 +75,6 @@ struct ReplaceHydro {
 };
 
 // The particles' positions and radii in cell order, in float (PosRadius), after each sort.
-// A particle's position and radius in one 32-byte record (the list's partners loaded ahead from it: ContactForces::xr).
-struct alignas(32) PosRadiusD {
-  double x, y, z, r;
-};
-
 struct SortedPositions {
   const int* sorted_ids;
   const Vec3* x;
@@ -109,6 +104,27 @@ struct CellKeys {  // keys without moving (initial force evaluation)
 // counts back to zero for the next sort), then each cell's ids put in ascending order: the stable sort's result.
 // request: null, or a flag on the device; where it is 0 the three kernels do nothing (DemSystemT::sort_by_cell: the
 // neighbour list's steps without a build).
+struct ZeroVectors {
+  Vec3* p;
+  CAISSON_HD void operator()(index_t i) const { p[i] = Vec3{}; }
+};
+
+// A kernel f over n indices as `threads` threads, thread t taking t, t + threads, ... while *request is set (a null
+// request: always). For the kernels that a step launches whether or not they have work (the list's build and its
+// sort, DemSystemT::sort_by_cell): when the request is off, a few thousand threads return at once instead of one per
+// index (on an H200 about 11 us for 10^6 indices in blocks of 64, a quarter of the list's non-contact kernels).
+template <class F>
+struct Strided {
+  F f;
+  index_t n, threads;
+  const int* request;
+  CAISSON_HD void operator()(index_t t) const {
+    if (request && !*request) return;
+    for (index_t i = t; i < n; i += threads) f(i);
+  }
+};
+constexpr index_t kStridedThreads = index_t(1) << 18;  // 4096 blocks of 64: every multiprocessor full
+
 struct CountCells {
   const int* key;
   int* count;
@@ -217,7 +233,7 @@ struct ContactForces {
   const Vec3* hist_xi_old;
   int* hist_partner_new;
   Vec3* hist_xi_new;
-  Vec3* box_force;      // [i * kMaxBoxes + k]: force of particle i on box k
+  Vec3* box_force;      // [i * kMaxBoxes + k]: force of particle i on box k (k >= walls.nboxes: zero, not written)
   int* overflow;        // set to 1 when a particle has more contacts than history slots
   ContactRecord* record;  // nullptr, or [i * kHistorySlots + slot] for the contact list
   GridGeom g;
@@ -242,12 +258,6 @@ struct ContactForces {
   // The per-particle evaluation (operator()): 0 each touching candidate at once; 1 listed first, then evaluated in
   // batches (the same results bit for bit).
   int batch = 0;
-  // With the list and batch 0: 1 loads each listed partner's position and radius one partner ahead, before the
-  // previous partner's contact is evaluated and stored (particle<false, false, true, 1>; the same results bit for
-  // bit), so that the loads of a thread's partners overlap its arithmetic instead of following it; 2 the same from
-  // xr, the positions and radii as one record a particle (written by NeighbourListCheck; particle<..., 2>).
-  int ahead = 0;
-  const PosRadiusD* xr = nullptr;
   // When set: the particles in cell order in float (SortedPositions), and the candidates tested with them first, with
   // a margin that keeps every contact (near_in_float), so that most candidates cost one 16-byte load in sorted order
   // instead of an id and then the particle's position and radius; the exact test decides as before (the same contacts
@@ -409,7 +419,7 @@ struct ContactForces {
   CAISSON_HD bool sphere_touch(const Self& s, int j, Touch& t) const {
     return sphere_touch(s, j, p.x[j], p.radius[j], t);
   }
-  // The same with j's position xj and radius rj loaded by the caller (particle<..., AHEAD>); sphere_near's test.
+  // The same with j's position xj and radius rj loaded by the caller (the list's way); sphere_near's test.
   CAISSON_HD bool sphere_touch(const Self& s, int j, const Vec3& xj, double rj, Touch& t) const {
     const Vec3 d = separation(s.x, xj);
     const double rs = s.r + rj;
@@ -567,10 +577,9 @@ struct ContactForces {
     if (batch) sorted_xr ? particle<true, true>(i) : particle<true, false>(i);
     else sorted_xr ? particle<false, true>(i) : particle<false, false>(i);
   }
-  template <bool BATCH, bool FILTER, bool LIST = false, int AHEAD = 0>
+  template <bool BATCH, bool FILTER, bool LIST = false>
   CAISSON_HD CAISSON_FORCEINLINE void particle(index_t i) const {
     static_assert(!(FILTER && LIST), "the float test is for candidates in cell order, the list holds particle ids");
-    static_assert(!AHEAD || (LIST && !BATCH), "the loads one partner ahead are the list's way without batches");
     const Self s = self(i);
     const int* hp = hist_partner_old + i * kHistorySlots;
     Vec3 F{}, T{};
@@ -620,28 +629,23 @@ struct ContactForces {
         ++spheres;
       }
     };
-    if constexpr (LIST && AHEAD > 0) {
+    if constexpr (LIST && !BATCH) {
+      // Each partner's id, position and radius loaded one partner ahead, before the previous partner's contact is
+      // evaluated and stored: the loads wait alongside that arithmetic instead of after it (the compiler may not move
+      // them past the stores). H200, 10^6 grains: the step 1151 instead of 1170 us (session 25).
       const int* row = list + i * kListSlots;
       const int m = list_count[i];
-      auto load = [&](int j, Vec3& x, double& r) {
-        if constexpr (AHEAD == 2) {
-          const PosRadiusD q = xr[j];
-          x = Vec3{q.x, q.y, q.z}, r = q.r;
-        } else {
-          x = p.x[j], r = p.radius[j];
-        }
-      };
       int jn = m > 0 ? row[0] : int(i);  // the next partner (i itself where there is none: loads that go unused)
-      Vec3 xn;
-      double rn;
-      load(jn, xn, rn);
+      Vec3 xn = p.x[jn];
+      double rn = p.radius[jn];
       for (int k = 0; k < m; ++k) {
         const int j = jn;
         const Vec3 xj = xn;
         const double rj = rn;
         if (k + 1 < m) {
           jn = row[k + 1];
-          load(jn, xn, rn);
+          xn = p.x[jn];
+          rn = p.radius[jn];
         }
         Touch t;
         if (!sphere_touch(s, j, xj, rj, t)) continue;
@@ -675,17 +679,16 @@ struct ContactForces {
       if (box_touch(s, k, t)) box_force[i * kMaxBoxes + k] = -add(t);
     }
     for (int k = slot; k < kHistorySlots; ++k) clear_slot(i, k);
-    for (int k = walls.nboxes; k < kMaxBoxes; ++k) box_force[i * kMaxBoxes + k] = Vec3{};
     finish(i, s, F, T, fsum, worst, spheres);
   }
 };
 
 // The functor with one way through the candidates compiled in (ContactForces::particle): the CUDA launch's kernel
 // then holds that way's code and registers only.
-template <bool BATCH, bool FILTER, bool LIST = false, int AHEAD = 0>
+template <bool BATCH, bool FILTER, bool LIST = false>
 struct ContactPath {
   ContactForces k;
-  CAISSON_HD void operator()(index_t i) const { k.template particle<BATCH, FILTER, LIST, AHEAD>(i); }
+  CAISSON_HD void operator()(index_t i) const { k.template particle<BATCH, FILTER, LIST>(i); }
 };
 
 // The neighbour list (a Verlet list, CAISSON_DEM_LIST; dem_impl.hpp launches both kernels every step, with no host
@@ -699,7 +702,6 @@ struct ContactPath {
 
 // Whether a particle has moved more than half the skin since the list's build (x_ref): then every particle's list is
 // built again in this step. Minimum image along periodic axes, so a wrap into the periodic range moves nothing.
-// xr (or null): the positions and radii written as records for ContactForces::xr.
 struct NeighbourListCheck {
   const Vec3* x;
   const Vec3* x_ref;
@@ -707,25 +709,10 @@ struct NeighbourListCheck {
   double half_skin2;  // (skin / 2)^2
   int* flags;
   int parity;
-  const double* radius;
-  PosRadiusD* xr;
   CAISSON_HD void operator()(index_t i) const {
     if (i == 0) flags[1 - parity] = 0;
-    const Vec3 xi = x[i];
-    if (xr) xr[i] = PosRadiusD{xi.x, xi.y, xi.z, radius[i]};
-    const Vec3 d = g.separation(x_ref[i], xi);
+    const Vec3 d = g.separation(x_ref[i], x[i]);
     if (dot(d, d) > half_skin2) flags[parity] = 1;  // every writer stores the same value
-  }
-};
-
-// The records of ContactForces::xr where no check wrote them (a forced build: the first forces, an input change).
-struct FillPosRadius {
-  const Vec3* x;
-  const double* radius;
-  PosRadiusD* xr;
-  CAISSON_HD void operator()(index_t i) const {
-    const Vec3 xi = x[i];
-    xr[i] = PosRadiusD{xi.x, xi.y, xi.z, radius[i]};
   }
 };
 
