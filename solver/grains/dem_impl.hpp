@@ -640,13 +640,15 @@ class DemSystemT final : public DemSystem {
   // neighbour loads' latency); 10 or 12: capped for that many; 0 (unset with the list): the functor's kernel as
   // for_each launches it, uncapped. Read once. H200, `caisson bench dem --size 1000000` (session 9): uncapped 2763 us
   // a step, capped for 8 / 10 / 12 blocks 2493 / 2566 / 2924 us; with the list (skin 0.1, session 24) uncapped 1198
-  // us (164 registers, no spill), capped for 8 blocks 1250 us (128 registers, 140 bytes spilled).
+  // us (164 registers, no spill), capped for 8 blocks 1250 us (128 registers, 140 bytes spilled). 7 (with the list
+  // only): its kernel's registers capped at 144 (contact_list_kernel_144, contact_groups.cuh), 7 blocks of 64.
   static int contact_min_blocks_from_env(bool list) {
     const char* e = std::getenv("CAISSON_DEM_MIN_BLOCKS");
     if (!e || !*e) return list ? 0 : 8;
     const std::string v(e);
-    if (v == "0" || v == "8" || v == "10" || v == "12") return std::atoi(e);
-    throw InputError(fmt::format("CAISSON_DEM_MIN_BLOCKS={}: expected 0, 8, 10 or 12", v));
+    if (v == "0" || v == "8" || v == "10" || v == "12" || (list && v == "7")) return std::atoi(e);
+    throw InputError(fmt::format("CAISSON_DEM_MIN_BLOCKS={}: expected 0, 8, 10 or 12 (7 too with the neighbour "
+                                 "list)", v));
   }
   // The float copy of the positions in cell order for the functor's first test of its candidates
   // (ContactForces::sorted_xr), where contact_filter_ asks for it and the kernel allows it.
