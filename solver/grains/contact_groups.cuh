@@ -218,24 +218,10 @@ inline void launch_bounded_functor(const F& f, index_t n, int min_blocks) {
 }
 // The neighbour list's ways (ContactForces::list): also with min_blocks 0, uncapped as for_each launches the functor,
 // whose own operator() does not take them.
-// min_blocks 7: the registers capped at 144 (__maxnreg__; __launch_bounds__(64, 7) gives 128 and spills 120 bytes),
-// 7 blocks of 64 a multiprocessor instead of the uncapped 166 registers' 6, with 24 bytes spilled (ptxas, sm_90).
-template <class F>
-__global__ void __maxnreg__(144) contact_list_kernel_144(F f, index_t n) {
-  const index_t i = blockIdx.x * static_cast<index_t>(blockDim.x) + threadIdx.x;
-  if (i < n) f(i);
-}
 template <class F>
 inline void launch_list_functor(const F& f, index_t n, int min_blocks) {
-  if (min_blocks == 0) {
-    CudaExec::for_each(n, f, 64);
-  } else if (min_blocks == 7) {
-    if (n <= 0) return;
-    contact_list_kernel_144<<<static_cast<unsigned>((n + 63) / 64), 64, 0, CudaExec::stream()>>>(f, n);
-    CAISSON_CUDA_CHECK(cudaGetLastError());
-  } else {
-    launch_bounded_functor(f, n, min_blocks);
-  }
+  if (min_blocks == 0) CudaExec::for_each(n, f, 64);
+  else launch_bounded_functor(f, n, min_blocks);
 }
 inline void launch_contact_functor_bounded(const ContactForces& k, index_t n, int min_blocks) {
   const bool filter = k.sorted_xr != nullptr;

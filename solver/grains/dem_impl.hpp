@@ -148,10 +148,12 @@ class DemSystemT final : public DemSystem {
     // The total force of the last evaluation changes with the input: keep F consistent for the next kick.
     adjust_force(f_hydro_, f, f_);
     adjust_force(t_hydro_, t, t_);
+    inputs_ = 1;
   }
   void set_hydrodynamic_from(const double* sums, double force_scale, double torque_scale) override {
     if (n_ > 0)
       launch(n_, ReplaceHydro{f_hydro_.data(), t_hydro_.data(), f_.data(), t_.data(), sums, force_scale, torque_scale});
+    inputs_ = 1;
   }
   DemArrays arrays_on_backend() const override {
     return DemArrays{size_t(n_), x_.data(), v_.data(), w_.data(), radius_.data()};
@@ -159,6 +161,7 @@ class DemSystemT final : public DemSystem {
   void set_external(const std::vector<Vec3>& f) override {
     require_size(f.size(), "external force");
     adjust_force(f_ext_, f, f_);
+    inputs_ = 1;
   }
   void set_gravity(const Vec3& g) override {
     cfg_.gravity = g;
@@ -324,6 +327,7 @@ class DemSystemT final : public DemSystem {
     f_ext_.upload(s.external_force);
     f_hydro_.upload(s.hydro_force);
     t_hydro_.upload(s.hydro_torque);
+    inputs_ = 1;
     coordination_.upload(s.coordination);
     contact_force_.upload(s.contact_force_sum);
     max_overlap_.upload(s.max_overlap);
@@ -545,6 +549,7 @@ class DemSystemT final : public DemSystem {
     k.max_radius = rmax_;
     k.wrapped = wrapped_;
     k.batch = contact_batch_;
+    k.inputs = inputs_;
     if (list_skin_ > 0) k.list = self->list_.data(), k.list_count = self->list_count_.data();
     return k;
   }
@@ -640,15 +645,14 @@ class DemSystemT final : public DemSystem {
   // neighbour loads' latency); 10 or 12: capped for that many; 0 (unset with the list): the functor's kernel as
   // for_each launches it, uncapped. Read once. H200, `caisson bench dem --size 1000000` (session 9): uncapped 2763 us
   // a step, capped for 8 / 10 / 12 blocks 2493 / 2566 / 2924 us; with the list (skin 0.1, session 24) uncapped 1198
-  // us (164 registers, no spill), capped for 8 blocks 1250 us (128 registers, 140 bytes spilled). 7 (with the list
-  // only): its kernel's registers capped at 144 (contact_list_kernel_144, contact_groups.cuh), 7 blocks of 64.
+  // us (164 registers, no spill), capped for 8 blocks 1250 us (128 registers, 140 bytes spilled); capped at 144 by
+  // __maxnreg__ (7 blocks, 24 bytes spilled; session 25, not kept) 1114 against 1081 us uncapped.
   static int contact_min_blocks_from_env(bool list) {
     const char* e = std::getenv("CAISSON_DEM_MIN_BLOCKS");
     if (!e || !*e) return list ? 0 : 8;
     const std::string v(e);
-    if (v == "0" || v == "8" || v == "10" || v == "12" || (list && v == "7")) return std::atoi(e);
-    throw InputError(fmt::format("CAISSON_DEM_MIN_BLOCKS={}: expected 0, 8, 10 or 12 (7 too with the neighbour "
-                                 "list)", v));
+    if (v == "0" || v == "8" || v == "10" || v == "12") return std::atoi(e);
+    throw InputError(fmt::format("CAISSON_DEM_MIN_BLOCKS={}: expected 0, 8, 10 or 12", v));
   }
   // The float copy of the positions in cell order for the functor's first test of its candidates
   // (ContactForces::sorted_xr), where contact_filter_ asks for it and the kernel allows it.
@@ -808,6 +812,8 @@ class DemSystemT final : public DemSystem {
   int contact_filter_ = 0;      // sorted_positions (contact_filter_from_env)
   Buffer<PosRadius, Exec> xs_;  // sorted_positions' copy
   int contact_batch_ = 0;       // the functor's ContactForces::batch (contact_batch_from_env)
+  // ContactForces::inputs: 0 until an external or hydrodynamic input is set (they are zero until then), then 1.
+  int inputs_ = 0;
   // The neighbour list (list_skin_from_env; kernels.hpp: NeighbourListCheck, BuildNeighbourList): the skin (0: no
   // list), the partners and their count, the positions at the build, the rebuild requests by parity and the builds.
   double list_skin_ = 0;

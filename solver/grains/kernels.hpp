@@ -258,6 +258,9 @@ struct ContactForces {
   // The per-particle evaluation (operator()): 0 each touching candidate at once; 1 listed first, then evaluated in
   // batches (the same results bit for bit).
   int batch = 0;
+  // 0: the external and hydrodynamic inputs are all zero (none set yet: DemSystemT::inputs_), and finish() does not
+  // load them (72 bytes a particle); 1: they are added.
+  int inputs = 1;
   // When set: the particles in cell order in float (SortedPositions), and the candidates tested with them first, with
   // a margin that keeps every contact (near_in_float), so that most candidates cost one 16-byte load in sorted order
   // instead of an id and then the particle's position and radius; the exact test decides as before (the same contacts
@@ -537,9 +540,11 @@ struct ContactForces {
     p.max_overlap[i] = worst;
     const double volume = (4.0 / 3.0) * 3.14159265358979323846 * s.r * s.r * s.r;
     F += (s.m - fluid_density * volume) * gravity;
-    F += p.f_ext[i];
-    F += p.f_hydro[i];
-    T += p.t_hydro[i];
+    if (inputs) {
+      F += p.f_ext[i];
+      F += p.f_hydro[i];
+      T += p.t_hydro[i];
+    }
     p.f[i] = F;
     p.t[i] = T;
   }
