@@ -20,7 +20,7 @@
 // The physics (sphere_touch, plane_touch, box_touch, contact, store, finish) is ContactForces' own.
 // With the neighbour list (LIST: ContactForces::list set) the candidates are the particle's listed partners instead
 // of its cells' particles: listed partner t to lane t % G in rounds of G, the list's order, as the functor's
-// particle<BATCH, false, true> takes them (the same slots and sums).
+// particle<BATCH, false, true> takes them (the same slots and sums), and the walls right after them.
 //
 // Every loop that holds a shuffle, ballot or __syncwarp runs the same number of times in every lane of the warp
 // (group-uniform counts are made warp-uniform with a maximum over the warp), so the full-warp masks are exact;
@@ -110,18 +110,32 @@ __global__ void __launch_bounds__(kContactBlock) contact_forces_groups(const Con
   int slot = 0;
   const ContactForces::Touch none{};
 
+  const int walls = k.walls.nplanes + k.walls.nboxes;  // the same in every lane
+  auto wall_touch = [&](int w, ContactForces::Touch& t, int& box) {  // wall w: planes, then boxes
+    if (w < k.walls.nplanes) return k.plane_touch(self, w, t);
+    box = w - k.walls.nplanes;
+    return k.box_touch(self, box, t);
+  };
+  int spheres = 0;
   if constexpr (LIST) {
+    // The walls take the lanes after the last listed partner (the serial order: spheres, planes, boxes, so the same
+    // slots), not rounds of their own: 12 partners and a plane are two rounds of 8 lanes, not three.
     const int m = active ? k.list_count[i] : 0;
+    const int total = active ? m + walls : 0;
     const int* row = k.list + i * kListSlots;
-    const int mine = (m + G - 1) / G;
+    const int mine = (total + G - 1) / G;
     const int rounds = G == 32 ? mine : warp_max(mine);
     __syncwarp();  // publishes S.hp before the first contact reads it
     for (int r = 0; r < rounds; ++r) {
       const int c = r * G + l;
       bool hit = false;
+      int box = -1;
       ContactForces::Touch t = none;
       if (c < m) hit = k.sphere_touch(self, row[c], t);
-      slot = contact_round<G>(k, S, i, self, hit, t, -1, slot, l, shift, acc);
+      else if (c < total) hit = wall_touch(c - m, t, box);
+      const unsigned sb = __ballot_sync(0xffffffffu, hit && c < m);
+      spheres += __popc(G == 32 ? sb : (sb >> shift) & ((1u << G) - 1u));
+      slot = contact_round<G>(k, S, i, self, hit, t, box, slot, l, shift, acc);
     }
   }
   const ContactForces::Neighbourhood h = LIST ? ContactForces::Neighbourhood{} : k.neighbourhood(self);
@@ -160,23 +174,16 @@ __global__ void __launch_bounds__(kContactBlock) contact_forces_groups(const Con
       slot = contact_round<G>(k, S, i, self, hit, t, -1, slot, l, shift, acc);
     }
   }
-  const int spheres = slot;
-
-  const int walls = k.walls.nplanes + k.walls.nboxes;  // the same in every lane
-  for (int r = 0; r * G < walls; ++r) {
-    const int w = r * G + l;
-    bool hit = false;
-    int box = -1;
-    ContactForces::Touch t = none;
-    if (active && w < walls) {
-      if (w < k.walls.nplanes) {
-        hit = k.plane_touch(self, w, t);
-      } else {
-        box = w - k.walls.nplanes;
-        hit = k.box_touch(self, box, t);
-      }
+  if constexpr (!LIST) {
+    spheres = slot;
+    for (int r = 0; r * G < walls; ++r) {
+      const int w = r * G + l;
+      bool hit = false;
+      int box = -1;
+      ContactForces::Touch t = none;
+      if (active && w < walls) hit = wall_touch(w, t, box);
+      slot = contact_round<G>(k, S, i, self, hit, t, box, slot, l, shift, acc);
     }
-    slot = contact_round<G>(k, S, i, self, hit, t, box, slot, l, shift, acc);
   }
 
   // Gather the sums into lane 0 of the group (every lane of the warp shuffles).

@@ -56,13 +56,13 @@ class DemSystemT final : public DemSystem {
       rmax = std::max(rmax, r);
     }
     rmax_ = rmax;
+    list_skin_ = list_skin_from_env() * 2 * rmax;
     if constexpr (Exec::backend == Backend::Cuda) {
-      contact_lanes_ = contact_lanes_from_env(n_);
+      contact_lanes_ = contact_lanes_from_env(n_, list_skin_ > 0);
       graph_on_ = dem_graph_from_env();
     }
     contact_batch_ = contact_batch_from_env();
     contact_filter_ = contact_filter_from_env();
-    list_skin_ = list_skin_from_env() * 2 * rmax;
     if constexpr (Exec::backend == Backend::Cuda) contact_min_blocks_ = contact_min_blocks_from_env(list_skin_ > 0);
     // With the list, cells of the largest diameter plus the skin, so that the build's 27 cells hold every partner
     // within its reach (BuildNeighbourList).
@@ -629,8 +629,12 @@ class DemSystemT final : public DemSystem {
   // (session 7, `caisson bench dem`, counting sort: 16 lanes 52.4 us a step at 1e4 against the functor's 153.5 us,
   // 343 against 359 us at 1e5; the functor 2905 us at 1e6 against 3262 us with 16 lanes). Both give the same contacts,
   // history slots and sums (test_grains_gpu with each).
-  static int contact_lanes_from_env(int n) {
+  // With the neighbour list, unset: 16 lanes below 5e4 particles, 8 from there on (session 25, `caisson bench dem`
+  // with CAISSON_DEM_LIST=0.1: H100 1e4 / 1e5 / 1e6 grains 25.9 / 147.6 / 1221 us a step with the default lanes then
+  // (16, 16, the functor), 26.7 / 126.5 / 1140 us with 8; the H200 1e5: 127.0 with 8 against 148.6 with 16).
+  static int contact_lanes_from_env(int n, bool list) {
     const char* e = std::getenv("CAISSON_DEM_WARP");
+    if ((!e || !*e) && list) return n < 50000 ? 16 : 8;
     if (!e || !*e) return n < 200000 ? 16 : 0;
     const std::string v(e);
     if (v == "0") return 0;
