@@ -198,15 +198,17 @@ CAISSON_HD inline ContactResult spring_dashpot(const ContactLaw& law, double m_e
   const double un = dot(u, n);
   const Vec3 ut = u - un * n;
   ContactResult r;
-  r.fn = (-c.kn * overlap - c.dn * un) * n;
-  // Carry the spring over onto the current tangent plane, keeping its length, then stretch it.
-  const double old_len = length(xi);
+  const double fn = -c.kn * overlap - c.dn * un;  // |r.fn| = |fn| (n a unit vector): no square root for the cap
+  r.fn = fn * n;
+  // Carry the spring over onto the current tangent plane, keeping its length (one root of the squares' ratio instead
+  // of a root of each), then stretch it.
+  const double old2 = dot(xi, xi);
   Vec3 s = xi - dot(xi, n) * n;
-  const double new_len = length(s);
-  if (new_len > 0) s = (old_len / new_len) * s;
+  const double new2 = dot(s, s);
+  if (new2 > 0) s = ::sqrt(old2 / new2) * s;
   s = s + dt * ut;
   Vec3 ft = (-c.kt) * s - c.dt * ut;
-  const double cap = law.friction * length(r.fn);
+  const double cap = law.friction * ::fabs(fn);
   const double ftl = length(ft);
   r.sliding = 0;
   if (ftl > cap) {  // Coulomb: cap the force and reset the spring to match it (it must not grow)
