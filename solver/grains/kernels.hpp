@@ -99,11 +99,6 @@ struct CellKeys {  // keys without moving (initial force evaluation)
   }
 };
 
-// The sort by cell as a counting sort with atomics (the GPU's CAISSON_DEM_SORT=count): the particles of each cell
-// counted, the counts' exclusive sum is cell_start, the ids scattered into their cells in any order (taking the
-// counts back to zero for the next sort), then each cell's ids put in ascending order: the stable sort's result.
-// request: null, or a flag on the device; where it is 0 the three kernels do nothing (DemSystemT::sort_by_cell: the
-// neighbour list's steps without a build).
 struct ZeroVectors {
   Vec3* p;
   CAISSON_HD void operator()(index_t i) const { p[i] = Vec3{}; }
@@ -125,6 +120,11 @@ struct Strided {
 };
 constexpr index_t kStridedThreads = index_t(1) << 18;  // 4096 blocks of 64: every multiprocessor full
 
+// The sort by cell as a counting sort with atomics (the GPU's CAISSON_DEM_SORT=count): the particles of each cell
+// counted, the counts' exclusive sum is cell_start, the ids scattered into their cells in any order (taking the
+// counts back to zero for the next sort), then each cell's ids put in ascending order: the stable sort's result.
+// request: null, or a flag on the device; where it is 0 the three kernels do nothing (DemSystemT::sort_by_cell: the
+// neighbour list's steps without a build).
 struct CountCells {
   const int* key;
   int* count;
