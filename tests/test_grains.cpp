@@ -118,6 +118,18 @@ TEST(Grains, MomentumConservedInPeriodicBox) {
 // The contact kernel's ways through the candidates (CAISSON_DEM_FILTER: a float test in cell order first;
 // CAISSON_DEM_BATCH: the touching ones listed, then evaluated) give the same state bit for bit: the same contacts in
 // the same order. A dense frictional gas (512 spheres, 10 cells a side, periodic: the float test applies), 3000 steps.
+namespace {
+// Positions, velocities and spins whose components differ in any bit between two states of the same spheres.
+int differing_components(const Spheres& a, const Spheres& b) {
+  int differ = 0;
+  for (size_t i = 0; i < a.size(); ++i)
+    for (int k = 0; k < 3; ++k)
+      differ += a.position[i][k] != b.position[i][k] || a.velocity[i][k] != b.velocity[i][k] ||
+                a.angular_velocity[i][k] != b.angular_velocity[i][k];
+  return differ;
+}
+}  // namespace
+
 TEST(Grains, ContactVariantsGiveTheSameStateBitForBit) {
   const double side = 0.03, r = 1.5e-3;
   const Spheres s = random_gas(512, side, r, 5, 0.5);
@@ -136,12 +148,7 @@ TEST(Grains, ContactVariantsGiveTheSameStateBitForBit) {
   for (auto [f, b] : {std::pair{"1", "0"}, std::pair{"0", "1"}, std::pair{"1", "1"}}) {
     const auto [st, nc] = run(f, b);
     EXPECT_EQ(nc, contacts) << "filter " << f << " batch " << b;
-    int differ = 0;
-    for (size_t i = 0; i < ref.size(); ++i)
-      for (int a = 0; a < 3; ++a)
-        differ += st.position[i][a] != ref.position[i][a] || st.velocity[i][a] != ref.velocity[i][a] ||
-                  st.angular_velocity[i][a] != ref.angular_velocity[i][a];
-    EXPECT_EQ(differ, 0) << "filter " << f << " batch " << b;
+    EXPECT_EQ(differing_components(st, ref), 0) << "filter " << f << " batch " << b;
   }
 }
 
@@ -484,7 +491,7 @@ TEST(Grains, NeighbourListWaysGiveTheSameStateBitForBit) {
     ::unsetenv("CAISSON_DEM_BATCH");
     Run out;
     dem->advance(1500);
-    dem->set_gravity(dem->config().gravity);  // forces at rest and a forced build: the records from the build
+    dem->set_gravity(dem->config().gravity);  // forces at rest and a forced build
     out.first = contact_pairs(*dem);
     dem->advance(1500);
     out.state = dem->state();
@@ -502,13 +509,7 @@ TEST(Grains, NeighbourListWaysGiveTheSameStateBitForBit) {
   EXPECT_EQ(st.first, ref.first);
   EXPECT_EQ(st.last, ref.last);
   EXPECT_EQ(st.builds, ref.builds);
-  int differ = 0;
-  for (size_t i = 0; i < ref.state.size(); ++i)
-    for (int k = 0; k < 3; ++k)
-      differ += st.state.position[i][k] != ref.state.position[i][k] ||
-                st.state.velocity[i][k] != ref.state.velocity[i][k] ||
-                st.state.angular_velocity[i][k] != ref.state.angular_velocity[i][k];
-  EXPECT_EQ(differ, 0);
+  EXPECT_EQ(differing_components(st.state, ref.state), 0);
 }
 
 // A state's neighbour list (checkpoints carry it, so that a restart continues bit for bit: test_checkpoint's
