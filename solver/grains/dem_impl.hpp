@@ -94,7 +94,6 @@ class DemSystemT final : public DemSystem {
       list_count_.resize(n_);
       x_ref_.resize(n_);
       list_flags_.upload(std::vector<int>{0, 0, 0});
-
     }
     set_planes(c.planes);
     // Forces at t = 0 (no motion yet, so the springs do not stretch), with the neighbour list's first build.
@@ -556,9 +555,9 @@ class DemSystemT final : public DemSystem {
 
   // Sort by cell and find the cells' first particles. With the neighbour list only the list's build reads them: a
   // step whose check asked for no build (and no build forced: always) skips the sort, on the CPU by the request
-  // itself, on the GPU inside the counting sort's kernels (the request is on the device; CUB's scan of the zero
-  // counts then leaves cell_start zero, read by nothing until the next build's sort), so the same list, contacts and
-  // results bit for bit. CUB's radix sort (CAISSON_DEM_SORT=radix) always sorts.
+  // itself, on the GPU in the counting sort's kernels, launched as Strided's threads (the request is on the device;
+  // CUB's scan of the zero counts then leaves cell_start zero, read by nothing until the next build's sort), so the
+  // same list, contacts and results bit for bit. CUB's radix sort (CAISSON_DEM_SORT=radix) always sorts.
   void sort_by_cell(bool always = true) {
     const int* request = list_skin_ > 0 && !always ? list_flags_.data() + hist_ : nullptr;
     if constexpr (Exec::backend == Backend::Cpu) {
@@ -705,19 +704,23 @@ class DemSystemT final : public DemSystem {
     launch(n_, CellKeys{x_.data(), grid_, keys_.data(), ids_.data()});
     forces(0.0, true);
   }
-  // The neighbour list's build after the sort, for the contact kernel k (kernels.hpp: BuildNeighbourList): launched
-  // every step, its threads return at once unless this step's check asked for a build, or always.
+  // The neighbour list's build after the sort, for the contact kernel k (kernels.hpp: BuildNeighbourList), where
+  // this step's check asked for one, or always. The CPU reads the request itself; the GPU's is on the device, so the
+  // build is launched every step as Strided's threads, which return at once without it.
   void build_list(const ContactForces& k, bool always) {
     if (list_skin_ <= 0) return;
     BuildNeighbourList b{k, list_skin_, list_.data(), list_count_.data(), x_ref_.data(), list_flags_.data(),
                          overflow_.data() + 1, hist_, always ? 1 : 0};
     b.k.max_radius = rmax_ + list_skin_;
-    if constexpr (Exec::backend == Backend::Cuda)  // the build's request read once a thread (Strided)
-      if (!always && n_ > kStridedThreads) {
-        launch(kStridedThreads, Strided<BuildNeighbourList>{b, n_, kStridedThreads, list_flags_.data() + hist_}, 64);
-        return;
-      }
-    launch(n_, b, 64);
+    const int* request = list_flags_.data() + hist_;
+    if (always) {
+      launch(n_, b, 64);
+    } else if constexpr (Exec::backend == Backend::Cpu) {
+      if (*request) launch(n_, b, 64);
+    } else {
+      const Strided<BuildNeighbourList> s = strided(n_, b, request);
+      launch(s.threads, s, 64);
+    }
   }
   // CAISSON_DEM_LIST: unset or 0: no neighbour list (the contact kernel walks the 27 neighbour cells of each particle
   // every step); a number in (0, 1]: the list's skin as a fraction of the largest diameter (0.1: partners within 1.1

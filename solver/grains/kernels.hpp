@@ -119,29 +119,26 @@ struct Strided {
   }
 };
 constexpr index_t kStridedThreads = index_t(1) << 18;  // 4096 blocks of 64: every multiprocessor full
+// f over n indices as min(n, kStridedThreads) threads (launch the result over its `threads`).
+template <class F>
+Strided<F> strided(index_t n, const F& f, const int* request) {
+  return Strided<F>{f, n, n < kStridedThreads ? n : kStridedThreads, request};
+}
 
 // The sort by cell as a counting sort with atomics (the GPU's CAISSON_DEM_SORT=count): the particles of each cell
 // counted, the counts' exclusive sum is cell_start, the ids scattered into their cells in any order (taking the
 // counts back to zero for the next sort), then each cell's ids put in ascending order: the stable sort's result.
-// request: null, or a flag on the device; where it is 0 the three kernels do nothing (DemSystemT::sort_by_cell: the
-// neighbour list's steps without a build).
 struct CountCells {
   const int* key;
   int* count;
-  const int* request;
-  CAISSON_HD void operator()(index_t i) const {
-    if (request && !*request) return;
-    atomic_increment(&count[key[i]]);
-  }
+  CAISSON_HD void operator()(index_t i) const { atomic_increment(&count[key[i]]); }
 };
 struct ScatterByCell {
   const int* key;
   const int* cell_start;
   int* count;
   int* ids_out;
-  const int* request;
   CAISSON_HD void operator()(index_t i) const {
-    if (request && !*request) return;
     const int c = key[i];
     ids_out[cell_start[c] + atomic_add_integer(&count[c], -1) - 1] = int(i);
   }
@@ -150,9 +147,7 @@ struct SortCellIds {
   const int* cell_start;
   int* ids;
   int* sorted_keys;
-  const int* request;
   CAISSON_HD void operator()(index_t c) const {
-    if (request && !*request) return;
     const int a = cell_start[c], b = cell_start[c + 1];
     for (int j = a + 1; j < b; ++j) {  // a cell holds a few particles: insertion sort
       const int v = ids[j];
@@ -737,9 +732,8 @@ struct BuildNeighbourList {
   int* flags;
   int* overflow;
   int parity;
-  int always;  // 1: build whatever the flags say, and clear both requests (nothing reads them meanwhile)
-  CAISSON_HD void operator()(index_t i) const {
-    if (!always && !flags[parity]) return;
+  int always;  // 1: a build forced, whatever the flags say: both requests cleared (nothing reads them meanwhile)
+  CAISSON_HD void operator()(index_t i) const {  // launched only where a build is asked for (DemSystemT::build_list)
     if (i == 0) {
       ++flags[2];
       if (always) flags[0] = flags[1] = 0;
