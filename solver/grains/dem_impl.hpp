@@ -408,13 +408,10 @@ class DemSystemT final : public DemSystem {
   // One step: kick (0.5 dt for a call's first, then dt) and drift, the forces at the new positions.
   void step(double kick, double dt) {
     if (n_ > 0) {
-      const KickDrift kd = kick_drift(kick, dt);
+      const KickDrift kd = kick_drift(kick, dt, hist_);
       if constexpr (Exec::backend == Backend::Cuda)
         if (recording_) put_key_bytes(recording_->kick_drift[recording_step_], kd);
       launch(n_, kd);
-      if (list_skin_ > 0)
-        launch(n_, NeighbourListCheck{x_.data(), x_ref_.data(), grid_, 0.25 * list_skin_ * list_skin_,
-                                      list_flags_.data(), hist_});
     }
     step_host_begin(kick, dt);
     forces(dt);
@@ -427,8 +424,16 @@ class DemSystemT final : public DemSystem {
     wrapped_ = 1;  // KickDrift put every position into the periodic range
     move_boxes(kick, dt);
   }
-  KickDrift kick_drift(double kick, double dt) {
-    return KickDrift{arrays(), kick, dt, grid_, keys_.data(), ids_.data()};
+  // With the list, its check for the step whose history index at the start is `parity`.
+  KickDrift kick_drift(double kick, double dt, int parity) {
+    KickDrift kd{arrays(), kick, dt, grid_, keys_.data(), ids_.data()};
+    if (list_skin_ > 0) {
+      kd.x_ref = x_ref_.data();
+      kd.list_flags = list_flags_.data();
+      kd.half_skin2 = 0.25 * list_skin_ * list_skin_;
+      kd.parity = parity;
+    }
+    return kd;
   }
 
   // ---- CUDA graphs of the steps (CAISSON_DEM_GRAPH) ----
@@ -457,8 +462,8 @@ class DemSystemT final : public DemSystem {
     std::memcpy(dst, &v, sizeof(T));
     if constexpr (std::is_same_v<T, ContactForces>) {
       // Its padding (between the int `wrapped` and the pointer after it) holds whatever was there: zeroed, so that
-      // equal arguments give equal bytes. (KickDrift has none: pointers, doubles and the grid. Padding elsewhere
-      // would cost captures, not correctness: test_grains_gpu counts them.)
+      // equal arguments give equal bytes. (KickDrift has none: pointers, doubles, the grid and two ints. Padding
+      // elsewhere would cost captures, not correctness: test_grains_gpu counts them.)
       const size_t a = offsetof(ContactForces, wrapped) + sizeof(int), b = offsetof(ContactForces, partner_id);
       if (b > a) std::memset(dst + a, 0, b - a);
     }
@@ -475,11 +480,10 @@ class DemSystemT final : public DemSystem {
     GraphKey k;
     std::memset(&k, 0, sizeof k);
     ensure_cell_count();
-    const KickDrift kd = kick_drift(dt, dt);
     const size_t need = sort_temp_bytes();
     void* temp = sort_temp(need);
     for (int h = 0; h < 2; ++h) {
-      put_key_bytes(k.kick_drift[h], kd);
+      put_key_bytes(k.kick_drift[h], kick_drift(dt, dt, h == 0 ? hist_ : 1 - hist_));
       put_key_bytes(k.contacts[h], kernel(arrays(), dt, h == 0 ? hist_ : 1 - hist_));
       k.sort_temp[h] = temp;
       k.sort_temp_bytes[h] = need;
@@ -821,7 +825,7 @@ class DemSystemT final : public DemSystem {
   int contact_batch_ = 0;       // the functor's ContactForces::batch (contact_batch_from_env)
   // ContactForces::inputs: 0 until an external or hydrodynamic input is set (they are zero until then), then 1.
   int inputs_ = 0;
-  // The neighbour list (list_skin_from_env; kernels.hpp: NeighbourListCheck, BuildNeighbourList): the skin (0: no
+  // The neighbour list (list_skin_from_env; kernels.hpp: list_check, BuildNeighbourList): the skin (0: no
   // list), the partners and their count, the positions at the build, the rebuild requests by parity and the builds.
   double list_skin_ = 0;
   Buffer<int, Exec> list_, list_count_, list_flags_;

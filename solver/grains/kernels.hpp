@@ -6,7 +6,7 @@
 //                            counting sort yields both at once)
 //   ContactForces   all contacts of one particle, in a fixed order, summed per particle (no atomics)
 //   Kick        v += dt/2 F/m, w += dt/2 T/I
-// With the neighbour list (CAISSON_DEM_LIST): NeighbourListCheck after KickDrift, BuildNeighbourList after the sort,
+// With the neighbour list (CAISSON_DEM_LIST): its check in KickDrift (list_check), BuildNeighbourList after the sort,
 // and ContactForces over the listed partners.
 #include "grains/dem_types.hpp"
 
@@ -22,12 +22,29 @@ struct ParticleArrays {  // raw pointers into the structure of arrays (dem_impl.
   double* max_overlap;    // largest overlap / smaller diameter of this particle's contacts
 };
 
+// The neighbour list's check (CAISSON_DEM_LIST; see BuildNeighbourList): whether particle i, now at x, has moved more
+// than half the skin since the list's build (x_ref): then every particle's list is built again in this step. Minimum
+// image along periodic axes, so a wrap into the periodic range moves nothing. flags: the rebuild requests by parity.
+CAISSON_HD inline void list_check(const GridGeom& g, const Vec3* x_ref, double half_skin2, int* flags, int parity,
+                                  index_t i, const Vec3& x) {
+  if (i == 0) flags[1 - parity] = 0;
+  const Vec3 d = g.separation(x_ref[i], x);
+  if (dot(d, d) > half_skin2) flags[parity] = 1;  // every writer stores the same value
+}
+
 struct KickDrift {
   ParticleArrays p;
   double kick, dt;
   GridGeom g;
   int* cell_key;
   int* ids;
+  // The neighbour list's check (list_check, above), or list_flags null: none. In this kernel, so that the drifted
+  // position is tested where it is written (no second kernel reading every position again).
+  const Vec3* x_ref = nullptr;
+  int* list_flags = nullptr;
+  double half_skin2 = 0;
+  int parity = 0;
+  int unused = 0;  // no padding: the graphs' keys compare the argument's bytes
   CAISSON_HD void operator()(index_t i) const {
     Vec3 v = p.v[i] + (kick * p.inv_mass[i]) * p.f[i];
     p.w[i] = p.w[i] + (kick * p.inv_inertia[i]) * p.t[i];
@@ -42,6 +59,7 @@ struct KickDrift {
     p.x[i] = x;
     cell_key[i] = g.cell_of(x);
     ids[i] = static_cast<int>(i);
+    if (list_flags) list_check(g, x_ref, half_skin2, list_flags, parity, i, x);
   }
 };
 
@@ -698,25 +716,9 @@ struct ContactPath {
 // ContactForces, and kept until some particle has moved more than half the skin since the list was built. Until
 // then no pair outside the list can touch: a pair apart by more than r_i + r_j + skin at the build has come closer by
 // at most the skin. The rebuild requests: flags[p] for the steps of parity p (the history index at the step's
-// start: consecutive steps alternate, and so do the steps of a replayed graph), written by NeighbourListCheck and read
+// start: consecutive steps alternate, and so do the steps of a replayed graph), written by list_check and read
 // by the build; each check clears the other parity's request, which the step before it has read, so no reset kernel
 // is needed. flags[2] counts the builds.
-
-// Whether a particle has moved more than half the skin since the list's build (x_ref): then every particle's list is
-// built again in this step. Minimum image along periodic axes, so a wrap into the periodic range moves nothing.
-struct NeighbourListCheck {
-  const Vec3* x;
-  const Vec3* x_ref;
-  GridGeom g;
-  double half_skin2;  // (skin / 2)^2
-  int* flags;
-  int parity;
-  CAISSON_HD void operator()(index_t i) const {
-    if (i == 0) flags[1 - parity] = 0;
-    const Vec3 d = g.separation(x_ref[i], x[i]);
-    if (dot(d, d) > half_skin2) flags[parity] = 1;  // every writer stores the same value
-  }
-};
 
 // The list of particle i where the check asked for it (or always): the cell walk of ContactForces::particle, in its
 // order, over a reach enlarged by the skin (k.max_radius holds the largest radius plus the skin, and the grid's
