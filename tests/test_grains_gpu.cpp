@@ -137,6 +137,7 @@ struct GraphRun {
   DemSums sums;
   Vec3 box_force;
   caisson::DemGraphCounts counts;  // during the run
+  long long builds = 0;            // the neighbour list's (0 without)
 };
 // Three calls (37, 38, 37 steps: after each call's first step, pairs of steps, and an odd one left after the second
 // call's pairs); regravity: a new gravity before the second and third calls (graphs captured again).
@@ -157,6 +158,7 @@ GraphRun run_graph_bed(const Pour& p, const char* graph, bool regravity) {
   r.box_force = gpu->box_force(0);
   const caisson::DemGraphCounts after = caisson::dem_graph_counts();
   r.counts = {after.captures - before.captures, after.launches - before.launches};
+  r.builds = gpu->neighbour_list_builds();
   return r;
 }
 template <class T>
@@ -238,22 +240,36 @@ TEST(GrainsGpu, GraphMatchesWithFunctorAndRadixSort) {
   expect_identical(plain, graph);
 }
 
-// With the neighbour list the replayed steps also hold its check and its build (the rebuild requests alternate with
-// the steps' parity, on the device): the same results bit for bit as kernel by kernel.
-// Both contact kernels: the functor (CAISSON_DEM_WARP=0) and the group kernel (16 lanes).
+// With the neighbour list the replayed steps also hold its check (in KickDrift) and its sort and build (the rebuild
+// requests alternate with the steps' parity, on the device), the sort and build as the body of an IF node on the
+// request (CAISSON_DEM_GRAPH_IF, unset: on) or as kernels that return at once without one (0): the same results bit
+// for bit as kernel by kernel, and the same builds, some of them in replayed steps. Both contact kernels (the functor,
+// CAISSON_DEM_WARP=0, and 16 lanes), both sorts.
 TEST(GrainsGpu, GraphMatchesWithNeighbourList) {
   ASSERT_TRUE(cuda_device_available());
   const Pour p = graph_bed();
-  for (const char* lanes : {"0", "16"}) {
-    SCOPED_TRACE(std::string("CAISSON_DEM_WARP=") + lanes);
-    setenv("CAISSON_DEM_WARP", lanes, 1);
-    setenv("CAISSON_DEM_LIST", "0.1", 1);
-    const GraphRun plain = run_graph_bed(p, "0", true), graph = run_graph_bed(p, "1", true);
-    unsetenv("CAISSON_DEM_WARP");
-    unsetenv("CAISSON_DEM_LIST");
-    EXPECT_EQ(graph.counts.captures, 3);
-    expect_identical(plain, graph);
-  }
+  for (const char* lanes : {"0", "16"})
+    for (const char* sort : {"count", "radix"})
+      for (const char* cond : {"1", "0"}) {
+        SCOPED_TRACE(std::string("CAISSON_DEM_WARP=") + lanes + " CAISSON_DEM_SORT=" + sort +
+                     " CAISSON_DEM_GRAPH_IF=" + cond);
+        setenv("CAISSON_DEM_WARP", lanes, 1);
+        setenv("CAISSON_DEM_SORT", sort, 1);
+        setenv("CAISSON_DEM_GRAPH_IF", cond, 1);
+        setenv("CAISSON_DEM_LIST", "0.1", 1);
+        const GraphRun plain = run_graph_bed(p, "0", true), graph = run_graph_bed(p, "1", true);
+        for (const char* v : {"CAISSON_DEM_WARP", "CAISSON_DEM_SORT", "CAISSON_DEM_GRAPH_IF", "CAISSON_DEM_LIST"})
+          unsetenv(v);
+        std::printf("  lanes %s, %s sort, IF node %s: %lld list builds in 112 steps\n", lanes, sort, cond,
+                    graph.builds);
+        EXPECT_EQ(graph.counts.captures, 3);
+        expect_identical(plain, graph);
+        EXPECT_EQ(plain.builds, graph.builds);
+        // Five evaluations are not replayed (the first, each call's first step, the second call's odd last one):
+        // more than five builds, so that replayed steps built too; far fewer than the steps.
+        EXPECT_GT(graph.builds, 5);
+        EXPECT_LT(graph.builds, 112 / 2);
+      }
 }
 
 TEST(GrainsGpu, GraphSwitchRejectsOtherValues) {

@@ -60,6 +60,7 @@ class DemSystemT final : public DemSystem {
     if constexpr (Exec::backend == Backend::Cuda) {
       contact_lanes_ = contact_lanes_from_env(n_, list_skin_ > 0);
       graph_on_ = dem_graph_from_env();
+      graph_if_ = off_on_from_env("CAISSON_DEM_GRAPH_IF", 1) && StepGraph<Exec>::conditional_nodes();
     }
     contact_batch_ = contact_batch_from_env();
     contact_filter_ = contact_filter_from_env();
@@ -602,9 +603,23 @@ class DemSystemT final : public DemSystem {
   // rebuild_list: the neighbour list built whatever the check said (the first evaluation, an input change).
   void forces(double dt, bool rebuild_list = false) {
     if (n_ == 0) return;
-    sort_by_cell(rebuild_list);
     ContactForces k = kernel(arrays(), dt);
-    build_list(k, rebuild_list);
+    bool sorted = false;
+    if constexpr (Exec::backend == Backend::Cuda)
+      if (recording_ && graph_if_ && list_skin_ > 0 && !rebuild_list) {
+        // In a step graph, the list's sort and build are the body of an IF node on the build request
+        // (StepGraph::capture_if): a step without a build runs one small kernel where it ran the sort's kernels, CUB's
+        // scan and the build, each returning at once. The same kernels where it builds; the same results.
+        graph_.capture_if(list_flags_.data() + hist_, [&] {
+          sort_by_cell(true);
+          build_list(k, false, true);
+        });
+        sorted = true;
+      }
+    if (!sorted) {
+      sort_by_cell(rebuild_list);
+      build_list(k, rebuild_list);
+    }
     sorted_positions(k);
     if constexpr (Exec::backend == Backend::Cuda)
       if (recording_) put_key_bytes(recording_->contacts[recording_step_], k);
@@ -711,13 +726,14 @@ class DemSystemT final : public DemSystem {
   // The neighbour list's build after the sort, for the contact kernel k (kernels.hpp: BuildNeighbourList), where
   // this step's check asked for one, or always. The CPU reads the request itself; the GPU's is on the device, so the
   // build is launched every step as Strided's threads, which return at once without it.
-  void build_list(const ContactForces& k, bool always) {
+  // requested: the build known to be asked for (the body of capture_if's node), launched for every particle.
+  void build_list(const ContactForces& k, bool always, bool requested = false) {
     if (list_skin_ <= 0) return;
     BuildNeighbourList b{k, list_skin_, list_.data(), list_count_.data(), x_ref_.data(), list_flags_.data(),
                          overflow_.data() + 1, hist_, always ? 1 : 0};
     b.k.max_radius = rmax_ + list_skin_;
     const int* request = list_flags_.data() + hist_;
-    if (always) {
+    if (always || requested) {
       launch(n_, b, 64);
     } else if constexpr (Exec::backend == Backend::Cpu) {
       if (*request) launch(n_, b, 64);
@@ -843,6 +859,9 @@ class DemSystemT final : public DemSystem {
   // CUDA: the steps as a graph (CAISSON_DEM_GRAPH, replay_pairs); while a pair is captured, recording_ receives the
   // argument bytes of its step recording_step_.
   bool graph_on_ = false;
+  // CAISSON_DEM_GRAPH_IF (1, or unset: on where the driver takes it, StepGraph::conditional_nodes): the list's sort
+  // and build in a step graph as an IF node (forces); 0: as Strided's threads that return at once without a request.
+  bool graph_if_ = false;
   GraphKey* recording_ = nullptr;
   int recording_step_ = 0;
   std::conditional_t<Exec::backend == Backend::Cuda, StepGraph<Exec>, NoStepGraph> graph_;

@@ -5,6 +5,7 @@
 // (dem_impl.hpp: CAISSON_DEM_GRAPH).
 #include <atomic>
 #include <cstring>
+#include <stdexcept>
 #include <vector>
 #include <cub/device/device_radix_sort.cuh>
 #include <cub/device/device_scan.cuh>
@@ -76,6 +77,12 @@ std::atomic<long long> graph_captures{0}, graph_launches{0};
 }  // namespace
 DemGraphCounts dem_graph_counts() { return DemGraphCounts{graph_captures.load(), graph_launches.load()}; }
 
+// The IF condition of a step graph's conditional node (StepGraph::capture_if): the device flag's value, read once
+// the kernels before it in the graph have finished.
+__global__ void set_if_condition(cudaGraphConditionalHandle h, const int* flag) {
+  cudaGraphSetConditional(h, *flag ? 1u : 0u);
+}
+
 template <class Exec>
 struct StepGraph;
 // Captures and replays the DEM's step pairs (dem_impl.hpp: DemSystemT::replay_pairs decides when, and what the key
@@ -93,6 +100,7 @@ struct StepGraph<CudaExec> {
     for (auto& s : slot_)
       if (s.exec) (void)cudaGraphExecDestroy(s.exec);
     if (capture_) (void)cudaStreamDestroy(capture_);
+    if (body_) (void)cudaStreamDestroy(body_);
   }
 
   // Whether slot's graph was captured with exactly these key bytes.
@@ -136,6 +144,52 @@ struct StepGraph<CudaExec> {
     s.key.assign(k, k + bytes);
     ++graph_captures;
   }
+  // Whether this process's driver takes conditional nodes in a captured graph (capture_if): CUDA 12.4 or later.
+  static bool conditional_nodes() {
+    int v = 0;
+    return cudaDriverGetVersion(&v) == cudaSuccess && v >= 12040;
+  }
+  // While capture() runs its steps (CudaExec's stream capturing): body() captured as the body of an IF node whose
+  // condition is *flag when the graph reaches it, after a one-thread kernel that reads the flag (set_if_condition):
+  // a replay runs the body's kernels only where the flag is set, instead of launching kernels that return at once.
+  // The body runs with CudaExec's stream set to a second stream capturing into the node's body graph; what the steps
+  // launch after it depends on the node. Only where conditional_nodes().
+  template <class Body>
+  void capture_if(const int* flag, const Body& body) {
+    const cudaStream_t st = CudaExec::stream();
+    cudaStreamCaptureStatus status = cudaStreamCaptureStatusNone;
+    cudaGraph_t graph = nullptr;
+    CAISSON_CUDA_CHECK(cudaStreamGetCaptureInfo(st, &status, nullptr, &graph, nullptr, nullptr, nullptr));
+    if (status != cudaStreamCaptureStatusActive) throw std::logic_error("StepGraph::capture_if: not capturing");
+    cudaGraphConditionalHandle handle;
+    CAISSON_CUDA_CHECK(cudaGraphConditionalHandleCreate(&handle, graph, 0, 0));
+    set_if_condition<<<1, 1, 0, st>>>(handle, flag);
+    CAISSON_CUDA_CHECK(cudaGetLastError());
+    const cudaGraphNode_t* deps = nullptr;
+    size_t ndeps = 0;
+    CAISSON_CUDA_CHECK(cudaStreamGetCaptureInfo(st, &status, nullptr, &graph, &deps, nullptr, &ndeps));
+    cudaGraphNodeParams params{};
+    params.type = cudaGraphNodeTypeConditional;
+    params.conditional.handle = handle;
+    params.conditional.type = cudaGraphCondTypeIf;
+    params.conditional.size = 1;
+    cudaGraphNode_t node = nullptr;
+    CAISSON_CUDA_CHECK(cudaGraphAddNode(&node, graph, deps, nullptr, ndeps, &params));
+    const cudaGraph_t inner = params.conditional.phGraph_out[0];
+    if (!body_) CAISSON_CUDA_CHECK(cudaStreamCreateWithFlags(&body_, cudaStreamNonBlocking));
+    CAISSON_CUDA_CHECK(cudaStreamBeginCaptureToGraph(body_, inner, nullptr, nullptr, 0, cudaStreamCaptureModeThreadLocal));
+    try {
+      CudaExec::StreamScope on(body_);
+      body();
+    } catch (...) {
+      cudaGraph_t g = nullptr;
+      (void)cudaStreamEndCapture(body_, &g);  // the node's body graph belongs to the node (capture() drops it all)
+      throw;
+    }
+    cudaGraph_t captured = nullptr;
+    CAISSON_CUDA_CHECK(cudaStreamEndCapture(body_, &captured));
+    CAISSON_CUDA_CHECK(cudaStreamUpdateCaptureDependencies(st, &node, nullptr, 1, cudaStreamSetCaptureDependencies));
+  }
   // One replay of slot's graph into CudaExec's current stream (0: the legacy stream), ordered behind the work
   // already in it, and the work issued to it afterwards behind the replay (cudaGraphLaunch).
   void launch(int slot) {
@@ -149,7 +203,7 @@ struct StepGraph<CudaExec> {
     std::vector<unsigned char> key;
   };
   Slot slot_[2];
-  cudaStream_t capture_ = nullptr;
+  cudaStream_t capture_ = nullptr, body_ = nullptr;  // capture()'s stream, capture_if()'s body's
 };
 }  // namespace caisson
 
