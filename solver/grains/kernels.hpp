@@ -32,13 +32,9 @@ CAISSON_HD inline void list_check(const GridGeom& g, const Vec3* x_ref, double h
   if (dot(d, d) > half_skin2) flags[parity] = 1;  // every writer stores the same value
 }
 
-// KickDrift's arithmetic for one particle, for the drift fused into the contact kernel (ContactForces::Drift): x, v,
-// w and the displacement in and out, f and t the force and torque; v += kick F/m, w += kick T/I, x += dt v, the
-// displacement likewise, x wrapped along periodic axes: KickDrift's expressions in KickDrift's order, so that the
-// fused drift gives its bits (test_grains_gpu). KickDrift keeps its own copy: written through this function, the
-// CPU's distributed DEM no longer matched the single system bit for bit (test_mpi, session 26; the host code may
-// contract a multiply and an add into an FMA differently in each context, -march=native), and only the GPU's graphs
-// fuse the drift.
+// KickDrift's arithmetic for one particle (x, v, w, the displacement in; f, t its force and torque): v += kick F/m,
+// w += kick T/I, x += dt v, the displacement likewise, x wrapped along periodic axes. Shared by KickDrift and the
+// drift fused into the contact kernel (ContactForces::Drift), so that both give the same bits.
 CAISSON_HD inline void kick_drift_one(const GridGeom& g, double kick, double dt, double inv_mass, double inv_inertia,
                                       const Vec3& f, const Vec3& t, Vec3& x, Vec3& v, Vec3& w, Vec3& displacement) {
   v = v + (kick * inv_mass) * f;
@@ -66,15 +62,10 @@ struct KickDrift {
   int parity = 0;
   int unused = 0;  // no padding: the graphs' keys compare the argument's bytes
   CAISSON_HD void operator()(index_t i) const {
-    Vec3 v = p.v[i] + (kick * p.inv_mass[i]) * p.f[i];
-    p.w[i] = p.w[i] + (kick * p.inv_inertia[i]) * p.t[i];
-    Vec3 x = p.x[i] + dt * v;
-    p.displacement[i] = p.displacement[i] + dt * v;
-    for (int a = 0; a < 3; ++a)
-      if (g.periodic[a]) {
-        if (x[a] < g.lo[a]) x[a] += g.period[a];
-        else if (x[a] >= g.lo[a] + g.period[a]) x[a] -= g.period[a];
-      }
+    Vec3 x = p.x[i], v = p.v[i], w = p.w[i], d = p.displacement[i];
+    kick_drift_one(g, kick, dt, p.inv_mass[i], p.inv_inertia[i], p.f[i], p.t[i], x, v, w, d);
+    p.w[i] = w;
+    p.displacement[i] = d;
     p.v[i] = v;
     p.x[i] = x;
     cell_key[i] = g.cell_of(x);
