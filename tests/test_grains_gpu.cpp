@@ -196,34 +196,23 @@ void expect_identical(const GraphRun& a, const GraphRun& b) {
 }
 }  // namespace
 
-// The graphs with each step's drift fused into the contact kernel of the step before (CAISSON_DEM_FUSE unset: on;
-// DemSystemT::replay_fused) and with every step's KickDrift on its own (0: replay_pairs).
 TEST(GrainsGpu, GraphMatchesKernelByKernel) {
   ASSERT_TRUE(cuda_device_available());
   const Pour p = graph_bed();
-  const GraphRun plain = run_graph_bed(p, "0", false);
+  const GraphRun plain = run_graph_bed(p, "0", false), graph = run_graph_bed(p, "1", false);
   size_t walls = 0, box = 0;
   for (auto& c : plain.contacts) walls += c.j < 0, box += c.j == box_partner(0);
+  std::printf("  4000 spheres, 112 steps: %zu contacts (%zu with walls, %zu with the box); graphs: %lld captured, "
+              "%lld launched\n", plain.contacts.size(), walls, box, graph.counts.captures, graph.counts.launches);
   EXPECT_GT(plain.contacts.size(), 200u);
   EXPECT_GT(walls, 10u);
   EXPECT_GT(box, 0u);
   EXPECT_EQ(plain.counts.captures, 0);
   EXPECT_EQ(plain.counts.launches, 0);
-  for (const char* fuse : {"1", "0"}) {
-    SCOPED_TRACE(std::string("CAISSON_DEM_FUSE=") + fuse);
-    setenv("CAISSON_DEM_FUSE", fuse, 1);
-    const GraphRun graph = run_graph_bed(p, "1", false);
-    unsetenv("CAISSON_DEM_FUSE");
-    std::printf("  4000 spheres, 112 steps: %zu contacts (%zu with walls, %zu with the box); fused %s: graphs %lld "
-                "captured, %lld launched\n", plain.contacts.size(), walls, box, fuse, graph.counts.captures,
-                graph.counts.launches);
-    // Slot by the history index at the pair's start: the third call finds the second's graph. Unfused 18 pairs a
-    // call (37, 38, 37 steps: the first step on its own); fused 17, 18, 17 (the first step, the second's drift and
-    // the last step's forces on their own).
-    EXPECT_EQ(graph.counts.captures, 2);
-    EXPECT_EQ(graph.counts.launches, fuse[0] == '1' ? 52 : 54);
-    expect_identical(plain, graph);
-  }
+  // 18 pairs a call; slot by the history index at the pair's start: the third call finds the second's graph.
+  EXPECT_EQ(graph.counts.captures, 2);
+  EXPECT_EQ(graph.counts.launches, 54);
+  expect_identical(plain, graph);
 }
 
 TEST(GrainsGpu, GraphRecapturedOnNewGravity) {
@@ -232,7 +221,7 @@ TEST(GrainsGpu, GraphRecapturedOnNewGravity) {
   const GraphRun plain = run_graph_bed(p, "0", true), graph = run_graph_bed(p, "1", true);
   std::printf("  graphs: %lld captured, %lld launched\n", graph.counts.captures, graph.counts.launches);
   EXPECT_EQ(graph.counts.captures, 3);  // the second call's pair starts on the first's slot, with a new gravity
-  EXPECT_EQ(graph.counts.launches, 52);
+  EXPECT_EQ(graph.counts.launches, 54);
   expect_identical(plain, graph);
   // and the gravity did change the result
   const GraphRun same = run_graph_bed(p, "1", false);

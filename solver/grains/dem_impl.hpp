@@ -61,7 +61,6 @@ class DemSystemT final : public DemSystem {
       contact_lanes_ = contact_lanes_from_env(n_, list_skin_ > 0);
       graph_on_ = dem_graph_from_env();
       graph_if_ = off_on_from_env("CAISSON_DEM_GRAPH_IF", 1) && StepGraph<Exec>::conditional_nodes();
-      fuse_on_ = off_on_from_env("CAISSON_DEM_FUSE", 1);
     }
     contact_batch_ = contact_batch_from_env();
     contact_filter_ = contact_filter_from_env();
@@ -115,15 +114,10 @@ class DemSystemT final : public DemSystem {
       s = 1;
     }
     if constexpr (Exec::backend == Backend::Cuda) {
-      const int rest = steps - s, pairs = rest / 2;
+      const int pairs = (steps - s) / 2;
       if (pairs > 0 && graph_usable()) {
-        if (fuse_on_ && rest >= 3) {
-          replay_fused((rest - 1) / 2);
-          s += 2 * ((rest - 1) / 2) + 1;
-        } else {
-          replay_pairs(pairs);
-          s += 2 * pairs;
-        }
+        replay_pairs(pairs);
+        s += 2 * pairs;
       }
     }
     for (; s < steps; ++s) step(dt, dt);
@@ -461,7 +455,6 @@ class DemSystemT final : public DemSystem {
     const void* cell_count;
     const void* sorted_keys;
     int n, block, lanes, count_sort, key_bits, cells;
-    int fused, unused;  // fused: replay_fused's pair (no KickDrift of its own; the contact kernels drift)
   };
   static_assert(std::has_unique_object_representations_v<GraphKey>, "no padding: the key is compared with memcmp");
   template <class T>
@@ -482,27 +475,17 @@ class DemSystemT final : public DemSystem {
       if (b.velocity_z != 0) return false;
     return true;
   }
-  // The key of the next pair of steps (kick dt each; the history index hist_ at the first, 1 - hist_ at the second);
-  // fused: replay_fused's pair (the contact kernels' arguments with the drift, the second step's in the other
-  // buffers, no KickDrift). Grows what the steps would grow (the count buffer, the scratch, the other buffers), so
-  // that nothing allocates while capturing.
-  GraphKey graph_key(double dt, bool fused = false) {
+  // The key of the next pair of steps (kick dt each; the history index hist_ at the first, 1 - hist_ at the second).
+  // Grows what the steps would grow (the count buffer, the scratch), so that nothing allocates while capturing.
+  GraphKey graph_key(double dt) {
     GraphKey k;
     std::memset(&k, 0, sizeof k);
     ensure_cell_count();
-    if (fused) ensure_other_buffers();
     const size_t need = sort_temp_bytes();
     void* temp = sort_temp(need);
     for (int h = 0; h < 2; ++h) {
-      const int cur = h == 0 ? hist_ : 1 - hist_;
-      if (fused) {
-        in_other_ = h == 1, fusing_ = true;
-        put_key_bytes(k.contacts[h], kernel(arrays(), dt, cur));
-        in_other_ = fusing_ = false;
-      } else {
-        put_key_bytes(k.kick_drift[h], kick_drift(dt, dt, cur));
-        put_key_bytes(k.contacts[h], kernel(arrays(), dt, cur));
-      }
+      put_key_bytes(k.kick_drift[h], kick_drift(dt, dt, h == 0 ? hist_ : 1 - hist_));
+      put_key_bytes(k.contacts[h], kernel(arrays(), dt, h == 0 ? hist_ : 1 - hist_));
       k.sort_temp[h] = temp;
       k.sort_temp_bytes[h] = need;
     }
@@ -510,7 +493,6 @@ class DemSystemT final : public DemSystem {
     k.sorted_keys = skeys_.data();
     k.n = n_, k.block = kCudaBlock, k.lanes = contact_lanes_;
     k.count_sort = count_sort_ ? 1 : 0, k.key_bits = key_bits(), k.cells = int(grid_.cells());
-    k.fused = fused ? 1 : 0;
     return k;
   }
   // `pairs` pairs of steps (kick dt) as replays of one graph; the pair is captured first when its key differs from
@@ -546,82 +528,8 @@ class DemSystemT final : public DemSystem {
     }
   }
 
-  // `pairs` pairs of steps and one more (2 pairs + 1 steps, kick dt) with each step's KickDrift but the first fused
-  // into the step before's contact kernel (ContactForces::Drift; CAISSON_DEM_FUSE): the first step's KickDrift on its
-  // own, then replays of a graph of two steps' sorts and contact kernels, the first drifting into the other buffers
-  // (x_other_, v_other_, w_other_) and reading the state from x_, v_, w_, the second the other way round, so that
-  // every replay leaves the state where it found it; the last step's forces on their own, undrifted. The same
-  // kernels' arithmetic in the same order as step() after step(), so the same results bit for bit (test_grains_gpu).
-  void replay_fused(int pairs) {
-    const double dt = cfg_.dt;
-    launch(n_, kick_drift(dt, dt, hist_));
-    step_host_begin(dt, dt);
-    const int slot = hist_;
-    const GraphKey key = graph_key(dt, true);
-    auto host_step = [&] {  // what a replayed step does on the host after its forces (the next one's beginning)
-      ++steps_;
-      step_host_begin(dt, dt);
-    };
-    if (!graph_.matches(slot, &key, sizeof key)) {
-      GraphKey seen = key;
-      graph_.capture(slot, &seen, sizeof seen, [&] {
-        recording_ = &seen;
-        try {
-          for (int h = 0; h < 2; ++h) {
-            recording_step_ = h;
-            fusing_ = true;
-            forces(dt);
-            fusing_ = false;
-            in_other_ = !in_other_;
-            host_step();
-          }
-        } catch (...) {
-          recording_ = nullptr;
-          fusing_ = in_other_ = false;
-          throw;
-        }
-        recording_ = nullptr;
-      });
-      graph_.launch(slot);
-      --pairs;
-    }
-    for (int p = 0; p < pairs; ++p) {
-      host_step();
-      host_step();
-      graph_.launch(slot);
-    }
-    forces(dt);
-    ++steps_;
-  }
-  void ensure_other_buffers() {
-    for (auto* b : {&x_other_, &v_other_, &w_other_})
-      if (b->size() != index_t(n_)) b->resize(n_);
-  }
-  // The drift of the step after one whose history index is cur (ContactForces::Drift), into the buffers the state
-  // is not in.
-  ContactForces::Drift fused_drift(double dt, int cur) {
-    ContactForces::Drift d;
-    d.x = (in_other_ ? x_ : x_other_).data();
-    d.v = (in_other_ ? v_ : v_other_).data();
-    d.w = (in_other_ ? w_ : w_other_).data();
-    d.cell_key = keys_.data();
-    d.ids = ids_.data();
-    if (list_skin_ > 0) {
-      d.x_ref = x_ref_.data();
-      d.list_flags = list_flags_.data();
-      d.half_skin2 = 0.25 * list_skin_ * list_skin_;
-      d.parity = 1 - cur;
-    }
-    d.kick = dt;
-    d.dt = dt;
-    return d;
-  }
-
-  // The state's arrays: positions and velocities in x_, v_, w_, or while replay_fused captures its second step in the
-  // other buffers.
   ParticleArrays arrays() {
-    return ParticleArrays{(in_other_ ? x_other_ : x_).data(), (in_other_ ? v_other_ : v_).data(),
-                          (in_other_ ? w_other_ : w_).data(), f_.data(), t_.data(), disp_.data(), radius_.data(),
+    return ParticleArrays{x_.data(), v_.data(), w_.data(), f_.data(), t_.data(), disp_.data(), radius_.data(),
                           mass_.data(), inv_mass_.data(), inv_inertia_.data(), f_ext_.data(), f_hydro_.data(),
                           t_hydro_.data(), coordination_.data(), contact_force_.data(), max_overlap_.data()};
   }
@@ -647,7 +555,6 @@ class DemSystemT final : public DemSystem {
     k.batch = contact_batch_;
     k.inputs = inputs_;
     if (list_skin_ > 0) k.list = self->list_.data(), k.list_count = self->list_count_.data();
-    if (fusing_) k.drift = self->fused_drift(dt, cur);
     return k;
   }
 
@@ -776,7 +683,7 @@ class DemSystemT final : public DemSystem {
     if constexpr (Exec::backend == Backend::Cuda)
       if (contact_lanes_ > 0) return;  // the group kernel visits its candidates its own way
     if (xs_.size() != index_t(n_)) xs_.resize(n_);
-    launch(n_, SortedPositions{sids_.data(), k.p.x, radius_.data(), grid_.lo, xs_.data()});
+    launch(n_, SortedPositions{sids_.data(), x_.data(), radius_.data(), grid_.lo, xs_.data()});
     k.sorted_xr = xs_.data();
     for (int a = 0; a < 3; ++a) k.period_f[a] = grid_.periodic[a] ? float(grid_.period[a]) : 0.0f;
   }
@@ -939,11 +846,6 @@ class DemSystemT final : public DemSystem {
   double list_skin_ = 0;
   Buffer<int, Exec> list_, list_count_, list_flags_;
   Buffer<Vec3, Exec> x_ref_;
-  // replay_fused: the state's other buffers (allocated at its first use), whether a step being captured has its state
-  // in them (in_other_), whether its contact kernel takes the next step's drift (fusing_). CAISSON_DEM_FUSE (1, or
-  // unset: on; 0: replay_pairs, each step's KickDrift on its own).
-  Buffer<Vec3, Exec> x_other_, v_other_, w_other_;
-  bool in_other_ = false, fusing_ = false, fuse_on_ = false;
   int contact_min_blocks_ = 0;  // CUDA, the functor: its registers capped (contact_min_blocks_from_env; 0: not)
   int contact_lanes_ = 0;  // CUDA: lanes per particle of the contact kernel (0: one thread per particle)
   // CUDA: the sort by cell as a counting sort (kernels.hpp; the default: at 1e4 particles 153.5 us a step against

@@ -32,22 +32,6 @@ CAISSON_HD inline void list_check(const GridGeom& g, const Vec3* x_ref, double h
   if (dot(d, d) > half_skin2) flags[parity] = 1;  // every writer stores the same value
 }
 
-// KickDrift's arithmetic for one particle (x, v, w, the displacement in; f, t its force and torque): v += kick F/m,
-// w += kick T/I, x += dt v, the displacement likewise, x wrapped along periodic axes. Shared by KickDrift and the
-// drift fused into the contact kernel (ContactForces::Drift), so that both give the same bits.
-CAISSON_HD inline void kick_drift_one(const GridGeom& g, double kick, double dt, double inv_mass, double inv_inertia,
-                                      const Vec3& f, const Vec3& t, Vec3& x, Vec3& v, Vec3& w, Vec3& displacement) {
-  v = v + (kick * inv_mass) * f;
-  w = w + (kick * inv_inertia) * t;
-  x = x + dt * v;
-  displacement = displacement + dt * v;
-  for (int a = 0; a < 3; ++a)
-    if (g.periodic[a]) {
-      if (x[a] < g.lo[a]) x[a] += g.period[a];
-      else if (x[a] >= g.lo[a] + g.period[a]) x[a] -= g.period[a];
-    }
-}
-
 struct KickDrift {
   ParticleArrays p;
   double kick, dt;
@@ -62,10 +46,15 @@ struct KickDrift {
   int parity = 0;
   int unused = 0;  // no padding: the graphs' keys compare the argument's bytes
   CAISSON_HD void operator()(index_t i) const {
-    Vec3 x = p.x[i], v = p.v[i], w = p.w[i], d = p.displacement[i];
-    kick_drift_one(g, kick, dt, p.inv_mass[i], p.inv_inertia[i], p.f[i], p.t[i], x, v, w, d);
-    p.w[i] = w;
-    p.displacement[i] = d;
+    Vec3 v = p.v[i] + (kick * p.inv_mass[i]) * p.f[i];
+    p.w[i] = p.w[i] + (kick * p.inv_inertia[i]) * p.t[i];
+    Vec3 x = p.x[i] + dt * v;
+    p.displacement[i] = p.displacement[i] + dt * v;
+    for (int a = 0; a < 3; ++a)
+      if (g.periodic[a]) {
+        if (x[a] < g.lo[a]) x[a] += g.period[a];
+        else if (x[a] >= g.lo[a] + g.period[a]) x[a] -= g.period[a];
+      }
     p.v[i] = v;
     p.x[i] = x;
     cell_key[i] = g.cell_of(x);
@@ -287,22 +276,6 @@ struct ContactForces {
   // 0: the external and hydrodynamic inputs are all zero (none set yet: DemSystemT::inputs_), and finish() does not
   // load them (72 bytes a particle); 1: they are added.
   int inputs = 1;
-  // The next step's kick and drift fused into this evaluation (the CUDA step graphs: DemSystemT::replay_fused), or x
-  // null: none. Where set, finish() also applies KickDrift's arithmetic (kick_drift_one) to particle i with the force
-  // and torque just summed, and writes its position, velocity and angular velocity into x, v, w: other buffers than
-  // p's, which the other particles' contacts are reading; its displacement, cell key and id, and the list's check
-  // (list_flags set) as KickDrift does. The same numbers as the step's own KickDrift; one kernel and 120 bytes a
-  // particle fewer (it reads neither the force nor the state it has already loaded).
-  struct Drift {
-    Vec3 *x = nullptr, *v = nullptr, *w = nullptr;
-    int* cell_key = nullptr;
-    int* ids = nullptr;
-    const Vec3* x_ref = nullptr;
-    int* list_flags = nullptr;
-    double kick = 0, dt = 0, half_skin2 = 0;
-    int parity = 0, unused = 0;  // no padding: the graphs' keys compare the argument's bytes
-  };
-  Drift drift = {};
   // When set: the particles in cell order in float (SortedPositions), and the candidates tested with them first, with
   // a margin that keeps every contact (near_in_float), so that most candidates cost one 16-byte load in sorted order
   // instead of an id and then the particle's position and radius; the exact test decides as before (the same contacts
@@ -589,17 +562,6 @@ struct ContactForces {
     }
     p.f[i] = F;
     p.t[i] = T;
-    if (drift.x) {
-      Vec3 x = s.x, v = s.v, w = s.w, d = p.displacement[i];
-      kick_drift_one(g, drift.kick, drift.dt, p.inv_mass[i], p.inv_inertia[i], F, T, x, v, w, d);
-      drift.x[i] = x;
-      drift.v[i] = v;
-      drift.w[i] = w;
-      p.displacement[i] = d;
-      drift.cell_key[i] = g.cell_of(x);
-      drift.ids[i] = static_cast<int>(i);
-      if (drift.list_flags) list_check(g, drift.x_ref, drift.half_skin2, drift.list_flags, drift.parity, i, x);
-    }
   }
 
   // The 27 neighbour cells of h's cell (oz, oy, ox from -1 to 1) that neighbour_cell keeps, as runs of the sorted
