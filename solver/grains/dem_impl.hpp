@@ -11,7 +11,8 @@
 // grains_cuda.cu) where nothing baked into it changes on the host between steps: no free box (its force is a
 // reduction read back every step), no box moving. CAISSON_DEM_GRAPH=0 launches every kernel as before; the graph
 // launches the same kernels with the same arguments in the same order, so both give the same results bit for bit
-// (test_grains_gpu). What the graph saves per step has not been measured yet.
+// (test_grains_gpu). With the neighbour list the graph holds the list's sort and build as a conditional node on the
+// build request (forces, StepGraph::capture_if): 21.1 against 23.6 us a step at 10^4 grains on an H200 (session 26).
 #include <algorithm>
 #include <cctype>
 #include <cmath>
