@@ -77,11 +77,16 @@ std::atomic<long long> graph_captures{0}, graph_launches{0};
 }  // namespace
 DemGraphCounts dem_graph_counts() { return DemGraphCounts{graph_captures.load(), graph_launches.load()}; }
 
+// Conditional graph nodes came with CUDA 12.4's runtime; an older toolkit builds without them (conditional_nodes()
+// false: the list's sort and build as strided kernels in the graphs).
+#define CAISSON_GRAPH_CONDITIONALS (CUDART_VERSION >= 12040)
+#if CAISSON_GRAPH_CONDITIONALS
 // The IF condition of a step graph's conditional node (StepGraph::capture_if): the device flag's value, read once
 // the kernels before it in the graph have finished.
 __global__ void set_if_condition(cudaGraphConditionalHandle h, const int* flag) {
   cudaGraphSetConditional(h, *flag ? 1u : 0u);
 }
+#endif
 
 template <class Exec>
 struct StepGraph;
@@ -147,7 +152,7 @@ struct StepGraph<CudaExec> {
   // Whether this process's driver takes conditional nodes in a captured graph (capture_if): CUDA 12.4 or later.
   static bool conditional_nodes() {
     int v = 0;
-    return cudaDriverGetVersion(&v) == cudaSuccess && v >= 12040;
+    return CAISSON_GRAPH_CONDITIONALS && cudaDriverGetVersion(&v) == cudaSuccess && v >= 12040;
   }
   // While capture() runs its steps (CudaExec's stream capturing): body() captured as the body of an IF node whose
   // condition is *flag when the graph reaches it, after a one-thread kernel that reads the flag (set_if_condition):
@@ -156,6 +161,10 @@ struct StepGraph<CudaExec> {
   // launch after it depends on the node. Only where conditional_nodes().
   template <class Body>
   void capture_if(const int* flag, const Body& body) {
+#if !CAISSON_GRAPH_CONDITIONALS
+    (void)flag, (void)body;
+    throw std::logic_error("StepGraph::capture_if: this CUDA runtime has no conditional nodes");
+#else
     const cudaStream_t st = CudaExec::stream();
     cudaStreamCaptureStatus status = cudaStreamCaptureStatusNone;
     cudaGraph_t graph = nullptr;
@@ -189,6 +198,7 @@ struct StepGraph<CudaExec> {
     cudaGraph_t captured = nullptr;
     CAISSON_CUDA_CHECK(cudaStreamEndCapture(body_, &captured));
     CAISSON_CUDA_CHECK(cudaStreamUpdateCaptureDependencies(st, &node, nullptr, 1, cudaStreamSetCaptureDependencies));
+#endif
   }
   // One replay of slot's graph into CudaExec's current stream (0: the legacy stream), ordered behind the work
   // already in it, and the work issued to it afterwards behind the replay (cudaGraphLaunch).
