@@ -733,14 +733,11 @@ class DemSystemT final : public DemSystem {
     BuildNeighbourList b{k, list_skin_, list_.data(), list_count_.data(), x_ref_.data(), list_flags_.data(),
                          overflow_.data() + 1, hist_, always ? 1 : 0};
     b.k.max_radius = rmax_ + list_skin_;
-    const int* request = list_flags_.data() + hist_;
-    if (always || requested) {
-      launch(n_, b, 64);
-    } else if constexpr (Exec::backend == Backend::Cpu) {
-      if (*request) launch(n_, b, 64);
+    const int* request = always || requested ? nullptr : list_flags_.data() + hist_;
+    if constexpr (Exec::backend == Backend::Cpu) {
+      if (!request || *request) launch(n_, b, 64);
     } else {
-      const Strided<BuildNeighbourList> s = strided(n_, b, request);
-      launch(s.threads, s, 64);
+      for_each_requested<Exec>(n_, b, kCudaBlock, request);
     }
   }
   // CAISSON_DEM_LIST: unset or 0: no neighbour list (the contact kernel walks the 27 neighbour cells of each particle

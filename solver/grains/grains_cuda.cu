@@ -45,18 +45,11 @@ struct CellSort<CudaExec> {
   // done only where it is set (its kernels return at once otherwise, and cell_start is then zero).
   static void count_sort(const int* keys, int* count, int* keys_out, int* ids_out, int* cell_start, int n, int cells,
                          int block, void* temp, size_t temp_bytes, const int* request) {
-    requested(n, CountCells{keys, count}, block, request);
+    for_each_requested<CudaExec>(n, CountCells{keys, count}, block, request);
     CAISSON_CUDA_CHECK(
         cub::DeviceScan::ExclusiveSum(temp, temp_bytes, count, cell_start, cells + 1, CudaExec::stream()));
-    requested(n, ScatterByCell{keys, cell_start, count, ids_out}, block, request);
-    requested(cells, SortCellIds{cell_start, ids_out, keys_out}, block, request);
-  }
-  // f over n indices, or with a request as Strided's threads (kernels.hpp).
-  template <class F>
-  static void requested(index_t n, const F& f, int block, const int* request) {
-    if (!request) return CudaExec::for_each(n, f, block);
-    const Strided<F> s = strided(n, f, request);
-    CudaExec::for_each(s.threads, s, block);
+    for_each_requested<CudaExec>(n, ScatterByCell{keys, cell_start, count, ids_out}, block, request);
+    for_each_requested<CudaExec>(cells, SortCellIds{cell_start, ids_out, keys_out}, block, request);
   }
 };
 template <class Exec>

@@ -142,6 +142,15 @@ template <class F>
 Strided<F> strided(index_t n, const F& f, const int* request) {
   return Strided<F>{f, n, n < kStridedThreads ? n : kStridedThreads, request};
 }
+// f over n indices in blocks of `block` on a GPU executor (CudaExec::for_each), or with a request (a flag on the
+// device) as Strided's threads: the one way the step's kernels with or without work are launched (the list's build,
+// DemSystemT::build_list, and its sort, CellSort<CudaExec>::count_sort). The CPU reads its requests on the host.
+template <class Exec, class F>
+void for_each_requested(index_t n, const F& f, int block, const int* request) {
+  if (!request) return Exec::for_each(n, f, block);
+  const Strided<F> s = strided(n, f, request);
+  Exec::for_each(s.threads, s, block);
+}
 
 // The sort by cell as a counting sort with atomics (the GPU's CAISSON_DEM_SORT=count): the particles of each cell
 // counted, the counts' exclusive sum is cell_start, the ids scattered into their cells in any order (taking the
