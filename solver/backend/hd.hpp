@@ -64,6 +64,14 @@ CAISSON_HD CAISSON_FORCEINLINE void prefetch_l2(const void* p) {
   __builtin_prefetch(p);
 #endif
 }
+// The same into the GPU's L1 (and L2) of this multiprocessor; the CPU's caches.
+CAISSON_HD CAISSON_FORCEINLINE void prefetch_l1(const void* p) {
+#if defined(__CUDA_ARCH__)
+  asm volatile("prefetch.global.L1 [%0];" ::"l"(p));
+#else
+  __builtin_prefetch(p);
+#endif
+}
 // A copy of a value of 4 or 8 bytes from global into shared memory that does not hold up the thread (the GPU's
 // cp.async, in the group that copy_async_commit closes; copy_async_wait<N> waits until at most N groups are left in
 // flight), or a plain copy.

@@ -123,6 +123,7 @@ __global__ void __launch_bounds__(kContactBlock) contact_forces_groups(const Con
     const int m = active ? k.list_count[i] : 0;
     const int total = active ? m + walls : 0;
     const int* row = k.list + i * kListSlots;
+    if (active && l < ContactForces::kSpringLines) k.prefetch_springs(i, l);
     const int mine = (total + G - 1) / G;
     const int rounds = G == 32 ? mine : warp_max(mine);
     __syncwarp();  // publishes S.hp before the first contact reads it
@@ -131,7 +132,11 @@ __global__ void __launch_bounds__(kContactBlock) contact_forces_groups(const Con
       bool hit = false;
       int box = -1;
       ContactForces::Touch t = none;
-      if (c < m) hit = k.sphere_touch(self, row[c], t);
+      if (c < m) {
+        const int j = row[c];
+        k.prefetch_partner(j);
+        hit = k.sphere_touch(self, j, t);
+      }
       else if (c < total) hit = wall_touch(c - m, t, box);
       const unsigned sb = __ballot_sync(0xffffffffu, hit && c < m);
       spheres += __popc(G == 32 ? sb : (sb >> shift) & ((1u << G) - 1u));

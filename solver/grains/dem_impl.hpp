@@ -65,7 +65,10 @@ class DemSystemT final : public DemSystem {
     }
     contact_batch_ = contact_batch_from_env();
     contact_filter_ = contact_filter_from_env();
-    if constexpr (Exec::backend == Backend::Cuda) contact_min_blocks_ = contact_min_blocks_from_env(list_skin_ > 0);
+    if constexpr (Exec::backend == Backend::Cuda) {
+      contact_min_blocks_ = contact_min_blocks_from_env(list_skin_ > 0);
+      contact_prefetch_ = contact_prefetch_from_env();
+    }
     // With the list, cells of the largest diameter plus the skin, so that the build's 27 cells hold every partner
     // within its reach (BuildNeighbourList).
     build_grid(std::max(c.cell_size, 2 * rmax + list_skin_));
@@ -555,6 +558,7 @@ class DemSystemT final : public DemSystem {
     k.wrapped = wrapped_;
     k.batch = contact_batch_;
     k.inputs = inputs_;
+    k.prefetch = contact_prefetch_;
     if (list_skin_ > 0) k.list = self->list_.data(), k.list_count = self->list_count_.data();
     return k;
   }
@@ -670,6 +674,15 @@ class DemSystemT final : public DemSystem {
   // a step, capped for 8 / 10 / 12 blocks 2493 / 2566 / 2924 us; with the list (skin 0.1, session 24) uncapped 1198
   // us (164 registers, no spill), capped for 8 blocks 1250 us (128 registers, 140 bytes spilled); capped at 144 by
   // __maxnreg__ (7 blocks, 24 bytes spilled; session 25, not kept) 1114 against 1081 us uncapped.
+  // CAISSON_DEM_PREFETCH (CUDA, the neighbour list's contact kernels: ContactForces::prefetch): 0 none, 1 into the L1
+  // (unset), 2 into the L2. Read once, at construction.
+  static int contact_prefetch_from_env() {
+    const char* e = std::getenv("CAISSON_DEM_PREFETCH");
+    if (!e || !*e) return 1;
+    const std::string v(e);
+    if (v == "0" || v == "1" || v == "2") return v[0] - '0';
+    throw InputError(fmt::format("CAISSON_DEM_PREFETCH={}: expected 0 (none), 1 (into the L1) or 2 (into the L2)", v));
+  }
   static int contact_min_blocks_from_env(bool list) {
     const char* e = std::getenv("CAISSON_DEM_MIN_BLOCKS");
     if (!e || !*e) return list ? 0 : 8;
@@ -845,6 +858,7 @@ class DemSystemT final : public DemSystem {
   Buffer<int, Exec> list_, list_count_, list_flags_;
   Buffer<Vec3, Exec> x_ref_;
   int contact_min_blocks_ = 0;  // CUDA, the functor: its registers capped (contact_min_blocks_from_env; 0: not)
+  int contact_prefetch_ = 0;    // CUDA: ContactForces::prefetch (contact_prefetch_from_env)
   int contact_lanes_ = 0;  // CUDA: lanes per particle of the contact kernel (0: one thread per particle)
   // CUDA: the sort by cell as a counting sort (kernels.hpp; the default: at 1e4 particles 153.5 us a step against
   // 177.3 with CUB's radix sort and CellStart, H100, session 7) or CUB's (CAISSON_DEM_SORT=radix); cell_count_: its

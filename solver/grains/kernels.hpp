@@ -285,6 +285,10 @@ struct ContactForces {
   // 0: the external and hydrodynamic inputs are all zero (none set yet: DemSystemT::inputs_), and finish() does not
   // load them (72 bytes a particle); 1: they are added.
   int inputs = 1;
+  // With the neighbour list (CUDA: CAISSON_DEM_PREFETCH): 1 or 2, each listed partner's velocity, angular velocity and
+  // mass prefetched into the L1 (1) or the L2 (2) when its position is loaded, and the particle's old springs at its
+  // start, so that a touching partner's second round of loads finds them near; 0: none. No effect on any value.
+  int prefetch = 0, prefetch_unused = 0;  // two ints: no padding before the pointer below (the graphs' keys)
   // When set: the particles in cell order in float (SortedPositions), and the candidates tested with them first, with
   // a margin that keeps every contact (near_in_float), so that most candidates cost one 16-byte load in sorted order
   // instead of an id and then the particle's position and radius; the exact test decides as before (the same contacts
@@ -324,6 +328,24 @@ struct ContactForces {
     double r, m;
   };
   CAISSON_HD Self self(index_t i) const { return Self{p.x[i], p.v[i], p.w[i], p.radius[i], p.mass[i]}; }
+  // The prefetches of ContactForces::prefetch: partner j's velocity, angular velocity and mass (each Vec3 by its first
+  // and last component: it may straddle two lines), and the line `part` of particle i's old springs.
+  CAISSON_HD CAISSON_FORCEINLINE void prefetch_line(const void* a) const {
+    if (prefetch == 1) prefetch_l1(a);
+    else prefetch_l2(a);
+  }
+  CAISSON_HD CAISSON_FORCEINLINE void prefetch_partner(int j) const {
+    if (!prefetch) return;
+    prefetch_line(&p.v[j].x);
+    prefetch_line(&p.v[j].z);
+    prefetch_line(&p.w[j].x);
+    prefetch_line(&p.w[j].z);
+    prefetch_line(p.mass + j);
+  }
+  static constexpr int kSpringLines = int(kHistorySlots * sizeof(Vec3) + 127) / 128;
+  CAISSON_HD CAISSON_FORCEINLINE void prefetch_springs(index_t i, int part) const {
+    if (prefetch) prefetch_line(reinterpret_cast<const char*>(hist_xi_old + i * kHistorySlots) + 128 * part);
+  }
 
   // The tangential spring of the contact with `partner` in the last evaluation: hp is particle i's row of
   // hist_partner_old (in global memory, or a copy of it); the first slot that holds the partner.
@@ -664,9 +686,11 @@ struct ContactForces {
       // them past the stores). H200, 10^6 grains: the step 1151 instead of 1170 us (session 25).
       const int* row = list + i * kListSlots;
       const int m = list_count[i];
+      for (int part = 0; part < kSpringLines; ++part) prefetch_springs(i, part);
       int jn = m > 0 ? row[0] : int(i);  // the next partner (i itself where there is none: loads that go unused)
       Vec3 xn = p.x[jn];
       double rn = p.radius[jn];
+      prefetch_partner(jn);
       for (int k = 0; k < m; ++k) {
         const int j = jn;
         const Vec3 xj = xn;
@@ -675,6 +699,7 @@ struct ContactForces {
           jn = row[k + 1];
           xn = p.x[jn];
           rn = p.radius[jn];
+          prefetch_partner(jn);
         }
         Touch t;
         if (!sphere_touch(s, j, xj, rj, t)) continue;
