@@ -68,6 +68,9 @@ class DemSystemT final : public DemSystem {
     if constexpr (Exec::backend == Backend::Cuda) {
       contact_min_blocks_ = contact_min_blocks_from_env(list_skin_ > 0);
       contact_prefetch_ = contact_prefetch_from_env();
+      // (the functor's launches as ContactPath: launch_contacts)
+      slot_major_ = contact_lanes_ == 0 && (contact_min_blocks_ > 0 || list_skin_ > 0) &&
+                    off_on_from_env("CAISSON_DEM_SLOT_MAJOR", 1);
     }
     // With the list, cells of the largest diameter plus the skin, so that the build's 27 cells hold every partner
     // within its reach (BuildNeighbourList).
@@ -264,8 +267,11 @@ class DemSystemT final : public DemSystem {
     box_force_.download(s.box_force);
     hp_[hist_].download(s.history_partner);
     hx_[hist_].download(s.history_spring);
+    to_rows(s.history_partner, kHistorySlots);
+    to_rows(s.history_spring, kHistorySlots);
     if (list_skin_ > 0) {  // (the slots past a particle's count hold an earlier build's partners: cleared)
       list_.download(s.neighbour_list);
+      to_rows(s.neighbour_list, kListSlots);
       list_count_.download(s.neighbour_count);
       x_ref_.download(s.neighbour_reference);
       for (size_t i = 0; i < s.neighbour_count.size(); ++i)
@@ -342,8 +348,8 @@ class DemSystemT final : public DemSystem {
       box_force_.upload(bf);
     }
     hist_ = 0;
-    hp_[0].upload(s.history_partner);
-    hx_[0].upload(s.history_spring);
+    hp_[0].upload(from_rows(s.history_partner, kHistorySlots));
+    hx_[0].upload(from_rows(s.history_spring, kHistorySlots));
     overflow_.upload(std::vector<int>{0, 0});
     steps_ = s.steps;
     wrapped_ = s.wrapped;
@@ -353,7 +359,7 @@ class DemSystemT final : public DemSystem {
     // order of this build: at round-off from it). A step's check asks for a build by the flag of its parity, which
     // the step before it cleared: both cleared here.
     if (list_given) {
-      list_.upload(s.neighbour_list);
+      list_.upload(from_rows(s.neighbour_list, kListSlots));
       list_count_.upload(s.neighbour_count);
       x_ref_.upload(s.neighbour_reference);
       std::vector<int> flags = list_flags_.download();
@@ -409,6 +415,24 @@ class DemSystemT final : public DemSystem {
   }
 
   void build_grid(double cell) { grid_ = dem_cell_grid(cfg_, cell); }
+  // A slot-major array of this system's layout ([s * n + i], slot_major_) as rows ([i * slots + s]), in place; and
+  // rows in this system's layout. Rows stay as they are.
+  template <class T>
+  void to_rows(std::vector<T>& a, int slots) const {
+    if (!slot_major_) return;
+    std::vector<T> r(a.size());
+    for (size_t i = 0; i < size_t(n_); ++i)
+      for (size_t q = 0; q < size_t(slots); ++q) r[i * slots + q] = a[q * n_ + i];
+    a.swap(r);
+  }
+  template <class T>
+  std::vector<T> from_rows(const std::vector<T>& a, int slots) const {
+    if (!slot_major_) return a;
+    std::vector<T> m(a.size());
+    for (size_t i = 0; i < size_t(n_); ++i)
+      for (size_t q = 0; q < size_t(slots); ++q) m[q * n_ + i] = a[i * slots + q];
+    return m;
+  }
 
   // One step: kick (0.5 dt for a call's first, then dt) and drift, the forces at the new positions.
   void step(double kick, double dt) {
@@ -559,6 +583,7 @@ class DemSystemT final : public DemSystem {
     k.batch = contact_batch_;
     k.inputs = inputs_;
     k.prefetch = contact_prefetch_;
+    if (slot_major_) k.slot_n = n_;
     if (list_skin_ > 0) k.list = self->list_.data(), k.list_count = self->list_count_.data();
     return k;
   }
@@ -859,6 +884,10 @@ class DemSystemT final : public DemSystem {
   Buffer<Vec3, Exec> x_ref_;
   int contact_min_blocks_ = 0;  // CUDA, the functor: its registers capped (contact_min_blocks_from_env; 0: not)
   int contact_prefetch_ = 0;    // CUDA: ContactForces::prefetch (contact_prefetch_from_env)
+  // CUDA, the functor launched as ContactPath (contact_lanes_ 0): the history and the list slot-major
+  // (ContactForces::slot_n; the state's are rows: to_rows, from_rows). CAISSON_DEM_SLOT_MAJOR=0: rows, as the group
+  // kernels and the CPU keep them.
+  bool slot_major_ = false;
   int contact_lanes_ = 0;  // CUDA: lanes per particle of the contact kernel (0: one thread per particle)
   // CUDA: the sort by cell as a counting sort (kernels.hpp; the default: at 1e4 particles 153.5 us a step against
   // 177.3 with CUB's radix sort and CellStart, H100, session 7) or CUB's (CAISSON_DEM_SORT=radix); cell_count_: its

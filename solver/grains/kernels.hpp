@@ -289,6 +289,20 @@ struct ContactForces {
   // mass prefetched into the L1 (1) or the L2 (2) when its position is loaded, and the particle's old springs at its
   // start, so that a touching partner's second round of loads finds them near; 0: none. No effect on any value.
   int prefetch = 0, prefetch_unused = 0;  // two ints: no padding before the pointer below (the graphs' keys)
+  // The layouts of the history (hist_*) and of the neighbour list: slot_n 0, rows, slot s of particle i at
+  // [i * slots + s] (the CPU, the CUDA group kernels, whose lanes share a particle); slot_n the particle count,
+  // slot-major, at [s * n + i] (DemSystemT::slot_major_: the CUDA functor, whose warp's threads, consecutive particles,
+  // then load and store one slot side by side). The functions of the contacts take it as SM (slot_n set), at compile
+  // time: no registers for a stride. The state's are rows.
+  int slot_n = 0, slot_unused = 0;  // two ints: no padding
+  template <bool SM>
+  CAISSON_HD index_t hslot(index_t i, int s) const {
+    return SM ? index_t(s) * slot_n + i : i * kHistorySlots + s;
+  }
+  template <bool SM>
+  CAISSON_HD index_t lslot(index_t i, int k) const {
+    return SM ? index_t(k) * slot_n + i : i * kListSlots + k;
+  }
   // When set: the particles in cell order in float (SortedPositions), and the candidates tested with them first, with
   // a margin that keeps every contact (near_in_float), so that most candidates cost one 16-byte load in sorted order
   // instead of an id and then the particle's position and radius; the exact test decides as before (the same contacts
@@ -342,23 +356,28 @@ struct ContactForces {
     prefetch_line(&p.w[j].z);
     prefetch_line(p.mass + j);
   }
+  // (Slot-major: the springs' slots lie in as many lines; the warp's loads of one slot share them: none prefetched.)
   static constexpr int kSpringLines = int(kHistorySlots * sizeof(Vec3) + 127) / 128;
   CAISSON_HD CAISSON_FORCEINLINE void prefetch_springs(index_t i, int part) const {
-    if (prefetch) prefetch_line(reinterpret_cast<const char*>(hist_xi_old + i * kHistorySlots) + 128 * part);
+    if (prefetch && !slot_n)
+      prefetch_line(reinterpret_cast<const char*>(hist_xi_old + i * kHistorySlots) + 128 * part);
   }
 
   // The tangential spring of the contact with `partner` in the last evaluation: hp is particle i's row of
-  // hist_partner_old (in global memory, or a copy of it); the first slot that holds the partner.
+  // hist_partner_old (in global memory, slot s at hp[s * slot_n] where SM, or a copy of its row); the first slot that
+  // holds the partner.
   // hint: the slot this contact takes now. The contacts are visited in the same order every step, so a lasting
   // contact mostly sits in the same slot as before, and one comparison finds it instead of a scan of the row. That
   // slot is the first one holding the partner as long as no row holds a partner twice: only a periodic axis of fewer
   // than 3 cells can (its neighbour cells wrap onto one another), and there the scan alone is used.
+  template <bool SM = false>
   CAISSON_HD Vec3 old_spring(const int* hp, index_t i, int partner, int hint) const {
     const bool unique = !((g.periodic[0] && g.n[0] < 3) || (g.periodic[1] && g.n[1] < 3) ||
                           (g.periodic[2] && g.n[2] < 3));
-    if (unique && hint < kHistorySlots && hp[hint] == partner) return hist_xi_old[i * kHistorySlots + hint];
-    for (int k = 0; k < kHistorySlots && hp[k] != kNoPartner; ++k)
-      if (hp[k] == partner) return hist_xi_old[i * kHistorySlots + k];
+    const index_t hs = SM ? slot_n : 1;
+    if (unique && hint < kHistorySlots && hp[hint * hs] == partner) return hist_xi_old[hslot<SM>(i, hint)];
+    for (int k = 0; k < kHistorySlots && hp[k * hs] != kNoPartner; ++k)
+      if (hp[k * hs] == partner) return hist_xi_old[hslot<SM>(i, k)];
     return Vec3{};
   }
 
@@ -549,16 +568,18 @@ struct ContactForces {
 
   // The force of one contact; xi: the spring, from the last evaluation (hp: i's old partners), updated. slot: the
   // history slot the contact takes now (old_spring's hint).
+  template <bool SM = false>
   CAISSON_HD ContactResult contact(const int* hp, index_t i, const Touch& t, int slot, Vec3& xi) const {
-    xi = old_spring(hp, i, t.partner, slot);
+    xi = old_spring<SM>(hp, i, t.partner, slot);
     return spring_dashpot(law, t.m_eff, t.n, t.overlap, t.u, t.lever, dt, xi);
   }
-  // The contact's history slot (and record), or the overflow flag past the last slot.
+  // The contact's history slot (and record, in rows), or the overflow flag past the last slot.
+  template <bool SM = false>
   CAISSON_HD void store(index_t i, int slot, const Self& s, const Touch& t, const ContactResult& c,
                         const Vec3& xi) const {
     if (slot < kHistorySlots) {
-      hist_partner_new[i * kHistorySlots + slot] = t.partner;
-      hist_xi_new[i * kHistorySlots + slot] = xi;
+      hist_partner_new[hslot<SM>(i, slot)] = t.partner;
+      hist_xi_new[hslot<SM>(i, slot)] = xi;
       if (record) {
         ContactRecord& rec = record[i * kHistorySlots + slot];
         rec.i = static_cast<int>(i);
@@ -574,8 +595,9 @@ struct ContactForces {
     }
   }
   // Slot k >= the number of contacts: empty.
+  template <bool SM = false>
   CAISSON_HD void clear_slot(index_t i, int k) const {
-    hist_partner_new[i * kHistorySlots + k] = kNoPartner;
+    hist_partner_new[hslot<SM>(i, k)] = kNoPartner;
     if (record) record[i * kHistorySlots + k].i = -1;
   }
   // The per-particle results, and the total force: contacts plus gravity less buoyancy (rho_f V g), external and
@@ -624,29 +646,30 @@ struct ContactForces {
   // The ways through the candidates (batch, sorted_xr) chosen at run time; particle<BATCH, FILTER, LIST> has one way's
   // code only (the CUDA launch of the functor takes it: ContactPath, contact_groups.cuh). The list's ways are launched
   // as ContactPath only (DemSystemT::launch_contacts), so that the kernel of this operator carries none of their code.
+  // SM: the slot-major layouts (slot_n), which only ContactPath's launches take (rows here).
   CAISSON_HD void operator()(index_t i) const {
     if (batch) sorted_xr ? particle<true, true>(i) : particle<true, false>(i);
     else sorted_xr ? particle<false, true>(i) : particle<false, false>(i);
   }
-  template <bool BATCH, bool FILTER, bool LIST = false>
+  template <bool BATCH, bool FILTER, bool LIST = false, bool SM = false>
   CAISSON_HD CAISSON_FORCEINLINE void particle(index_t i) const {
     static_assert(!(FILTER && LIST), "the float test is for candidates in cell order, the list holds particle ids");
     const Self s = self(i);
-    const int* hp = hist_partner_old + i * kHistorySlots;
+    const int* hp = hist_partner_old + hslot<SM>(i, 0);
     Vec3 F{}, T{};
     double fsum = 0, worst = 0;
     int slot = 0, spheres = 0;
 
     auto add = [&](const Touch& t) {
       Vec3 xi;
-      const ContactResult c = contact(hp, i, t, slot, xi);
+      const ContactResult c = contact<SM>(hp, i, t, slot, xi);
       const Vec3 fc = c.fn + c.ft;
       F += fc;
       T += c.torque;
       fsum += length(fc);
       const double ratio = t.overlap / t.dmin;
       worst = worst > ratio ? worst : ratio;
-      store(i, slot, s, t, c, xi);
+      store<SM>(i, slot, s, t, c, xi);
       ++slot;
       return fc;
     };
@@ -684,7 +707,8 @@ struct ContactForces {
       // Each partner's id, position and radius loaded one partner ahead, before the previous partner's contact is
       // evaluated and stored: the loads wait alongside that arithmetic instead of after it (the compiler may not move
       // them past the stores). H200, 10^6 grains: the step 1151 instead of 1170 us (session 25).
-      const int* row = list + i * kListSlots;
+      const int* row = list + lslot<SM>(i, 0);
+      const index_t ls = SM ? slot_n : 1;
       const int m = list_count[i];
       for (int part = 0; part < kSpringLines; ++part) prefetch_springs(i, part);
       int jn = m > 0 ? row[0] : int(i);  // the next partner (i itself where there is none: loads that go unused)
@@ -696,7 +720,7 @@ struct ContactForces {
         const Vec3 xj = xn;
         const double rj = rn;
         if (k + 1 < m) {
-          jn = row[k + 1];
+          jn = row[(k + 1) * ls];
           xn = p.x[jn];
           rn = p.radius[jn];
           prefetch_partner(jn);
@@ -707,9 +731,9 @@ struct ContactForces {
         ++spheres;
       }
     } else if constexpr (LIST) {
-      const int* row = list + i * kListSlots;
+      const int* row = list + lslot<SM>(i, 0);
       const int m = list_count[i];
-      for (int k = 0; k < m; ++k) candidate(row[k]);
+      for (int k = 0; k < m; ++k) candidate(row[lslot<SM>(0, k)]);
     } else {
       const SelfF sf = FILTER ? self_float(s) : SelfF{};
       walk_cells(neighbourhood(s), [&](int from, int to) {  // the sorted particles from..to-1
@@ -732,17 +756,17 @@ struct ContactForces {
       box_force[i * kMaxBoxes + k] = Vec3{};
       if (box_touch(s, k, t)) box_force[i * kMaxBoxes + k] = -add(t);
     }
-    for (int k = slot; k < kHistorySlots; ++k) clear_slot(i, k);
+    for (int k = slot; k < kHistorySlots; ++k) clear_slot<SM>(i, k);
     finish(i, s, F, T, fsum, worst, spheres);
   }
 };
 
 // The functor with one way through the candidates compiled in (ContactForces::particle): the CUDA launch's kernel
 // then holds that way's code and registers only.
-template <bool BATCH, bool FILTER, bool LIST = false>
+template <bool BATCH, bool FILTER, bool LIST = false, bool SM = false>
 struct ContactPath {
   ContactForces k;
-  CAISSON_HD void operator()(index_t i) const { k.template particle<BATCH, FILTER, LIST>(i); }
+  CAISSON_HD void operator()(index_t i) const { k.template particle<BATCH, FILTER, LIST, SM>(i); }
 };
 
 // The neighbour list (a Verlet list, CAISSON_DEM_LIST; dem_impl.hpp launches both kernels every step, with no host
@@ -762,7 +786,7 @@ struct ContactPath {
 struct BuildNeighbourList {
   ContactForces k;  // after the sort: sorted_ids and cell_start current
   double skin;
-  int* list;   // [i * kListSlots + k]
+  int* list;   // entry m of particle i at k.lslot(i, m) (ContactForces::slot_n: rows or slot-major)
   int* count;  // [i]
   Vec3* x_ref;
   int* flags;
@@ -775,7 +799,7 @@ struct BuildNeighbourList {
       if (always) flags[0] = flags[1] = 0;
     }
     const ContactForces::Self s = k.self(i);
-    int* row = list + i * kListSlots;
+    const bool sm = k.slot_n != 0;
     int m = 0;
     k.walk_cells(k.neighbourhood(s), [&](int from, int to) {
       for (int q = from; q < to; ++q) {
@@ -784,7 +808,7 @@ struct BuildNeighbourList {
         const Vec3 d = k.separation(s.x, k.p.x[j]);
         const double reach = s.r + k.p.radius[j] + skin;
         if (dot(d, d) >= reach * reach * (1 + 1e-9)) continue;
-        if (m < kListSlots) row[m] = j;
+        if (m < kListSlots) list[sm ? k.lslot<true>(i, m) : k.lslot<false>(i, m)] = j;
         else *overflow = 1;  // every writer stores the same value
         ++m;
       }
