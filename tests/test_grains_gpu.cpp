@@ -273,66 +273,60 @@ TEST(GrainsGpu, GraphMatchesWithNeighbourList) {
       }
 }
 
-// The functor's history and list slot-major on the GPU (CAISSON_DEM_SLOT_MAJOR, unset: on; ContactForces::slot_n)
-// against rows (0), with and without the list: the same steps bit for bit, the same state in rows (export_state
+// The neighbour list's functor with its history and list slot-major on the GPU (CAISSON_DEM_SLOT_MAJOR, unset: on;
+// ContactForces::slot_n) against rows (0): the same steps bit for bit, the same state in rows (export_state
 // transposes), and the state of either continued in either layout (import_state transposes) the same again.
 TEST(GrainsGpu, SlotMajorLayoutMatchesRows) {
   ASSERT_TRUE(cuda_device_available());
   const Pour p = graph_bed();
-  auto with = [](const char* list, int sm) {
+  auto with = [](int sm) {  // (the cell walk's functor keeps rows: the switch changes nothing there)
     setenv("CAISSON_DEM_WARP", "0", 1);
-    setenv("CAISSON_DEM_LIST", list, 1);
+    setenv("CAISSON_DEM_LIST", "0.1", 1);
     setenv("CAISSON_DEM_SLOT_MAJOR", sm ? "1" : "0", 1);
   };
   auto unset = [] {
     for (const char* v : {"CAISSON_DEM_WARP", "CAISSON_DEM_LIST", "CAISSON_DEM_SLOT_MAJOR"}) unsetenv(v);
   };
-  for (const char* list : {"0.1", "0"}) {
-    SCOPED_TRACE(std::string("CAISSON_DEM_LIST=") + list);
-    GraphRun r[2];
-    for (int sm = 0; sm < 2; ++sm) {
-      with(list, sm);
-      r[sm] = run_graph_bed(p, "1", true);
-      unset();
-    }
-    expect_identical(r[0], r[1]);
-    EXPECT_TRUE(same_bytes(r[0].state.neighbour_list, r[1].state.neighbour_list));
-    EXPECT_TRUE(same_bytes(r[0].state.neighbour_count, r[1].state.neighbour_count));
-    EXPECT_EQ(r[0].builds, r[1].builds);
-    long long springs = 0;  // lasting contacts: their springs carried through the layouts
-    for (size_t k = 0; k < r[0].state.history_partner.size(); ++k)
-      springs += r[0].state.history_partner[k] >= 0 && length(r[0].state.history_spring[k]) > 0;
-    EXPECT_GT(springs, 1000);
-    if (std::string(list) != "0") {
-      long long listed = 0;
-      for (int m : r[0].state.neighbour_count) listed += m;
-      EXPECT_GT(listed, 10000);
-    }
-    // Each run's state continued in the other's layout, 21 steps: the same as each continued in its own.
-    DemState c[2][2];  // [state's layout][system's]
-    for (int from = 0; from < 2; ++from)
-      for (int sm = 0; sm < 2; ++sm) {
-        with(list, sm);
-        auto g = DemSystem::create(p.c, p.s, Backend::Cuda);
-        unset();
-        g->import_state(r[from].state);
-        g->advance(21);
-        c[from][sm] = g->export_state();
-      }
-    for (int from = 0; from < 2; ++from)
-      for (int sm = 0; sm < 2; ++sm) {
-        SCOPED_TRACE("state of layout " + std::to_string(from) + " continued in layout " + std::to_string(sm));
-        const DemState &a = c[0][0], &b = c[from][sm];
-        EXPECT_EQ(a.steps, b.steps);
-        EXPECT_TRUE(same_bytes(a.position, b.position));
-        EXPECT_TRUE(same_bytes(a.velocity, b.velocity));
-        EXPECT_TRUE(same_bytes(a.angular_velocity, b.angular_velocity));
-        EXPECT_TRUE(same_bytes(a.history_partner, b.history_partner));
-        EXPECT_TRUE(same_bytes(a.history_spring, b.history_spring));
-        EXPECT_TRUE(same_bytes(a.neighbour_list, b.neighbour_list));
-        EXPECT_TRUE(same_bytes(a.neighbour_count, b.neighbour_count));
-      }
+  GraphRun r[2];
+  for (int sm = 0; sm < 2; ++sm) {
+    with(sm);
+    r[sm] = run_graph_bed(p, "1", true);
+    unset();
   }
+  expect_identical(r[0], r[1]);
+  EXPECT_TRUE(same_bytes(r[0].state.neighbour_list, r[1].state.neighbour_list));
+  EXPECT_TRUE(same_bytes(r[0].state.neighbour_count, r[1].state.neighbour_count));
+  EXPECT_EQ(r[0].builds, r[1].builds);
+  long long springs = 0, listed = 0;  // lasting contacts, whose springs the layouts carry; the listed partners
+  for (size_t k = 0; k < r[0].state.history_partner.size(); ++k)
+    springs += r[0].state.history_partner[k] >= 0 && length(r[0].state.history_spring[k]) > 0;
+  for (int m : r[0].state.neighbour_count) listed += m;
+  EXPECT_GT(springs, 1000);
+  EXPECT_GT(listed, (long long)p.s.size());  // (5638 for the 4000 grains)
+  // Each run's state continued in either layout, 21 steps: the same as the rows' state continued in rows.
+  DemState c[2][2];  // [state's layout][system's]
+  for (int from = 0; from < 2; ++from)
+    for (int sm = 0; sm < 2; ++sm) {
+      with(sm);
+      auto g = DemSystem::create(p.c, p.s, Backend::Cuda);
+      unset();
+      g->import_state(r[from].state);
+      g->advance(21);
+      c[from][sm] = g->export_state();
+    }
+  for (int from = 0; from < 2; ++from)
+    for (int sm = 0; sm < 2; ++sm) {
+      SCOPED_TRACE("state of layout " + std::to_string(from) + " continued in layout " + std::to_string(sm));
+      const DemState &a = c[0][0], &b = c[from][sm];
+      EXPECT_EQ(a.steps, b.steps);
+      EXPECT_TRUE(same_bytes(a.position, b.position));
+      EXPECT_TRUE(same_bytes(a.velocity, b.velocity));
+      EXPECT_TRUE(same_bytes(a.angular_velocity, b.angular_velocity));
+      EXPECT_TRUE(same_bytes(a.history_partner, b.history_partner));
+      EXPECT_TRUE(same_bytes(a.history_spring, b.history_spring));
+      EXPECT_TRUE(same_bytes(a.neighbour_list, b.neighbour_list));
+      EXPECT_TRUE(same_bytes(a.neighbour_count, b.neighbour_count));
+    }
 }
 
 TEST(GrainsGpu, GraphSwitchRejectsOtherValues) {

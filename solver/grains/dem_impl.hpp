@@ -68,9 +68,8 @@ class DemSystemT final : public DemSystem {
     if constexpr (Exec::backend == Backend::Cuda) {
       contact_min_blocks_ = contact_min_blocks_from_env(list_skin_ > 0);
       contact_prefetch_ = contact_prefetch_from_env();
-      // (the functor's launches as ContactPath: launch_contacts)
-      slot_major_ = contact_lanes_ == 0 && (contact_min_blocks_ > 0 || list_skin_ > 0) &&
-                    off_on_from_env("CAISSON_DEM_SLOT_MAJOR", 1);
+      // (the list's functor is launched as ContactPath: launch_contacts)
+      slot_major_ = contact_lanes_ == 0 && list_skin_ > 0 && off_on_from_env("CAISSON_DEM_SLOT_MAJOR", 1);
     }
     // With the list, cells of the largest diameter plus the skin, so that the build's 27 cells hold every partner
     // within its reach (BuildNeighbourList).
@@ -677,12 +676,13 @@ class DemSystemT final : public DemSystem {
   // (session 7, `caisson bench dem`, counting sort: 16 lanes 52.4 us a step at 1e4 against the functor's 153.5 us,
   // 343 against 359 us at 1e5; the functor 2905 us at 1e6 against 3262 us with 16 lanes). Both give the same contacts,
   // history slots and sums (test_grains_gpu with each).
-  // With the neighbour list, unset: 16 lanes below 5e4 particles, 8 from there on (session 25, `caisson bench dem`
-  // with CAISSON_DEM_LIST=0.1: H100 1e4 / 1e5 / 1e6 grains 25.9 / 147.6 / 1221 us a step with the default lanes then
-  // (16, 16, the functor), 26.7 / 126.5 / 1140 us with 8; the H200 1e5: 127.0 with 8 against 148.6 with 16).
+  // With the neighbour list, unset: 16 lanes below 5e4 particles, the functor (its history and list slot-major,
+  // slot_major_) from there on (session 27, `caisson bench dem` with CAISSON_DEM_LIST=0.1, H100: 1e4 / 1e5 / 1e6 grains
+  // 21.2 / 118.2 / 1095 us a step with 16, 8 and 8 lanes, 33.0-35.2 / 106.8-107.2 / 947.4-948.3 us with the functor;
+  // session 25 had chosen 8 lanes over the functor in rows from 5e4, 126.5 against 147.6 us at 1e5).
   static int contact_lanes_from_env(int n, bool list) {
     const char* e = std::getenv("CAISSON_DEM_WARP");
-    if ((!e || !*e) && list) return n < 50000 ? 16 : 8;
+    if ((!e || !*e) && list) return n < 50000 ? 16 : 0;
     if (!e || !*e) return n < 200000 ? 16 : 0;
     const std::string v(e);
     if (v == "0") return 0;
@@ -699,11 +699,14 @@ class DemSystemT final : public DemSystem {
   // a step, capped for 8 / 10 / 12 blocks 2493 / 2566 / 2924 us; with the list (skin 0.1, session 24) uncapped 1198
   // us (164 registers, no spill), capped for 8 blocks 1250 us (128 registers, 140 bytes spilled); capped at 144 by
   // __maxnreg__ (7 blocks, 24 bytes spilled; session 25, not kept) 1114 against 1081 us uncapped.
-  // CAISSON_DEM_PREFETCH (CUDA, the neighbour list's contact kernels: ContactForces::prefetch): 0 none, 1 into the L1
-  // (unset), 2 into the L2. Read once, at construction.
+  // CAISSON_DEM_PREFETCH (CUDA, the neighbour list's contact kernels: ContactForces::prefetch): 0 none (unset), 1 into
+  // the L1, 2 into the L2. Read once, at construction. H100, `caisson bench dem` with CAISSON_DEM_LIST=0.1 (session 27):
+  // the slot-major functor at 10^6 grains 947.4 / 948.3 us a step without, 987.4 / 986.2 with 1, 986.6 / 986.6 with 2
+  // (in rows 1174 / 1179 without, 1316 / 1317 with 1); 8 lanes 1094.8 / 1096.1 without, 1040.5 / 1041.2 with 1, but at
+  // 10^4 grains with 16 lanes 21.2 / 21.3 without, 23.2 / 23.1 with 1.
   static int contact_prefetch_from_env() {
     const char* e = std::getenv("CAISSON_DEM_PREFETCH");
-    if (!e || !*e) return 1;
+    if (!e || !*e) return 0;
     const std::string v(e);
     if (v == "0" || v == "1" || v == "2") return v[0] - '0';
     throw InputError(fmt::format("CAISSON_DEM_PREFETCH={}: expected 0 (none), 1 (into the L1) or 2 (into the L2)", v));
@@ -884,9 +887,11 @@ class DemSystemT final : public DemSystem {
   Buffer<Vec3, Exec> x_ref_;
   int contact_min_blocks_ = 0;  // CUDA, the functor: its registers capped (contact_min_blocks_from_env; 0: not)
   int contact_prefetch_ = 0;    // CUDA: ContactForces::prefetch (contact_prefetch_from_env)
-  // CUDA, the functor launched as ContactPath (contact_lanes_ 0): the history and the list slot-major
-  // (ContactForces::slot_n; the state's are rows: to_rows, from_rows). CAISSON_DEM_SLOT_MAJOR=0: rows, as the group
-  // kernels and the CPU keep them.
+  // CUDA, the neighbour list's functor (contact_lanes_ 0): the history and the list slot-major (ContactForces::slot_n;
+  // the state's are rows: to_rows, from_rows). CAISSON_DEM_SLOT_MAJOR=0: rows, as the group kernels, the cell walk's
+  // functor and the CPU keep them. H100, `caisson bench dem` with CAISSON_DEM_LIST=0.1 CAISSON_DEM_WARP=0 (session 27):
+  // 10^6 grains 947.4 / 948.3 us a step against 1173.9 / 1179.4 in rows, 10^5 107.2 / 106.8 against 143.7 / 144.5. The
+  // cell walk's functor (no list) slot-major was slower, 2559 / 2567 against 2359 / 2357 us (more spilled registers).
   bool slot_major_ = false;
   int contact_lanes_ = 0;  // CUDA: lanes per particle of the contact kernel (0: one thread per particle)
   // CUDA: the sort by cell as a counting sort (kernels.hpp; the default: at 1e4 particles 153.5 us a step against
