@@ -786,9 +786,10 @@ class DemSystemT final : public DemSystem {
   // diameters listed). Off by default: a grain with more than kListSlots partners within the skin (a wide size
   // distribution) stops the run (InstabilityError), where the cell walk has no such limit; the list is part of the
   // state (a restart continues bit for bit). With 0.1 the 10^6-grain bed's step takes 1198 instead of 2539 us on an
-  // H200 and 1369 instead of 2676 on an H100 (`caisson bench dem`, session 24, the per-particle functor). Both CUDA
-  // contact kernels take it (CAISSON_DEM_WARP: the group kernel's lanes share a particle's listed partners, session
-  // 25). Read once, at construction.
+  // H200 and 1369 instead of 2676 on an H100 (`caisson bench dem`, session 24, the per-particle functor; 948 on the
+  // H100 in session 27, the functor's history and list slot-major: slot_major_). Both CUDA contact kernels take it
+  // (CAISSON_DEM_WARP: the group kernel's lanes share a particle's listed partners, session 25). Read once, at
+  // construction.
   static double list_skin_from_env() {
     const char* e = std::getenv("CAISSON_DEM_LIST");
     if (!e || !*e) return 0;
