@@ -235,24 +235,24 @@ inline void launch_list_functor(const F& f, index_t n, int min_blocks) {
   if (min_blocks == 0) CudaExec::for_each(n, f, 64);
   else launch_bounded_functor(f, n, min_blocks);
 }
-// SM: the slot-major layouts (ContactForces::slot_n).
+// The list's ways, SM: its history and list slot-major (ContactForces::slot_n, set only with the list).
 template <bool SM>
-inline void launch_contact_functor_layout(const ContactForces& k, index_t n, int min_blocks) {
-  const bool filter = k.sorted_xr != nullptr;
-  if (k.list) {
-    if (k.batch) launch_list_functor(ContactPath<true, false, true, SM>{k}, n, min_blocks);
-    else launch_list_functor(ContactPath<false, false, true, SM>{k}, n, min_blocks);
-  } else if (k.batch) {
-    if (filter) launch_bounded_functor(ContactPath<true, true, false, SM>{k}, n, min_blocks);
-    else launch_bounded_functor(ContactPath<true, false, false, SM>{k}, n, min_blocks);
-  } else {
-    if (filter) launch_bounded_functor(ContactPath<false, true, false, SM>{k}, n, min_blocks);
-    else launch_bounded_functor(ContactPath<false, false, false, SM>{k}, n, min_blocks);
-  }
+inline void launch_list_ways(const ContactForces& k, index_t n, int min_blocks) {
+  if (k.batch) launch_list_functor(ContactPath<true, false, true, SM>{k}, n, min_blocks);
+  else launch_list_functor(ContactPath<false, false, true, SM>{k}, n, min_blocks);
 }
 inline void launch_contact_functor_bounded(const ContactForces& k, index_t n, int min_blocks) {
-  if (k.slot_n) launch_contact_functor_layout<true>(k, n, min_blocks);
-  else launch_contact_functor_layout<false>(k, n, min_blocks);
+  const bool filter = k.sorted_xr != nullptr;
+  if (k.list) {
+    if (k.slot_n) launch_list_ways<true>(k, n, min_blocks);
+    else launch_list_ways<false>(k, n, min_blocks);
+  } else if (k.batch) {
+    if (filter) launch_bounded_functor(ContactPath<true, true>{k}, n, min_blocks);
+    else launch_bounded_functor(ContactPath<true, false>{k}, n, min_blocks);
+  } else {
+    if (filter) launch_bounded_functor(ContactPath<false, true>{k}, n, min_blocks);
+    else launch_bounded_functor(ContactPath<false, false>{k}, n, min_blocks);
+  }
 }
 
 }  // namespace caisson
