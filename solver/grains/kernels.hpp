@@ -32,6 +32,31 @@ CAISSON_HD inline void list_check(const GridGeom& g, const Vec3* x_ref, double h
   if (dot(d, d) > half_skin2) flags[parity] = 1;  // every writer stores the same value
 }
 
+// a[i] of an array of Vec3 (24 bytes each, the array on a 16-byte boundary) with one 16-byte and one 8-byte access on
+// the GPU instead of three of 8: the 16 bytes of a[i] that start on a 16-byte boundary (x and y for an even i, y and z
+// for an odd one) and its other component. The same values; on the CPU a plain a[i].
+CAISSON_HD CAISSON_FORCEINLINE Vec3 load_vec3_wide(const Vec3* a, index_t i) {
+#if defined(__CUDA_ARCH__)
+  const double* d = &a[i].x;
+  const int odd = int(i & 1);
+  const double2 two = *reinterpret_cast<const double2*>(d + odd);
+  const double one = d[odd ? 0 : 2];
+  return odd ? Vec3{one, two.x, two.y} : Vec3{two.x, two.y, one};
+#else
+  return a[i];
+#endif
+}
+CAISSON_HD CAISSON_FORCEINLINE void store_vec3_wide(Vec3* a, index_t i, const Vec3& v) {
+#if defined(__CUDA_ARCH__)
+  double* d = &a[i].x;
+  const int odd = int(i & 1);
+  *reinterpret_cast<double2*>(d + odd) = odd ? make_double2(v.y, v.z) : make_double2(v.x, v.y);
+  d[odd ? 0 : 2] = odd ? v.x : v.z;
+#else
+  a[i] = v;
+#endif
+}
+
 struct KickDrift {
   ParticleArrays p;
   double kick, dt;
@@ -45,18 +70,21 @@ struct KickDrift {
   double half_skin2 = 0;
   int parity = 0;
   int unused = 0;  // no padding: the graphs' keys compare the argument's bytes
+  // Each Vec3 loaded and stored with a 16-byte and an 8-byte access on the GPU (load_vec3_wide; the arrays are
+  // cudaMalloc's, on 256-byte boundaries) instead of three of 8: fewer instructions in the load/store queue, the same
+  // values.
   CAISSON_HD void operator()(index_t i) const {
-    Vec3 v = p.v[i] + (kick * p.inv_mass[i]) * p.f[i];
-    p.w[i] = p.w[i] + (kick * p.inv_inertia[i]) * p.t[i];
-    Vec3 x = p.x[i] + dt * v;
-    p.displacement[i] = p.displacement[i] + dt * v;
+    Vec3 v = load_vec3_wide(p.v, i) + (kick * p.inv_mass[i]) * load_vec3_wide(p.f, i);
+    store_vec3_wide(p.w, i, load_vec3_wide(p.w, i) + (kick * p.inv_inertia[i]) * load_vec3_wide(p.t, i));
+    Vec3 x = load_vec3_wide(p.x, i) + dt * v;
+    store_vec3_wide(p.displacement, i, load_vec3_wide(p.displacement, i) + dt * v);
     for (int a = 0; a < 3; ++a)
       if (g.periodic[a]) {
         if (x[a] < g.lo[a]) x[a] += g.period[a];
         else if (x[a] >= g.lo[a] + g.period[a]) x[a] -= g.period[a];
       }
-    p.v[i] = v;
-    p.x[i] = x;
+    store_vec3_wide(p.v, i, v);
+    store_vec3_wide(p.x, i, x);
     cell_key[i] = g.cell_of(x);
     ids[i] = static_cast<int>(i);
     if (list_flags) list_check(g, x_ref, half_skin2, list_flags, parity, i, x);
