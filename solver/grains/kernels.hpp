@@ -71,8 +71,10 @@ struct KickDrift {
   int parity = 0;
   int unused = 0;  // no padding: the graphs' keys compare the argument's bytes
   // Each Vec3 loaded and stored with a 16-byte and an 8-byte access on the GPU (load_vec3_wide; the arrays are
-  // cudaMalloc's, on 256-byte boundaries) instead of three of 8: fewer instructions in the load/store queue, the same
-  // values.
+  // cudaMalloc's, on 256-byte boundaries) instead of three of 8: fewer instructions in the load/store queue (where
+  // session 27's ncu found it waiting 58 of 174 cycles an instruction), the same values. H100, `caisson bench dem` with
+  // CAISSON_DEM_LIST=0.1: 10^6 grains 929.5 / 932.0 us a step against 947.0 / 950.0 (44 registers instead of 32);
+  // 10^4 grains 21.6 / 21.8 against 21.2 / 21.4.
   CAISSON_HD void operator()(index_t i) const {
     Vec3 v = load_vec3_wide(p.v, i) + (kick * p.inv_mass[i]) * load_vec3_wide(p.f, i);
     store_vec3_wide(p.w, i, load_vec3_wide(p.w, i) + (kick * p.inv_inertia[i]) * load_vec3_wide(p.t, i));
