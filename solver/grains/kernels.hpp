@@ -35,6 +35,7 @@ CAISSON_HD inline void list_check(const GridGeom& g, const Vec3* x_ref, double h
 // a[i] of an array of Vec3 (24 bytes each, the array on a 16-byte boundary) with one 16-byte and one 8-byte access on
 // the GPU instead of three of 8: the 16 bytes of a[i] that start on a 16-byte boundary (x and y for an even i, y and z
 // for an odd one) and its other component. The same values; on the CPU a plain a[i].
+static_assert(sizeof(Vec3) == 3 * sizeof(double), "a Vec3 is three doubles, no padding (load_vec3_wide)");
 CAISSON_HD CAISSON_FORCEINLINE Vec3 load_vec3_wide(const Vec3* a, index_t i) {
 #if defined(__CUDA_ARCH__)
   const double* d = &a[i].x;
