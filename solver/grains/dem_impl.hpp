@@ -414,23 +414,23 @@ class DemSystemT final : public DemSystem {
   }
 
   void build_grid(double cell) { grid_ = dem_cell_grid(cfg_, cell); }
-  // A slot-major array of this system's layout ([s * n + i], slot_major_) as rows ([i * slots + s]), in place; and
-  // rows in this system's layout. Rows stay as they are.
+  // to_rows: a slot-major array of this system's layout ([s * n + i], slot_major_) as rows ([i * slots + s]), in
+  // place; from_rows: rows in this system's layout. Rows stay as they are. transposed: [r * cols + c] as
+  // [c * rows + r].
+  template <class T>
+  static std::vector<T> transposed(const std::vector<T>& a, size_t rows, size_t cols) {
+    std::vector<T> t(a.size());
+    for (size_t r = 0; r < rows; ++r)
+      for (size_t c = 0; c < cols; ++c) t[c * rows + r] = a[r * cols + c];
+    return t;
+  }
   template <class T>
   void to_rows(std::vector<T>& a, int slots) const {
-    if (!slot_major_) return;
-    std::vector<T> r(a.size());
-    for (size_t i = 0; i < size_t(n_); ++i)
-      for (size_t q = 0; q < size_t(slots); ++q) r[i * slots + q] = a[q * n_ + i];
-    a.swap(r);
+    if (slot_major_) a = transposed(a, size_t(slots), size_t(n_));
   }
   template <class T>
   std::vector<T> from_rows(const std::vector<T>& a, int slots) const {
-    if (!slot_major_) return a;
-    std::vector<T> m(a.size());
-    for (size_t i = 0; i < size_t(n_); ++i)
-      for (size_t q = 0; q < size_t(slots); ++q) m[q * n_ + i] = a[i * slots + q];
-    return m;
+    return slot_major_ ? transposed(a, size_t(n_), size_t(slots)) : a;
   }
 
   // One step: kick (0.5 dt for a call's first, then dt) and drift, the forces at the new positions.

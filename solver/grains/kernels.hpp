@@ -405,10 +405,9 @@ struct ContactForces {
   CAISSON_HD Vec3 old_spring(const int* hp, index_t i, int partner, int hint) const {
     const bool unique = !((g.periodic[0] && g.n[0] < 3) || (g.periodic[1] && g.n[1] < 3) ||
                           (g.periodic[2] && g.n[2] < 3));
-    const index_t hs = SM ? slot_n : 1;
-    if (unique && hint < kHistorySlots && hp[hint * hs] == partner) return hist_xi_old[hslot<SM>(i, hint)];
-    for (int k = 0; k < kHistorySlots && hp[k * hs] != kNoPartner; ++k)
-      if (hp[k * hs] == partner) return hist_xi_old[hslot<SM>(i, k)];
+    if (unique && hint < kHistorySlots && hp[hslot<SM>(0, hint)] == partner) return hist_xi_old[hslot<SM>(i, hint)];
+    for (int k = 0; k < kHistorySlots && hp[hslot<SM>(0, k)] != kNoPartner; ++k)
+      if (hp[hslot<SM>(0, k)] == partner) return hist_xi_old[hslot<SM>(i, k)];
     return Vec3{};
   }
 
@@ -739,7 +738,6 @@ struct ContactForces {
       // evaluated and stored: the loads wait alongside that arithmetic instead of after it (the compiler may not move
       // them past the stores). H200, 10^6 grains: the step 1151 instead of 1170 us (session 25).
       const int* row = list + lslot<SM>(i, 0);
-      const index_t ls = SM ? slot_n : 1;
       const int m = list_count[i];
       for (int part = 0; part < kSpringLines; ++part) prefetch_springs(i, part);
       int jn = m > 0 ? row[0] : int(i);  // the next partner (i itself where there is none: loads that go unused)
@@ -751,7 +749,7 @@ struct ContactForces {
         const Vec3 xj = xn;
         const double rj = rn;
         if (k + 1 < m) {
-          jn = row[(k + 1) * ls];
+          jn = row[lslot<SM>(0, k + 1)];
           xn = p.x[jn];
           rn = p.radius[jn];
           prefetch_partner(jn);
