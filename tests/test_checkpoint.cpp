@@ -13,6 +13,7 @@
 #include "core/error.hpp"
 #include "io/checkpoint.hpp"
 #include "sim/simulation.hpp"
+#include "scoped_env.hpp"
 
 using namespace caisson;
 namespace fs = std::filesystem;
@@ -173,21 +174,21 @@ INSTANTIATE_TEST_SUITE_P(Scenes, Restart,
 
 // The small bucket with its bed of 345 grains (fixed wall, and the wall free and steered): grains, contact history,
 // the wall, the coupling's held forces and the piping detector continue bit for bit. And so with the DEM's neighbour
-// list (bucket_small_list: CAISSON_DEM_LIST=0.1, the list and its build's positions in the checkpoint).
+// list (the default since session 28: the list and its build's positions in the checkpoint), and with the cell walk
+// (bucket_small_walk: CAISSON_DEM_LIST=0, no list in the checkpoint).
 class GrainRestart : public ::testing::TestWithParam<const char*> {};
 
 TEST_P(GrainRestart, ContinuesBitForBit) {
   ASSERT_TRUE(checkpoint_available()) << "this test is built only with HDF5";
-  const std::string param = GetParam(), suffix = "_list";
+  const std::string param = GetParam(), suffix = "_walk";
   const bool list =
-      param.size() > suffix.size() && param.compare(param.size() - suffix.size(), suffix.size(), suffix) == 0;
-  const std::string name = list ? param.substr(0, param.size() - suffix.size()) : param;
+      !(param.size() > suffix.size() && param.compare(param.size() - suffix.size(), suffix.size(), suffix) == 0);
+  const std::string name = list ? param : param.substr(0, param.size() - suffix.size());
   Scene sc = scene(name.c_str());
   fs::path dir = tmpdir(param);
   const long long N = 30;  // steering at 15 before, at 40 and 47 after the checkpoint
-  if (list) setenv("CAISSON_DEM_LIST", "0.1", 1);
+  ScopedEnv env{{"CAISSON_DEM_LIST", list ? nullptr : "0"}};
   Outcome a = straight(sc, Precision::Double, 2 * N), b = restarted(sc, Precision::Double, N, 2 * N, dir);
-  unsetenv("CAISSON_DEM_LIST");
   expect_bitwise(a, b);
   EXPECT_EQ(a.end.dem.neighbour_count.size(), list ? 345u : 0u);
   ASSERT_TRUE(a.end.has_grains);
@@ -214,7 +215,7 @@ TEST_P(GrainRestart, ContinuesBitForBit) {
   fs::remove_all(dir);
 }
 INSTANTIATE_TEST_SUITE_P(Bucket, GrainRestart, ::testing::Values("bucket_small", "bucket_small_free",
-                                                                 "bucket_small_remap", "bucket_small_list"));
+                                                                 "bucket_small_remap", "bucket_small_walk"));
 
 TEST(Checkpoint, RefusesAnOlderFormatVersion) {
   ASSERT_TRUE(checkpoint_available()) << "this test is built only with HDF5";

@@ -8,10 +8,12 @@
 #include <set>
 #include <utility>
 #include <gtest/gtest.h>
+#include <fmt/format.h>
 #include "core/error.hpp"
 #include "core/scene.hpp"
 #include "grains/bed.hpp"
 #include "grain_pour.hpp"
+#include "scoped_env.hpp"
 #include "grains/dem_system.hpp"
 #include "grains/kernels.hpp"
 #include "validate/cases.hpp"
@@ -118,6 +120,7 @@ TEST(Grains, MomentumConservedInPeriodicBox) {
 // The contact kernel's ways through the candidates (CAISSON_DEM_FILTER: a float test in cell order first;
 // CAISSON_DEM_BATCH: the touching ones listed, then evaluated) give the same state bit for bit: the same contacts in
 // the same order. A dense frictional gas (512 spheres, 10 cells a side, periodic: the float test applies), 3000 steps.
+// The cell walk's ways (CAISSON_DEM_LIST=0; the list's: NeighbourListWaysGiveTheSameStateBitForBit).
 namespace {
 // Positions, velocities and spins whose components differ in any bit between two states of the same spheres.
 int differing_components(const Spheres& a, const Spheres& b) {
@@ -134,11 +137,11 @@ TEST(Grains, ContactVariantsGiveTheSameStateBitForBit) {
   const double side = 0.03, r = 1.5e-3;
   const Spheres s = random_gas(512, side, r, 5, 0.5);
   auto run = [&](const char* filter, const char* batch) {
-    ::setenv("CAISSON_DEM_FILTER", filter, 1);
-    ::setenv("CAISSON_DEM_BATCH", batch, 1);
-    auto dem = DemSystem::create(periodic_box(side, 0.8, 0.3), s, Backend::Cpu);
-    ::unsetenv("CAISSON_DEM_FILTER");
-    ::unsetenv("CAISSON_DEM_BATCH");
+    auto dem = [&] {
+      ScopedEnv env{{"CAISSON_DEM_FILTER", filter}, {"CAISSON_DEM_BATCH", batch}, {"CAISSON_DEM_LIST", "0"}};
+      return DemSystem::create(periodic_box(side, 0.8, 0.3), s, Backend::Cpu);
+    }();
+    EXPECT_EQ(dem->neighbour_list_builds(), 0);
     dem->advance(3000);
     return std::make_pair(dem->state(), dem->contacts().size());
   };
@@ -300,19 +303,10 @@ TEST(GrainsValidation, PourQuick) {  // 1000 spheres; the full 2000-sphere pour 
 
 // ---- The neighbour list (CAISSON_DEM_LIST) against the cell walk ----
 namespace {
-// A system made with CAISSON_DEM_LIST=list (nullptr: unset).
+// A system made with CAISSON_DEM_LIST=list (nullptr: unset, the default; "0": the cell walk).
 std::unique_ptr<DemSystem> dem_with_list(const DemConfig& c, const Spheres& s, const char* list) {
-  if (list) ::setenv("CAISSON_DEM_LIST", list, 1);
-  else ::unsetenv("CAISSON_DEM_LIST");
-  std::unique_ptr<DemSystem> dem;
-  try {
-    dem = DemSystem::create(c, s, Backend::Cpu);
-  } catch (...) {
-    ::unsetenv("CAISSON_DEM_LIST");
-    throw;
-  }
-  ::unsetenv("CAISSON_DEM_LIST");
-  return dem;
+  ScopedEnv env{{"CAISSON_DEM_LIST", list}};
+  return DemSystem::create(c, s, Backend::Cpu);
 }
 std::set<std::pair<int, int>> contact_pairs(const DemSystem& dem) {  // walls included (j < 0)
   std::set<std::pair<int, int>> p;
@@ -328,7 +322,7 @@ struct ListAgreement {
   double dx = 0, dv = 0, dw = 0;
 };
 ListAgreement compare_with_list(const DemConfig& c, const Spheres& s, const char* skin, int calls, int steps) {
-  auto walk = dem_with_list(c, s, nullptr), listed = dem_with_list(c, s, skin);
+  auto walk = dem_with_list(c, s, "0"), listed = dem_with_list(c, s, skin);
   EXPECT_EQ(walk->neighbour_list_builds(), 0);
   EXPECT_EQ(listed->neighbour_list_builds(), 1);  // the first force evaluation's
   ListAgreement a;
@@ -406,7 +400,7 @@ TEST(Grains, NeighbourListFollowsAFastSphere) {
   s.add({L - 1.5 * D, 2 * D, 2 * D}, 0.5 * D, 2650, {speed, 0, 0});  // crosses x = L after 250 steps
   for (int k = 0; k < 6; ++k)  // at 1.3 diameters, slightly off the line
     s.add({(1 + 1.3 * k) * D, 2 * D + 0.05 * D * (k % 2 ? 1 : -1), 2 * D}, 0.5 * D, 2650);
-  auto walk = dem_with_list(c, s, nullptr), listed = dem_with_list(c, s, "0.02");
+  auto walk = dem_with_list(c, s, "0"), listed = dem_with_list(c, s, "0.02");
   int differ = 0, projectile = 0, row_end = 0;
   const int steps = 2000;
   for (int k = 0; k < steps; ++k) {
@@ -448,27 +442,60 @@ TEST(Grains, NeighbourListRebuildsByDisplacementAcrossAPeriodicFace) {
   EXPECT_EQ(wrong, 0);
 }
 
-// More partners within the skin than list slots (40 small spheres around a large one, none touching it): reported,
-// as the history's overflow is; the cell walk runs the same bed.
+// More partners within the skin than list slots: 41 spheres on a sphere of 2.1 radii about an equal one (all within
+// its skin of 0.1 diameters, none touching it; they overlap each other by about 0.4 of a diameter, far more than the
+// slots allow for): reported, as the history's overflow is, naming the list and its remedy; the cell walk runs the
+// same bed.
 TEST(Grains, NeighbourListOverflowIsReported) {
   DemConfig c;
   c.collision_time = 1e-3;
   c.dt = 1e-4;
   c.lo = {-0.05, -0.05, -0.05};
   c.hi = {0.05, 0.05, 0.05};
+  const double r = 0.002;
   Spheres s;
-  s.add({0, 0, 0}, 0.01, 1000);
-  for (int k = 0; k < 40; ++k) {  // a Fibonacci sphere of radius 0.0115: gaps of 0.0005 to the large sphere
-    const double z = 1 - (k + 0.5) / 20.0, rho = std::sqrt(1 - z * z), a = k * kPi * (3 - std::sqrt(5.0));
-    s.add(0.0115 * Vec3{rho * std::cos(a), rho * std::sin(a), z}, 0.001, 1000);
+  s.add({0, 0, 0}, r, 1000);
+  const int around = 41;
+  ASSERT_EQ(neighbour_list_slots(r, r, 0.2 * r), 40);
+  for (int k = 0; k < around; ++k) {  // a Fibonacci sphere
+    const double z = 1 - (k + 0.5) * 2.0 / around, rho = std::sqrt(1 - z * z), a = k * kPi * (3 - std::sqrt(5.0));
+    s.add(2.1 * r * Vec3{rho * std::cos(a), rho * std::sin(a), z}, r, 1000);
   }
-  EXPECT_NO_THROW(dem_with_list(c, s, nullptr)->advance(2));
-  try {
-    dem_with_list(c, s, "0.1");  // skin 0.002: all 40 within it
-    FAIL() << "no overflow reported";
-  } catch (const InstabilityError& e) {
-    EXPECT_NE(std::string(e.what()).find("neighbour list"), std::string::npos) << e.what();
+  EXPECT_NO_THROW(dem_with_list(c, s, "0")->advance(2));
+  for (const char* list : {(const char*)nullptr, "0.1"}) {  // the default, and the skin named
+    try {
+      dem_with_list(c, s, list);
+      ADD_FAILURE() << "no overflow reported";
+    } catch (const InstabilityError& e) {
+      const std::string m = e.what();
+      EXPECT_NE(m.find("more than 40 partners within the neighbour list's skin"), std::string::npos) << m;
+      EXPECT_NE(m.find("CAISSON_DEM_LIST=0"), std::string::npos) << m;
+    }
   }
+}
+
+// The list's slots a particle (neighbour_list_slots) against the volume bound worked by hand: equal spheres with a
+// skin of 0.1 diameters ((3.1^3 - 0.9^3) / 0.9^3 = 39.87: 40), C3's size ratio of 1.22 (50.3: 56), a ratio of 2
+// (99.65: 104), a skin of 0.5 diameters ((3.9^3 - 0.9^3) / 0.9^3 = 80.4: 80); the scale does not
+// matter; radii out of order refused. The default (CAISSON_DEM_LIST unset) takes the list up to 128 slots: a bed of
+// radii 1 and 3 mm (200 slots) runs the cell walk, unless a skin is named.
+TEST(Grains, NeighbourListSlotsFollowTheVolumeBound) {
+  EXPECT_EQ(neighbour_list_slots(1, 1, 0.2), 40);
+  EXPECT_EQ(neighbour_list_slots(1.5e-3, 1.5e-3, 0.3e-3), 40);
+  EXPECT_EQ(neighbour_list_slots(1, 1.22, 0.244), 56);
+  EXPECT_EQ(neighbour_list_slots(1, 2, 0.4), 104);
+  EXPECT_EQ(neighbour_list_slots(1, 1, 1.0), 80);
+  EXPECT_THROW(neighbour_list_slots(2, 1, 0.2), InputError);
+  EXPECT_THROW(neighbour_list_slots(0, 1, 0.2), InputError);
+  const DemConfig c = periodic_box(0.03, 0.9, 0.3);
+  Spheres s;
+  s.add({0.005, 0.005, 0.005}, 0.003, 2650);
+  for (int k = 0; k < 8; ++k) s.add({0.012 + 0.0025 * k, 0.02, 0.02}, 0.001, 2650);
+  EXPECT_EQ(dem_with_list(c, s, nullptr)->neighbour_list_builds(), 0);  // (5.5^3 - 2.9^3) / 0.9^3 = 194.8: 200 slots
+  EXPECT_EQ(dem_with_list(c, s, "0.1")->neighbour_list_builds(), 1);
+  Spheres equal;
+  for (int k = 0; k < 8; ++k) equal.add({0.003 + 0.0035 * k, 0.02, 0.02}, 0.0015, 2650);
+  EXPECT_EQ(dem_with_list(c, equal, nullptr)->neighbour_list_builds(), 1);
 }
 
 // As Grains.ContactVariantsGiveTheSameStateBitForBit, with the neighbour list (CAISSON_DEM_LIST=0.1): its two ways
@@ -523,7 +550,10 @@ TEST(Grains, NeighbourListOfAStateIsChecked) {
   a->advance(20);
   const DemState good = a->export_state();
   ASSERT_EQ(good.neighbour_count.size(), 27u);
-  ASSERT_EQ(good.neighbour_list.size(), 27u * kListSlots);
+  double rmin = s.radius[0], rmax = s.radius[0];
+  for (double q : s.radius) rmin = std::min(rmin, q), rmax = std::max(rmax, q);
+  const int slots = neighbour_list_slots(rmin, rmax, 0.25 * 2 * rmax);
+  ASSERT_EQ(good.neighbour_list.size(), 27u * size_t(slots));
   auto refused = [&](DemState st, const std::string& what) {
     auto b = dem_with_list(c, s, "0.25");
     try {
@@ -537,10 +567,13 @@ TEST(Grains, NeighbourListOfAStateIsChecked) {
   st.neighbour_reference.pop_back();
   refused(st, "a neighbour list of 27 counts, 26 positions");
   st = good;
-  st.neighbour_count[3] = kListSlots + 1;
-  refused(st, "particle 3 has 33 listed neighbours");
+  st.neighbour_count[3] = slots + 1;
+  refused(st, fmt::format("particle 3 has {} listed neighbours (0 to {})", slots + 1, slots));
   st = good;
-  st.neighbour_count[5] = 1, st.neighbour_list[5 * kListSlots] = 5;
+  st.neighbour_list.pop_back();
+  refused(st, fmt::format("and {} partners, this system's has 27, 27 and a multiple of 27", 27 * slots - 1));
+  st = good;
+  st.neighbour_count[5] = 1, st.neighbour_list[size_t(5 * slots)] = 5;
   refused(st, "particle 5 lists neighbour 5, not another particle");
   auto b = dem_with_list(c, s, "0.25");
   const long long before = b->neighbour_list_builds();
@@ -551,9 +584,23 @@ TEST(Grains, NeighbourListOfAStateIsChecked) {
   auto d = dem_with_list(c, s, "0.25");
   d->import_state(good);
   EXPECT_EQ(d->neighbour_list_builds(), before);  // taken as it is
-  d->advance(10), a->advance(10);
-  const DemState x = a->export_state(), y = d->export_state();
+  // A state of other slots a particle (32, as states before session 28 have them): restrided, the same run.
+  int most = 0;
+  for (int m : good.neighbour_count) most = std::max(most, m);
+  ASSERT_LE(most, 32);
+  st = good;
+  st.neighbour_list.assign(27 * 32, -1);
+  for (size_t i = 0; i < 27; ++i)
+    for (int k = 0; k < good.neighbour_count[i]; ++k)
+      st.neighbour_list[i * 32 + size_t(k)] = good.neighbour_list[i * size_t(slots) + size_t(k)];
+  auto old = dem_with_list(c, s, "0.25");
+  old->import_state(st);
+  EXPECT_EQ(old->neighbour_list_builds(), before);  // taken, restrided
+  EXPECT_EQ(old->export_state().neighbour_list, good.neighbour_list);
+  d->advance(10), a->advance(10), old->advance(10);
+  const DemState x = a->export_state(), y = d->export_state(), z = old->export_state();
   EXPECT_EQ(0, std::memcmp(x.position.data(), y.position.data(), x.position.size() * sizeof(Vec3)));
+  EXPECT_EQ(0, std::memcmp(x.position.data(), z.position.data(), x.position.size() * sizeof(Vec3)));
 }
 
 TEST(Grains, NeighbourListSwitchRejectsOtherValues) {
@@ -561,7 +608,8 @@ TEST(Grains, NeighbourListSwitchRejectsOtherValues) {
   const Spheres s = random_gas(27, side, r, 5, 0.2);
   const DemConfig c = periodic_box(side, 0.9, 0.3);
   EXPECT_EQ(dem_with_list(c, s, "0")->neighbour_list_builds(), 0);
-  EXPECT_EQ(dem_with_list(c, s, "")->neighbour_list_builds(), 0);
+  EXPECT_EQ(dem_with_list(c, s, "")->neighbour_list_builds(), 1);  // as unset: the default, 0.1
+  EXPECT_EQ(dem_with_list(c, s, nullptr)->neighbour_list_builds(), 1);
   EXPECT_EQ(dem_with_list(c, s, "0.25")->neighbour_list_builds(), 1);
   for (const char* bad : {"yes", "-0.1", "0.1x", " 0.1", "+0.1", "1.5", "nan", "inf", "1e400"}) {
     try {

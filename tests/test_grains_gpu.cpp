@@ -11,6 +11,7 @@
 #include "grains/bed.hpp"
 #include "grains/dem_system.hpp"
 #include "grain_pour.hpp"
+#include "scoped_env.hpp"
 
 using namespace caisson;
 
@@ -43,8 +44,10 @@ Agreement advance_both(DemSystem& cpu, DemSystem& gpu) {
 }
 }  // namespace
 
+// The cell walk (CAISSON_DEM_LIST=0; the default list below).
 TEST(GrainsGpu, PourMatchesCpu) {
   ASSERT_TRUE(cuda_device_available());
+  ScopedEnv walk{{"CAISSON_DEM_LIST", "0"}};
   Pour p = pour(1000);
   auto cpu = DemSystem::create(p.c, p.s, Backend::Cpu);
   auto gpu = DemSystem::create(p.c, p.s, Backend::Cuda);
@@ -60,7 +63,8 @@ TEST(GrainsGpu, PourMatchesCpu) {
 
 // The neighbour list (CAISSON_DEM_LIST=0.1) on the GPU against the CPU's list: the pour above, to the same
 // tolerances, with the list built again now and then on both; on each of the GPU's contact kernels
-// (CAISSON_DEM_WARP): the per-particle functor (0) and the group kernel with 8 and 16 lanes a particle.
+// (CAISSON_DEM_WARP): the per-particle functor (0) and the group kernel with 8 and 16 lanes a particle. The
+// list is the default (CAISSON_DEM_LIST unset) since session 28; 0.1 is its skin then too.
 TEST(GrainsGpu, PourWithNeighbourListMatchesCpu) {
   ASSERT_TRUE(cuda_device_available());
   Pour p = pour(1000);
@@ -199,6 +203,7 @@ void expect_identical(const GraphRun& a, const GraphRun& b) {
 
 TEST(GrainsGpu, GraphMatchesKernelByKernel) {
   ASSERT_TRUE(cuda_device_available());
+  ScopedEnv walk{{"CAISSON_DEM_LIST", "0"}};  // (the list's graphs: GraphMatchesWithNeighbourList)
   const Pour p = graph_bed();
   const GraphRun plain = run_graph_bed(p, "0", false), graph = run_graph_bed(p, "1", false);
   size_t walls = 0, box = 0;
@@ -218,6 +223,7 @@ TEST(GrainsGpu, GraphMatchesKernelByKernel) {
 
 TEST(GrainsGpu, GraphRecapturedOnNewGravity) {
   ASSERT_TRUE(cuda_device_available());
+  ScopedEnv walk{{"CAISSON_DEM_LIST", "0"}};  // (the list's graphs: GraphMatchesWithNeighbourList)
   const Pour p = graph_bed();
   const GraphRun plain = run_graph_bed(p, "0", true), graph = run_graph_bed(p, "1", true);
   std::printf("  graphs: %lld captured, %lld launched\n", graph.counts.captures, graph.counts.launches);
@@ -231,6 +237,7 @@ TEST(GrainsGpu, GraphRecapturedOnNewGravity) {
 
 TEST(GrainsGpu, GraphMatchesWithFunctorAndRadixSort) {
   ASSERT_TRUE(cuda_device_available());
+  ScopedEnv walk{{"CAISSON_DEM_LIST", "0"}};  // (the list's graphs: GraphMatchesWithNeighbourList)
   setenv("CAISSON_DEM_WARP", "0", 1);
   setenv("CAISSON_DEM_SORT", "radix", 1);
   const Pour p = graph_bed();

@@ -22,6 +22,7 @@
 #include "grains/dem_distributed.hpp"
 #include "parallel/communicator.hpp"
 #include "sim/simulation.hpp"
+#include "scoped_env.hpp"
 
 using namespace caisson;
 
@@ -268,6 +269,14 @@ TEST(MpiCoupled, SpheresOnTheFacesAndAcrossThePeriodicWrap) {
                "{:.3g}\n", world().size(), worst);
 }
 
+// The single run of a scene whose grains a distributed run on these ranks holds: on several ranks with the cell walk
+// (CAISSON_DEM_LIST=0), as the distributed DEM's (the same contacts in the same order, so the same history slots), on
+// one with the defaults, as the distributed run's own DemSystem then.
+Simulation single_run(const Scene& s) {
+  ScopedEnv env{{"CAISSON_DEM_LIST", world().size() > 1 ? "0" : nullptr}};
+  return Simulation(s, Backend::Cpu, Precision::Double, serial_communicator());
+}
+
 // bucket_small (24 x 8 x 40 cells, 345 grains, the wall fixed mid-x), grains distributed by slab: the monitors and
 // the grains against the single run over 30 steps, and at every step the ownership: every grain owned by exactly
 // one rank, the one whose slab holds its centre, and each rank's ghosts exactly the other ranks' grains within the
@@ -275,7 +284,7 @@ TEST(MpiCoupled, SpheresOnTheFacesAndAcrossThePeriodicWrap) {
 TEST(MpiCoupled, BucketSmallMonitorsAgree) {
   Scene s = load_scene(kScenes + "bucket_small.toml", {"suction.ramp_s=0.001"});
   Simulation dist(s, Backend::Cpu, Precision::Double, world());
-  Simulation alone(s, Backend::Cpu, Precision::Double, serial_communicator());
+  Simulation alone = single_run(s);
   const auto* dd = dynamic_cast<const DistributedDem*>(dist.grains());
   ASSERT_EQ(dd != nullptr, world().size() > 1) << "the CPU backend distributes the grains on several ranks";
   const LatticeScene& L = s.lattice;
@@ -327,9 +336,9 @@ TEST(MpiCoupled, BucketSmallMonitorsAgree) {
                checked, checked ? all_ghosts / double(checked) : 0.0);
 }
 
-// The distributed DEM alone against the single DemSystem: grains thrown sideways in a box periodic in x (the split
-// axis: they migrate across the faces between slabs and across the wrap from the last rank to the first) and y,
-// a fixed block on the floor and a free lid falling on them. Every 10 steps the whole state gathered in global id
+// The distributed DEM alone against the single DemSystem (its cell walk, CAISSON_DEM_LIST=0): grains thrown
+// sideways in a box periodic in x (the split axis: they migrate across the faces between slabs and across the wrap
+// from the last rank to the first) and y, a fixed block on the floor and a free lid falling on them. Every 10 steps the whole state gathered in global id
 // order equals the single system's bit for bit (positions, velocities, forces, the live history slots: partner
 // and spring), and so do the contacts, the sums, the watchdog's reduction and the boxes; at every step the
 // ownership and the ghosts are those of the slabs. Half-way, each rank's part is exported and imported into a new
@@ -395,7 +404,10 @@ TEST(MpiGrains, DistributedDemEqualsTheSingleSystemBitForBit) {
   for (int r = 0; r <= R; ++r) edges.push_back(c.lo.x + (c.hi.x - c.lo.x) * r / R);
   edges.back() = c.hi.x;
   auto dist = std::make_unique<DistributedDem>(c, s, world(), edges, 0.0);
-  auto alone = make_dem_cpu(c, s);
+  auto alone = [&] {  // the cell walk, as the distributed DEM's (the default list visits the contacts in another order)
+    ScopedEnv env{{"CAISSON_DEM_LIST", "0"}};
+    return make_dem_cpu(c, s);
+  }();
   long long bad = 0, ownership = 0, ghost_sets = 0, ghosts = 0, contacts = 0;
   const double L = c.hi.x - c.lo.x;
   auto check_ownership = [&](const DemState& g) {
@@ -481,7 +493,7 @@ TEST(MpiCoupled, GrainCrossingAFaceKeepsItsContactHistory) {
   const Decomposition d = decompose({{L.nx, L.ny, L.nz}}, std::max(2, world().size()), 0);
   const double face = d.start[1] * L.dx_m;  // (with one rank: where two ranks would meet)
   Simulation dist(s, Backend::Cpu, Precision::Double, world());
-  Simulation alone(s, Backend::Cpu, Precision::Double, serial_communicator());
+  Simulation alone = single_run(s);
   const auto* dd = dynamic_cast<const DistributedDem*>(dist.grains());
   const int steps = 40;
   // The grain nearest the face among those with a contact, sent across it in `steps` steps.

@@ -48,16 +48,17 @@ class DemSystemT final : public DemSystem {
     check_dem_config(c, s, "dem");
     law_ = make_contact_law(c.collision_time, c.restitution, c.friction, c.poisson);
     std::vector<double> m(n_), im(n_), iI(n_);
-    double rmax = 0;
+    double rmax = 0, rmin = n_ > 0 ? s.radius[0] : 0;
     for (int i = 0; i < n_; ++i) {
       const double r = s.radius[i];
       m[i] = s.density[i] * (4.0 / 3.0) * 3.14159265358979323846 * r * r * r;
       im[i] = 1.0 / m[i];
       iI[i] = 1.0 / (0.4 * m[i] * r * r);  // solid sphere
       rmax = std::max(rmax, r);
+      rmin = std::min(rmin, r);
     }
     rmax_ = rmax;
-    list_skin_ = list_skin_from_env() * 2 * rmax;
+    choose_list(rmin, rmax);
     if constexpr (Exec::backend == Backend::Cuda) {
       contact_lanes_ = contact_lanes_from_env(n_, list_skin_ > 0);
       graph_on_ = dem_graph_from_env();
@@ -97,7 +98,7 @@ class DemSystemT final : public DemSystem {
     cell_start_.resize(grid_.cells() + 1);
     overflow_.upload(std::vector<int>{0, 0});
     if (list_skin_ > 0) {
-      list_.resize(index_t(n_) * kListSlots);
+      list_.resize(index_t(n_) * list_slots_);
       list_count_.resize(n_);
       x_ref_.resize(n_);
       list_flags_.upload(std::vector<int>{0, 0, 0});
@@ -270,11 +271,11 @@ class DemSystemT final : public DemSystem {
     to_rows(s.history_spring, kHistorySlots);
     if (list_skin_ > 0) {  // (the slots past a particle's count hold an earlier build's partners: cleared)
       list_.download(s.neighbour_list);
-      to_rows(s.neighbour_list, kListSlots);
+      to_rows(s.neighbour_list, list_slots_);
       list_count_.download(s.neighbour_count);
       x_ref_.download(s.neighbour_reference);
       for (size_t i = 0; i < s.neighbour_count.size(); ++i)
-        for (int k = s.neighbour_count[i]; k < kListSlots; ++k) s.neighbour_list[i * kListSlots + size_t(k)] = -1;
+        for (int k = s.neighbour_count[i]; k < list_slots_; ++k) s.neighbour_list[i * list_slots_ + size_t(k)] = -1;
     }
     s.boxes = boxes_;
     for (int k = 0; k < kMaxBoxes; ++k) s.box_force_z[k] = box_fz_[k];
@@ -303,23 +304,28 @@ class DemSystemT final : public DemSystem {
     for (int p : s.history_partner)
       if (p < box_partner(kMaxBoxes - 1) || p >= n_)
         throw InputError(fmt::format("dem state: contact history names partner {}, not a particle or wall", p));
-    // A neighbour list in the state is taken as it is where this system keeps one (and left where it does not).
+    // A neighbour list in the state is taken as it is where this system keeps one (and left where it does not),
+    // restrided to this system's slots (`given` of them a particle in the state: states before session 28 have 32).
     const bool list_given = list_skin_ > 0 && !s.neighbour_count.empty();
+    std::vector<int> listed;
     if (list_given) {
-      if (s.neighbour_count.size() != n || s.neighbour_reference.size() != n ||
-          s.neighbour_list.size() != n * size_t(kListSlots))
+      const size_t given = n > 0 ? s.neighbour_list.size() / n : 0;
+      if (s.neighbour_count.size() != n || s.neighbour_reference.size() != n || given == 0 ||
+          s.neighbour_list.size() != n * given)
         throw InputError(fmt::format("dem state: a neighbour list of {} counts, {} positions and {} partners, this "
-                                     "system's has {}, {} and {}", s.neighbour_count.size(),
-                                     s.neighbour_reference.size(), s.neighbour_list.size(), n, n,
-                                     n * size_t(kListSlots)));
+                                     "system's has {}, {} and a multiple of {}", s.neighbour_count.size(),
+                                     s.neighbour_reference.size(), s.neighbour_list.size(), n, n, n));
+      listed.assign(n * size_t(list_slots_), -1);
       for (size_t i = 0; i < n; ++i) {
         const int m = s.neighbour_count[i];
-        if (m < 0 || m > kListSlots)
-          throw InputError(fmt::format("dem state: particle {} has {} listed neighbours (0 to {})", i, m, kListSlots));
+        if (m < 0 || size_t(m) > given || m > list_slots_)
+          throw InputError(fmt::format("dem state: particle {} has {} listed neighbours (0 to {})", i, m,
+                                       std::min(given, size_t(list_slots_))));
         for (int k = 0; k < m; ++k) {
-          const int j = s.neighbour_list[i * kListSlots + size_t(k)];
+          const int j = s.neighbour_list[i * given + size_t(k)];
           if (j < 0 || j >= n_ || size_t(j) == i)
             throw InputError(fmt::format("dem state: particle {} lists neighbour {}, not another particle", i, j));
+          listed[i * size_t(list_slots_) + size_t(k)] = j;
         }
       }
     }
@@ -358,7 +364,7 @@ class DemSystemT final : public DemSystem {
     // order of this build: at round-off from it). A step's check asks for a build by the flag of its parity, which
     // the step before it cleared: both cleared here.
     if (list_given) {
-      list_.upload(from_rows(s.neighbour_list, kListSlots));
+      list_.upload(from_rows(listed, list_slots_));
       list_count_.upload(s.neighbour_count);
       x_ref_.upload(s.neighbour_reference);
       std::vector<int> flags = list_flags_.download();
@@ -583,7 +589,7 @@ class DemSystemT final : public DemSystem {
     k.inputs = inputs_;
     k.prefetch = contact_prefetch_;
     if (slot_major_) k.slot_n = n_;
-    if (list_skin_ > 0) k.list = self->list_.data(), k.list_count = self->list_count_.data();
+    if (list_skin_ > 0) k.list = self->list_.data(), k.list_count = self->list_count_.data(), k.list_slots = list_slots_;
     return k;
   }
 
@@ -781,27 +787,41 @@ class DemSystemT final : public DemSystem {
       for_each_requested<Exec>(n_, b, kCudaBlock, request);
     }
   }
-  // CAISSON_DEM_LIST: unset or 0: no neighbour list (the contact kernel walks the 27 neighbour cells of each particle
-  // every step); a number in (0, 1]: the list's skin as a fraction of the largest diameter (0.1: partners within 1.1
-  // diameters listed). Off by default: a grain with more than kListSlots partners within the skin (a wide size
-  // distribution) stops the run (InstabilityError), where the cell walk has no such limit; the list is part of the
-  // state (a restart continues bit for bit). With 0.1 the 10^6-grain bed's step takes 1198 instead of 2539 us on an
-  // H200 and 1369 instead of 2676 on an H100 (`caisson bench dem`, session 24, the per-particle functor; 948 on the
-  // H100 in session 27, the functor's history and list slot-major: slot_major_). Both CUDA contact kernels take it
-  // (CAISSON_DEM_WARP: the group kernel's lanes share a particle's listed partners, session 25). Read once, at
-  // construction.
-  static double list_skin_from_env() {
+  // CAISSON_DEM_LIST: the neighbour list's skin as a fraction of the largest diameter, a number in (0, 1] (0.1:
+  // partners within 1.1 diameters listed); 0: no list (the contact kernel walks the 27 neighbour cells of each
+  // particle every step); unset: 0.1 where the list's slots a particle (neighbour_list_slots: 40 for equal spheres,
+  // 56 for C3's bed) are at most kListSlotsUnset (size ratios up to about 2.3) and every periodic axis holds 3 of the
+  // list's cells (the largest diameter plus the skin wide), else no list. The slots allow for
+  // overlaps up to kListOverlap of the smallest diameter: a grain with more partners within the skin stops the run
+  // (InstabilityError), where the cell walk has no such limit. The list is part of the state (a restart continues bit
+  // for bit). With 0.1 the 10^6-grain bed's step takes 930 instead of 2341-2366 us on an H100 (`caisson bench dem`,
+  // session 27: the functor's history and list slot-major, slot_major_; session 24 on an H200, 1198 instead of 2539);
+  // C3's DEM on the 2-core CPU 2.81 instead of 3.82 ms a step (session 25). Both CUDA contact kernels take it
+  // (CAISSON_DEM_WARP: the group kernel's lanes share a particle's listed partners, session 25). The list became the
+  // default in session 28. Read once, at construction.
+  static constexpr double kListSkinUnset = 0.1;
+  static constexpr int kListSlotsUnset = 128;
+  void choose_list(double rmin, double rmax) {
     const char* e = std::getenv("CAISSON_DEM_LIST");
-    if (!e || !*e) return 0;
-    const std::string v(e);
-    char* end = nullptr;
-    const double f = std::strtod(e, &end);  // a number, digits first (no sign, space, nan or inf), and nothing after
-    const bool number = (std::isdigit(static_cast<unsigned char>(e[0])) || e[0] == '.') && *end == '\0';
-    if (number && f == 0) return 0;
-    if (!number || !(f > 0 && f <= 1))
-      throw InputError(fmt::format("CAISSON_DEM_LIST={}: expected 0 (no neighbour list) or the list's skin as a "
-                                   "fraction of the largest diameter, above 0 and at most 1 (e.g. 0.1)", v));
-    return f;
+    double f = kListSkinUnset;
+    const bool unset = !e || !*e;
+    if (!unset) {
+      const std::string v(e);
+      char* end = nullptr;
+      f = std::strtod(e, &end);  // a number, digits first (no sign, space, nan or inf), and nothing after
+      const bool number = (std::isdigit(static_cast<unsigned char>(e[0])) || e[0] == '.') && *end == '\0';
+      if (!number || !(f >= 0 && f <= 1))
+        throw InputError(fmt::format("CAISSON_DEM_LIST={}: expected 0 (no neighbour list) or the list's skin as a "
+                                     "fraction of the largest diameter, above 0 and at most 1 (e.g. 0.1)", v));
+    }
+    list_skin_ = 0, list_slots_ = 0;
+    if (n_ == 0 || f == 0) return;
+    const int slots = neighbour_list_slots(rmin, rmax, f * 2 * rmax);
+    if (unset && slots > kListSlotsUnset) return;  // a wide size distribution: the cell walk
+    const double skin = f * 2 * rmax, cell = std::max(cfg_.cell_size, 2 * rmax + skin);
+    for (int a = 0; a < 3; ++a)  // a periodic axis of fewer than 3 of the list's wider cells (dem_cell_grid): the cell walk
+      if (unset && cfg_.periodic[a] && std::floor((cfg_.hi[a] - cfg_.lo[a]) / cell) < 3) return;
+    list_skin_ = skin, list_slots_ = slots;
   }
   void adjust_force(Buffer<Vec3, Exec>& input, const std::vector<Vec3>& value, Buffer<Vec3, Exec>& total) {
     std::vector<Vec3> old = input.download(), tot = total.download();
@@ -856,8 +876,9 @@ class DemSystemT final : public DemSystem {
     if (o[1])
       throw InstabilityError(fmt::format(
           "dem step {}: a particle has more than {} partners within the neighbour list's skin ({:.4g} of the largest "
-          "diameter, CAISSON_DEM_LIST); a smaller skin, or overlaps are far too large", steps_, kListSlots,
-          list_skin_ / (2 * rmax_)));
+          "diameter, CAISSON_DEM_LIST): its slots allow for overlaps up to {} of the smallest diameter, so overlaps "
+          "are far too large (CAISSON_DEM_LIST=0: the cell walk, with no such limit)", steps_, list_slots_,
+          list_skin_ / (2 * rmax_), kListOverlap));
   }
 
   DemConfig cfg_;
@@ -881,9 +902,10 @@ class DemSystemT final : public DemSystem {
   int contact_batch_ = 0;       // the functor's ContactForces::batch (contact_batch_from_env)
   // ContactForces::inputs: 0 until an external or hydrodynamic input is set (they are zero until then), then 1.
   int inputs_ = 0;
-  // The neighbour list (list_skin_from_env; kernels.hpp: list_check, BuildNeighbourList): the skin (0: no
+  // The neighbour list (choose_list; kernels.hpp: list_check, BuildNeighbourList): list_slots_ a particle; the skin (0: no
   // list), the partners and their count, the positions at the build, the rebuild requests by parity and the builds.
   double list_skin_ = 0;
+  int list_slots_ = 0;
   Buffer<int, Exec> list_, list_count_, list_flags_;
   Buffer<Vec3, Exec> x_ref_;
   int contact_min_blocks_ = 0;  // CUDA, the functor: its registers capped (contact_min_blocks_from_env; 0: not)

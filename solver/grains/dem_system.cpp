@@ -33,6 +33,21 @@ void check_dem_state_sizes(const DemState& s, size_t n, size_t boxes_per_particl
   need(s.history_spring.size(), nh, "contact history spring");
 }
 
+int neighbour_list_slots(double rmin, double rmax, double skin) {
+  if (!(rmin > 0) || !(rmax >= rmin) || !(skin >= 0))
+    throw InputError(fmt::format("neighbour list: radii {:.6g} to {:.6g} and skin {:.6g}, expected 0 < rmin <= rmax and "
+                                 "skin >= 0", rmin, rmax, skin));
+  const double h = kListOverlap * rmin;
+  // (the build lists a pair within 1e-9 of the square of its reach beyond it: the skin widened by that much)
+  const double s = skin + 1e-9 * (2 * rmax + skin);
+  const double outer = rmax + s + 2 * rmin - h, inner = rmax - h, ball = rmin - h;
+  const double bound = (outer * outer * outer - inner * inner * inner) / (ball * ball * ball);
+  if (!(bound < 1e6)) throw InputError(fmt::format("neighbour list: {:.3g} slots a particle for radii {:.6g} to {:.6g}"
+                                                   " (too wide a size ratio for a list)", bound, rmin, rmax));
+  const int slots = int(std::floor(bound));
+  return (slots + 7) / 8 * 8;
+}
+
 GridGeom dem_cell_grid(const DemConfig& cfg, double cell) {
   GridGeom grid;
   for (int a = 0; a < 3; ++a) {
@@ -42,7 +57,8 @@ GridGeom dem_cell_grid(const DemConfig& cfg, double cell) {
       grid.n[a] = int(std::floor(L / cell));
       if (grid.n[a] < 3)
         throw InputError(fmt::format("dem: periodic axis {} is {:.4g} long, less than 3 cells of {:.4g} (the "
-                                     "largest diameter)", "xyz"[a], L, cell));
+                                     "largest diameter, with the neighbour list's skin where CAISSON_DEM_LIST names "
+                                     "one)", "xyz"[a], L, cell));
       grid.inv_cell[a] = grid.n[a] / L;
       grid.periodic[a] = 1;
       grid.period[a] = L;

@@ -70,8 +70,10 @@ struct DemState {
   std::vector<int> history_partner;      // [i * kHistorySlots + slot]
   std::vector<Vec3> history_spring;      // [i * kHistorySlots + slot]
   // The neighbour list (CAISSON_DEM_LIST) as its last build left it, so that a restart visits the contacts in the
-  // same order and continues bit for bit: the partners [i * kListSlots + k], their number a particle, the positions at
-  // the build. Empty without a list (a system with a list then builds it again from the positions).
+  // same order and continues bit for bit: the partners [i * slots + k] (slots: the list's a particle,
+  // neighbour_list_slots; entries past a particle's count -1), their number a particle, the positions at the build.
+  // Empty without a list (a system with a list then builds it again from the positions). A system with other slots
+  // restrides it on import (states before session 28 have 32).
   std::vector<int> neighbour_list, neighbour_count;
   std::vector<Vec3> neighbour_reference;
   std::vector<BoxWall> boxes;
@@ -86,6 +88,20 @@ struct DemState {
 // naming the array and `whose` ("this system", "this part") when one is of another size.
 void check_dem_state_sizes(const DemState& s, size_t n, size_t boxes_per_particle, size_t history_per_particle,
                            const char* whose);
+
+// The neighbour list's slots a particle (CAISSON_DEM_LIST) for radii in [rmin, rmax] and a skin (lengths): at least
+// the partners any particle can have within the skin while no two spheres overlap by more than kListOverlap of the
+// smallest diameter, rounded up to a multiple of 8. The bound: shrink every sphere by h = kListOverlap * rmin, half
+// that overlap, and the shrunk spheres are disjoint. A partner j of particle i (|x_j - x_i| < r_i + r_j + skin)
+// holds a ball of radius rmin - h inside its shrunk sphere and inside the shell between the shrunk sphere of i and
+// the ball of radius r_i + skin + 2 rmin - h about x_i (its centre x_j where |x_j - x_i| <= r_i + skin + rmin, else
+// on the line from x_i to x_j at that distance), so the partners are at most the shell's volume over that ball's:
+// ((rmax + skin + 2 rmin - h)^3 - (rmax - h)^3) / (rmin - h)^3, the worst i the largest. Equal spheres and a skin of
+// 0.1 diameters: 39.9, 40 slots (12 partners in an FCC packing; 31.8 without overlaps); C3's bed (radii within 1.22
+// of each other) 56. A bed that overlaps more than the bound assumes can overflow the list: the step then stops
+// (InstabilityError), where the cell walk (CAISSON_DEM_LIST=0) has no limit.
+constexpr double kListOverlap = 0.1;
+int neighbour_list_slots(double rmin, double rmax, double skin);
 
 // Adds the domain faces of the non-periodic axes as planes (optionally without the top face z+).
 void add_domain_planes(DemConfig& c, bool top = true);

@@ -276,9 +276,9 @@ CAISSON_HD inline ContactResult spring_dashpot(const ContactLaw& law, double m_e
 }
 
 constexpr int kTouchBatch = 8;  // ContactForces::batch: touching candidates listed before their evaluation
-// The neighbour list's entries a particle (BuildNeighbourList): a sphere of an FCC packing of equal spheres has 12
-// partners within a skin of 0.1 diameters and 18 within 0.5; a particle with more sets the list's overflow flag.
-constexpr int kListSlots = 32;
+// The neighbour list's entries a particle (BuildNeighbourList) are sized for each system from its radii and skin
+// (neighbour_list_slots, dem_system.hpp: 40 for equal spheres and a skin of 0.1 diameters, where a sphere of an FCC
+// packing has 12 partners); a particle with more sets the list's overflow flag.
 
 struct ContactForces {
   ParticleArrays p;
@@ -306,8 +306,8 @@ struct ContactForces {
   // ids, grains/dem_distributed.hpp), or j itself when null.
   const int* partner_id = nullptr;
   // The neighbour list (CAISSON_DEM_LIST, BuildNeighbourList), or null: where set, the sphere candidates of particle i
-  // are its list_count[i] listed partners list[i * kListSlots + k], in their order, instead of the particles of its 27
-  // neighbour cells (particle<BATCH, FILTER, true>).
+  // are its list_count[i] listed partners list[lslot(i, k)], in their order, instead of the particles of its 27
+  // neighbour cells (particle<BATCH, FILTER, true>); list_slots entries a particle (neighbour_list_slots).
   const int* list = nullptr;
   const int* list_count = nullptr;
   // The per-particle evaluation (operator()): 0 each touching candidate at once; 1 listed first, then evaluated in
@@ -324,15 +324,15 @@ struct ContactForces {
   // [i * slots + s] (the CPU, the CUDA group kernels, whose lanes share a particle); slot_n the particle count,
   // slot-major, at [s * n + i] (DemSystemT::slot_major_: the CUDA functor, whose warp's threads, consecutive particles,
   // then load and store one slot side by side). The functions of the contacts take it as SM (slot_n set), at compile
-  // time: no registers for a stride. The state's are rows.
-  int slot_n = 0, slot_unused = 0;  // two ints: no padding
+  // time: no registers for a stride. The state's are rows. list_slots: the list's slots a particle (0 without one).
+  int slot_n = 0, list_slots = 0;  // two ints: no padding
   template <bool SM>
   CAISSON_HD index_t hslot(index_t i, int s) const {
     return SM ? index_t(s) * slot_n + i : i * kHistorySlots + s;
   }
   template <bool SM>
   CAISSON_HD index_t lslot(index_t i, int k) const {
-    return SM ? index_t(k) * slot_n + i : i * kListSlots + k;
+    return SM ? index_t(k) * slot_n + i : i * list_slots + k;
   }
   // When set: the particles in cell order in float (SortedPositions), and the candidates tested with them first, with
   // a margin that keeps every contact (near_in_float), so that most candidates cost one 16-byte load in sorted order
@@ -811,7 +811,7 @@ struct ContactPath {
 // order, over a reach enlarged by the skin (k.max_radius holds the largest radius plus the skin, and the grid's
 // cells are at least the largest diameter plus the skin, so the 27 cells hold every partner within it), listing
 // each sphere j != i closer than r_i + r_j + skin (and 1e-9 of its square, against the rounding of the distances);
-// the particle's position is kept in x_ref. More than kListSlots partners set *overflow (the host reports it).
+// the particle's position is kept in x_ref. More than k.list_slots partners set *overflow (the host reports it).
 struct BuildNeighbourList {
   ContactForces k;  // after the sort: sorted_ids and cell_start current
   double skin;
@@ -837,12 +837,12 @@ struct BuildNeighbourList {
         const Vec3 d = k.separation(s.x, k.p.x[j]);
         const double reach = s.r + k.p.radius[j] + skin;
         if (dot(d, d) >= reach * reach * (1 + 1e-9)) continue;
-        if (m < kListSlots) list[sm ? k.lslot<true>(i, m) : k.lslot<false>(i, m)] = j;
+        if (m < k.list_slots) list[sm ? k.lslot<true>(i, m) : k.lslot<false>(i, m)] = j;
         else *overflow = 1;  // every writer stores the same value
         ++m;
       }
     });
-    count[i] = m < kListSlots ? m : kListSlots;
+    count[i] = m < k.list_slots ? m : k.list_slots;
     x_ref[i] = s.x;
   }
 };
