@@ -75,8 +75,9 @@ std::string bench_dem(const BenchOptions& o) {
     fmt::print("{:>10} {:>8} {:>12.2f} {:>14.4g} {:>10.2f}\n", n, steps, wall / steps * 1e6, pps, coord);
     // The neighbour list (CAISSON_DEM_LIST): its builds during the timed steps.
     const long long builds = dem->neighbour_list_builds() - builds0;
-    if (builds0 > 0) fmt::print("{:>10} neighbour list: {} builds in {} steps ({:.3g} a step)\n", "", builds, steps,
-                                double(builds) / steps);
+    if (builds0 > 0)
+      fmt::print("{:>10} neighbour list: {} builds in {} steps ({:.3g} a step), {} slots a grain\n", "", builds, steps,
+                 double(builds) / steps, dem->list_slots());
     toml::table r;
     r.insert("case", "dem");
     r.insert("backend", to_string(o.backend));

@@ -382,6 +382,7 @@ class DemSystemT final : public DemSystem {
     if (list_skin_ <= 0) return 0;
     return list_flags_.download()[2];
   }
+  int list_slots() const override { return list_slots_; }
 
   const DemConfig& config() const override { return cfg_; }
   size_t size() const override { return size_t(n_); }

@@ -172,6 +172,8 @@ class DemSystem {
   // The neighbour list's builds since creation (CAISSON_DEM_LIST; the first force evaluation's included); 0 without
   // a list.
   virtual long long neighbour_list_builds() const { return 0; }
+  // The neighbour list's slots a particle (neighbour_list_slots); 0 without a list.
+  virtual int list_slots() const { return 0; }
 };
 
 std::unique_ptr<DemSystem> make_dem_cpu(const DemConfig& c, const Spheres& s);
