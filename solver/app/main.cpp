@@ -304,6 +304,12 @@ int cmd_run(const RunArgs& a, const Communicator& comm) {
       fmt::print(stderr, "{}: {} x {} x {} cells, {} steps on {} ({}), {}{}\n", scene.name, scene.lattice.nx,
                  scene.lattice.ny, scene.lattice.nz, total, to_string(backend), device_name(backend),
                  to_string(precision), comm.size() > 1 ? ", " + comm.describe() + ", x-slabs" : std::string());
+    if (root && sim.grains() && sim.grains()->size() > 0) {  // the DEM's way to its contacts (CAISSON_DEM_LIST)
+      const int slots = sim.grains()->list_slots();
+      fmt::print(stderr, "grains: {}, contacts by {}\n", sim.grains()->size(),
+                 slots > 0 ? fmt::format("a neighbour list ({} slots a grain)", slots)
+                           : std::string("the cell walk (no neighbour list)"));
+    }
     Progress bar(total, cells);
     while (sim.step_count() < total && insitu_error.empty()) {
       try {
