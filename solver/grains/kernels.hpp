@@ -372,9 +372,7 @@ struct ContactForces {
     Vec3 x, v, w;
     double r, m;
   };
-  CAISSON_HD Self self(index_t i) const {
-    return Self{load_vec3_wide(p.x, i), load_vec3_wide(p.v, i), load_vec3_wide(p.w, i), p.radius[i], p.mass[i]};
-  }
+  CAISSON_HD Self self(index_t i) const { return Self{p.x[i], p.v[i], p.w[i], p.radius[i], p.mass[i]}; }
   // The prefetches of ContactForces::prefetch: partner j's velocity, angular velocity and mass (each Vec3 by its first
   // and last component: it may straddle two lines), and the line `part` of particle i's old springs.
   CAISSON_HD CAISSON_FORCEINLINE void prefetch_line(const void* a) const {
@@ -517,7 +515,7 @@ struct ContactForces {
     return sphere_near(s, j, d, rs, d2);
   }
   CAISSON_HD bool sphere_touch(const Self& s, int j, Touch& t) const {
-    return sphere_touch(s, j, load_vec3_wide(p.x, j), p.radius[j], t);
+    return sphere_touch(s, j, p.x[j], p.radius[j], t);
   }
   // The same with j's position xj and radius rj loaded by the caller (the list's way); sphere_near's test.
   CAISSON_HD bool sphere_touch(const Self& s, int j, const Vec3& xj, double rj, Touch& t) const {
@@ -531,7 +529,7 @@ struct ContactForces {
     const double li = s.r - 0.5 * overlap, lj = rj - 0.5 * overlap;
     t.partner = partner_id ? partner_id[j] : j;
     t.n = n;
-    t.u = (s.v + cross(s.w, li * n)) - (load_vec3_wide(p.v, j) + cross(load_vec3_wide(p.w, j), (-lj) * n));
+    t.u = (s.v + cross(s.w, li * n)) - (p.v[j] + cross(p.w[j], (-lj) * n));
     t.overlap = overlap;
     t.m_eff = pair_mass(s.m, p.mass[j]);
     t.lever = li;
@@ -743,7 +741,7 @@ struct ContactForces {
       const int m = list_count[i];
       for (int part = 0; part < kSpringLines; ++part) prefetch_springs(i, part);
       int jn = m > 0 ? row[0] : int(i);  // the next partner (i itself where there is none: loads that go unused)
-      Vec3 xn = load_vec3_wide(p.x, jn);
+      Vec3 xn = p.x[jn];
       double rn = p.radius[jn];
       prefetch_partner(jn);
       for (int k = 0; k < m; ++k) {
@@ -752,7 +750,7 @@ struct ContactForces {
         const double rj = rn;
         if (k + 1 < m) {
           jn = row[lslot<SM>(0, k + 1)];
-          xn = load_vec3_wide(p.x, jn);
+          xn = p.x[jn];
           rn = p.radius[jn];
           prefetch_partner(jn);
         }
