@@ -122,7 +122,7 @@ __global__ void __launch_bounds__(kContactBlock) contact_forces_groups(const Con
     // slots), not rounds of their own: 12 partners and a plane are two rounds of 8 lanes, not three.
     const int m = active ? k.list_count[i] : 0;
     const int total = active ? m + walls : 0;
-    const int* row = k.list + i * k.list_slots;
+    const int* row = k.list + k.lslot<false>(i, 0);
     if (active && l < ContactForces::kSpringLines) k.prefetch_springs(i, l);
     const int mine = (total + G - 1) / G;
     const int rounds = G == 32 ? mine : warp_max(mine);

@@ -817,11 +817,11 @@ class DemSystemT final : public DemSystem {
     }
     list_skin_ = 0, list_slots_ = 0;
     if (n_ == 0 || f == 0) return;
-    const int slots = neighbour_list_slots(rmin, rmax, f * 2 * rmax);
+    const double skin = f * 2 * rmax;
+    const int slots = neighbour_list_slots(rmin, rmax, skin);
     if (unset && slots > kListSlotsUnset) return;  // a wide size distribution: the cell walk
-    const double skin = f * 2 * rmax, cell = std::max(cfg_.cell_size, 2 * rmax + skin);
-    for (int a = 0; a < 3; ++a)  // a periodic axis of fewer than 3 of the list's wider cells (dem_cell_grid): the cell walk
-      if (unset && cfg_.periodic[a] && std::floor((cfg_.hi[a] - cfg_.lo[a]) / cell) < 3) return;
+    // a periodic axis of fewer than 3 of the list's wider cells (which dem_cell_grid refuses): the cell walk
+    if (unset && dem_short_periodic_axis(cfg_, std::max(cfg_.cell_size, 2 * rmax + skin)) >= 0) return;
     list_skin_ = skin, list_slots_ = slots;
   }
   void adjust_force(Buffer<Vec3, Exec>& input, const std::vector<Vec3>& value, Buffer<Vec3, Exec>& total) {

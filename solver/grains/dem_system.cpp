@@ -48,14 +48,21 @@ int neighbour_list_slots(double rmin, double rmax, double skin) {
   return (slots + 7) / 8 * 8;
 }
 
+int dem_short_periodic_axis(const DemConfig& cfg, double cell) {
+  for (int a = 0; a < 3; ++a)
+    if (cfg.periodic[a] && std::floor((cfg.hi[a] - cfg.lo[a]) / cell) < 3) return a;
+  return -1;
+}
+
 GridGeom dem_cell_grid(const DemConfig& cfg, double cell) {
   GridGeom grid;
+  const int short_axis = dem_short_periodic_axis(cfg, cell);
   for (int a = 0; a < 3; ++a) {
     const double L = cfg.hi[a] - cfg.lo[a];
     grid.lo[a] = cfg.lo[a];
     if (cfg.periodic[a]) {
       grid.n[a] = int(std::floor(L / cell));
-      if (grid.n[a] < 3)
+      if (a == short_axis)
         throw InputError(fmt::format("dem: periodic axis {} is {:.4g} long, less than 3 cells of {:.4g} (the "
                                      "largest diameter, with the neighbour list's skin where CAISSON_DEM_LIST names "
                                      "one)", "xyz"[a], L, cell));

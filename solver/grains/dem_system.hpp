@@ -48,6 +48,8 @@ struct GridGeom;  // grains/dem_types.hpp
 // every backend and the distributed DEM build the same one. Throws InputError for a periodic axis shorter than three
 // cells or a grid of more than 2e8 cells.
 GridGeom dem_cell_grid(const DemConfig& cfg, double cell);
+// The first periodic axis shorter than 3 cells of `cell` (which dem_cell_grid refuses), or -1.
+int dem_short_periodic_axis(const DemConfig& cfg, double cell);
 
 // Everything a DemSystem carries from one advance() to the next, for checkpoints: importing it into a DemSystem
 // built from the same configuration and spheres continues bit for bit (same backend and build). Per particle
