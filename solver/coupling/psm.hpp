@@ -18,6 +18,8 @@
 // added in thread order after the step: the same numbers in every run with the same number of threads, which a
 // restarted run needs to continue bit for bit.
 #include <climits>
+#include <cmath>
+#include <type_traits>
 #if !defined(__CUDA_ARCH__)
 #include <omp.h>
 #endif
@@ -46,12 +48,40 @@ struct SolidBox {  // axis-aligned rigid box (lattice units), translating with v
   double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0}, v[3] = {0, 0, 0};
 };
 
+// A sphere's kinematics in float, for the coupled collision in float (R = float; packed a step by PackSolidKin):
+// its velocity, its spin, and its centre x split into the cell corner below it, b = floor(x), and h = 1/2 - (x - b).
+// A cell i's lever to the centre, i + 1/2 - x, is then (i - b) + h: an integer, exact in float, plus h, one rounding
+// (h itself is rounded once, by at most 3e-8 of a cell). The collision reads three 16-byte words a sphere instead of
+// nine doubles and converts none of them (its float lever and velocity were the doubles' rounded: the same to a few
+// float ulps).
+struct alignas(16) SolidKin {
+  float v[3], hx;
+  float w[3], hy;
+  float b[3], hz;
+};
+static_assert(sizeof(SolidKin) == 48, "SolidKin: three 16-byte words");
+struct PackSolidKin {
+  const Vec3 *x, *v, *w;
+  SolidKin* out;
+  CAISSON_HD void operator()(index_t i) const {
+    const Vec3 xp = x[i], vp = v[i], wp = w[i];
+    SolidKin k;
+    const double b[3] = {floor(xp.x), floor(xp.y), floor(xp.z)};
+    k.v[0] = float(vp.x), k.v[1] = float(vp.y), k.v[2] = float(vp.z);
+    k.w[0] = float(wp.x), k.w[1] = float(wp.y), k.w[2] = float(wp.z);
+    k.b[0] = float(b[0]), k.b[1] = float(b[1]), k.b[2] = float(b[2]);
+    k.hx = float(0.5 - (xp.x - b[0])), k.hy = float(0.5 - (xp.y - b[1])), k.hz = float(0.5 - (xp.z - b[2]));
+    out[i] = k;
+  }
+};
+
 // What the kernels see of the solids (device pointers). Solid ids: spheres 0..nspheres-1, then the boxes.
 struct SolidArrays {
   int nspheres = 0, nboxes = 0;
   const Vec3* x = nullptr;
   const Vec3* v = nullptr;
   const Vec3* w = nullptr;
+  const SolidKin* kin = nullptr;   // the spheres' kinematics in float (PackSolidKin), or none: from x, v, w
   const double* r = nullptr;
   const double* offset = nullptr;  // linear-approximation offset f_r of each sphere
   SolidBox box[kMaxSolidBoxes];
@@ -728,8 +758,6 @@ CAISSON_UNROLL
   // V = sum B_k v_k and M = sum B_k v_k v_k^T of the solids' velocities at the cell centre.
   CAISSON_HD CAISSON_FORCEINLINE void solid_sums(int nc, Covered& cv, SolidSums<R>& m) const {
     R Vx = 0, Vy = 0, Vz = 0, Mxx = 0, Myy = 0, Mzz = 0, Mxy = 0, Mxz = 0, Myz = 0;
-    double xc, yc, zc;
-    centre(cv, xc, yc, zc);
     // Unrolled: the loop's carried sums cost the GPU kernel registers (capped at 80, ptxas spilled 92 bytes a thread
     // with the loop, 36 unrolled; the same arithmetic in the same order).
 CAISSON_UNROLL
@@ -737,9 +765,9 @@ CAISSON_UNROLL
       if (k >= nc) break;
       R vx, vy, vz;
 #if defined(__CUDA_ARCH__)
-      solid_velocity(slot_of(cv.id, k), xc, yc, zc, vx, vy, vz);
+      solid_velocity(slot_of(cv.id, k), cv, vx, vy, vz);
 #else
-      solid_velocity(cv.id[k], xc, yc, zc, vx, vy, vz, cv.r[k][0], cv.r[k][1], cv.r[k][2]);
+      solid_velocity(cv.id[k], cv, vx, vy, vz, cv.r[k][0], cv.r[k][1], cv.r[k][2]);
       cv.v[k][0] = vx, cv.v[k][1] = vy, cv.v[k][2] = vz;
 #endif
       const R Bk = slot_of(cv.B, k);
@@ -950,10 +978,8 @@ CAISSON_UNROLL
     const int sid = slot_of(cv.id, k);
     R vx, vy, vz;
 #if defined(__CUDA_ARCH__)
-    double xc, yc, zc;
     R rx, ry, rz;  // the lever once, for the velocity and the torque
-    centre(cv, xc, yc, zc);
-    solid_velocity(sid, xc, yc, zc, vx, vy, vz, rx, ry, rz);
+    solid_velocity(sid, cv, vx, vy, vz, rx, ry, rz);
 #else
     vx = cv.v[k][0], vy = cv.v[k][1], vz = cv.v[k][2];
     const R rx = cv.r[k][0], ry = cv.r[k][1], rz = cv.r[k][2];
@@ -987,25 +1013,40 @@ CAISSON_UNROLL
   CAISSON_HD CAISSON_FORCEINLINE void centre(const Covered& cv, double& xc, double& yc, double& zc) const {
     xc = cv.x + g.ox + 0.5, yc = cv.y + g.oy + 0.5, zc = cv.z + g.oz + 0.5;
   }
-  // Velocity of solid sid at (xc, yc, zc): U + Omega x r for a sphere (r by minimum image along periodic axes), the
-  // box's translation for a box; with the lever r (zero for a box). The lever's difference of positions in double
-  // (the positions are), the lever and the velocity then in the collision's precision R: in float the cell's float
-  // velocity from float arithmetic (was double arithmetic rounded once: fewer of the GPU's half-rate double
-  // operations, session 23).
-  CAISSON_HD CAISSON_FORCEINLINE void solid_velocity(int sid, double xc, double yc, double zc, R& vx, R& vy,
-                                                     R& vz) const {
+  // Velocity of solid sid at the covered cell's centre: U + Omega x r for a sphere (r by minimum image along periodic
+  // axes), the box's translation for a box; with the lever r (zero for a box). In float with the spheres' kinematics
+  // packed (s.kin, SolidKin): float arithmetic only. Else the lever's difference of positions in double (the positions
+  // are), the lever and the velocity then in the collision's precision R (in float the double arithmetic rounded
+  // once: session 23).
+  CAISSON_HD CAISSON_FORCEINLINE void solid_velocity(int sid, const Covered& cv, R& vx, R& vy, R& vz) const {
     R rx, ry, rz;
-    solid_velocity(sid, xc, yc, zc, vx, vy, vz, rx, ry, rz);
+    solid_velocity(sid, cv, vx, vy, vz, rx, ry, rz);
   }
-  CAISSON_HD CAISSON_FORCEINLINE void solid_velocity(int sid, double xc, double yc, double zc, R& vx, R& vy, R& vz,
-                                                     R& rx, R& ry, R& rz) const {
+  CAISSON_HD CAISSON_FORCEINLINE void solid_velocity(int sid, const Covered& cv, R& vx, R& vy, R& vz, R& rx, R& ry,
+                                                     R& rz) const {
     rx = ry = rz = R(0);
     if (sid < s.nspheres) {
-      double dx, dy, dz;
+      R wx, wy, wz;
+      if constexpr (std::is_same_v<R, float>) {
+        if (s.kin) {
+          Kin4 a, b, c;
+          load_kin(sid, a, b, c);
+          rx = min_image_r((float(cv.x + g.ox) - c.x) + a.w, s.nx, s.periodic[0]);
+          ry = min_image_r((float(cv.y + g.oy) - c.y) + b.w, s.ny, s.periodic[1]);
+          rz = min_image_r((float(cv.z + g.oz) - c.z) + c.w, s.nz, s.periodic[2]);
+          wx = b.x, wy = b.y, wz = b.z;
+          vx = a.x + wy * rz - wz * ry;
+          vy = a.y + wz * rx - wx * rz;
+          vz = a.z + wx * ry - wy * rx;
+          return;
+        }
+      }
+      double xc, yc, zc, dx, dy, dz;
+      centre(cv, xc, yc, zc);
       lever(sid, xc, yc, zc, dx, dy, dz);
       rx = R(dx), ry = R(dy), rz = R(dz);
       const Vec3 vp = s.v[sid], wp = s.w[sid];
-      const R wx = R(wp.x), wy = R(wp.y), wz = R(wp.z);
+      wx = R(wp.x), wy = R(wp.y), wz = R(wp.z);
       vx = R(vp.x) + wy * rz - wz * ry;
       vy = R(vp.y) + wz * rx - wx * rz;
       vz = R(vp.z) + wx * ry - wy * rx;
@@ -1013,6 +1054,27 @@ CAISSON_UNROLL
       const SolidBox& bx = s.box[sid - s.nspheres];
       vx = R(bx.v[0]); vy = R(bx.v[1]); vz = R(bx.v[2]);
     }
+  }
+  // Sphere sid's packed kinematics (SolidKin) as three 16-byte words: {v, hx}, {w, hy}, {b, hz}
+  struct Kin4 {
+    float x, y, z, w;
+  };
+  CAISSON_HD CAISSON_FORCEINLINE void load_kin(int sid, Kin4& a, Kin4& b, Kin4& c) const {
+#if defined(__CUDA_ARCH__)
+    const float4* k = reinterpret_cast<const float4*>(s.kin + sid);
+    const float4 ta = __ldg(k), tb = __ldg(k + 1), tc = __ldg(k + 2);
+    a = Kin4{ta.x, ta.y, ta.z, ta.w}, b = Kin4{tb.x, tb.y, tb.z, tb.w}, c = Kin4{tc.x, tc.y, tc.z, tc.w};
+#else
+    const SolidKin& k = s.kin[sid];
+    a = Kin4{k.v[0], k.v[1], k.v[2], k.hx};
+    b = Kin4{k.w[0], k.w[1], k.w[2], k.hy};
+    c = Kin4{k.b[0], k.b[1], k.b[2], k.hz};
+#endif
+  }
+  CAISSON_HD static float min_image_r(float d, int len, int periodic) {
+    if (!periodic) return d;
+    const float h = 0.5f * float(len);
+    return d > h ? d - float(len) : (d < -h ? d + float(len) : d);
   }
 
   // r = x_cell - x_p of sphere sid (minimum image along periodic axes)

@@ -438,6 +438,13 @@ class FluidSolverT final : public FluidSolver {
     solids_.nz = alone ? g_.nz : d.global[2];
     for (int a = 0; a < 3; ++a) solids_.periodic[a] = setup_.periodic[a];
     solids_.x = sx_.data(); solids_.v = sv_.data(); solids_.w = sw_.data(); solids_.r = sr_.data();
+    if constexpr (std::is_same_v<R, float>) {  // the spheres' kinematics in float for the collision (SolidKin)
+      if (ns > 0) {
+        if (kin_.size() != ns) kin_.resize(ns);
+        Exec::for_each(ns, PackSolidKin{sx_.data(), sv_.data(), sw_.data(), kin_.data()});
+        solids_.kin = kin_.data();
+      }
+    }
     solids_.offset = soff_.data();
     for (index_t b = 0; b < nb; ++b) solids_.box[b] = boxes[b];
     size_force_slices();
@@ -889,6 +896,7 @@ class FluidSolverT final : public FluidSolver {
     return e && e[0] ? std::atoi(e) : 3;
   }();
   Buffer<Vec3, Exec> sx_, sv_, sw_;
+  Buffer<SolidKin, Exec> kin_;  // in float: the spheres' kinematics packed for the collision (PackSolidKin)
   Buffer<double, Exec> sr_, soff_, solid_force_;
   Buffer<int, Exec> map_only_;  // a split grid: the spheres this block maps
   SolidArrays solids_;
