@@ -439,7 +439,7 @@ class FluidSolverT final : public FluidSolver {
     for (int a = 0; a < 3; ++a) solids_.periodic[a] = setup_.periodic[a];
     solids_.x = sx_.data(); solids_.v = sv_.data(); solids_.w = sw_.data(); solids_.r = sr_.data();
     if constexpr (std::is_same_v<R, float>) {  // the spheres' kinematics in float for the collision (SolidKin)
-      if (ns > 0) {
+      if (ns > 0 && psm_kin_) {
         if (kin_.size() != ns) kin_.resize(ns);
         Exec::for_each(ns, PackSolidKin{sx_.data(), sv_.data(), sw_.data(), kin_.data()});
         solids_.kin = kin_.data();
@@ -826,6 +826,12 @@ class FluidSolverT final : public FluidSolver {
   bool psm_early_slot_ = [] {
     const char* e = std::getenv("CAISSON_PSM_EARLY_SLOT");
     return e && e[0] ? e[0] == '1' : Exec::backend == Backend::Cuda;
+  }();
+  // In float: CAISSON_PSM_KIN=0 gives the collision the spheres' double positions and velocities (their lever and
+  // velocity at a cell found in double and rounded) instead of their packed float kinematics (SolidKin, the default).
+  bool psm_kin_ = [] {
+    const char* e = std::getenv("CAISSON_PSM_KIN");
+    return !(e && e[0] == '0');
   }();
   // GPU, C3's kernel with the defaults' variant and cap: CAISSON_PSM_PARITY=2 (the default) compiles each step's
   // parity into its kernel (the AA pattern's loads and stores of that parity only, no choice between the two), 1 the
