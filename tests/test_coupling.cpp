@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <random>
+#include <vector>
 #include <gtest/gtest.h>
 #include "core/error.hpp"
 #include "coupling/overlap.hpp"
@@ -439,6 +440,72 @@ TEST(Coupling, RegroupedNobleTorczynski) {
   check_regrouped_nt<D3Q27, false>();
   check_regrouped_nt<D3Q27, true>();
   check_regrouped_nt<D3Q19, false>();
+}
+
+// The spheres' kinematics packed in float (psm.hpp SolidKin, the collision's way in float) against the exact lever
+// and velocity in double: random spheres and covered cells within a radius of 12 cells of a block that starts at
+// (30, 0, 40) of a 140 x 60 x 200 grid periodic along y (centres on both sides of the wrap), and spheres near the
+// grid's origin and far corner. The lever to within the rounding of the packed half-offset (2^-25 cells) and one of
+// the lever itself, the velocity to a few float roundings of its terms; the former float way (s.kin unset: the
+// double lever and velocity rounded) stays as close.
+TEST(Coupling, PackedKinematicsGiveTheLeverAndVelocity) {
+  using K = StreamCollidePsm<D3Q27, float, false, false>;
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(0, 1);
+  const int N = 400;
+  std::vector<Vec3> x(N), v(N), w(N);
+  for (int k = 0; k < N; ++k) {
+    // a quarter near the periodic wrap in y, a tenth near the origin, the rest anywhere in the block
+    const double yy = k % 4 == 0 ? (u(rng) < 0.5 ? 59.0 + u(rng) : u(rng)) : 60.0 * u(rng);
+    x[k] = k % 10 == 1 ? Vec3{12.0 * u(rng), yy, 12.0 * u(rng)} : Vec3{30.0 + 100.0 * u(rng), yy, 40.0 + 150.0 * u(rng)};
+    v[k] = Vec3{0.02 * (u(rng) - 0.5), 0.02 * (u(rng) - 0.5), 0.02 * (u(rng) - 0.5)};
+    w[k] = Vec3{2e-3 * (u(rng) - 0.5), 2e-3 * (u(rng) - 0.5), 2e-3 * (u(rng) - 0.5)};
+  }
+  std::vector<SolidKin> kin(N);
+  for (int k = 0; k < N; ++k) PackSolidKin{x.data(), v.data(), w.data(), kin.data()}(k);
+  K k{};
+  k.g.nx = 100, k.g.ny = 60, k.g.nz = 150, k.g.ox = 30, k.g.oy = 0, k.g.oz = 40;
+  k.s.nspheres = N, k.s.x = x.data(), k.s.v = v.data(), k.s.w = w.data();
+  k.s.nx = 140, k.s.ny = 60, k.s.nz = 200, k.s.periodic[1] = 1;
+  double worst_r = 0, worst_v = 0, worst_old_r = 0, worst_old_v = 0;
+  int wrapped = 0;
+  for (int t = 0; t < 200000; ++t) {
+    const int sid = int(rng() % N);
+    const Vec3 c = x[sid];
+    typename K::Covered cv{};
+    // a cell within 12 cells of the centre on each axis (in y across the wrap), inside the grid
+    cv.x = std::clamp(int(std::floor(c.x + 24 * u(rng) - 12)), 0, 139) - k.g.ox;
+    cv.y = ((int(std::floor(c.y + 24 * u(rng) - 12)) % 60) + 60) % 60;
+    cv.z = std::clamp(int(std::floor(c.z + 24 * u(rng) - 12)), 0, 199) - k.g.oz;
+    // the exact lever and velocity (double, minimum image along y)
+    double r[3] = {cv.x + k.g.ox + 0.5 - c.x, cv.y + 0.5 - c.y, cv.z + k.g.oz + 0.5 - c.z};
+    if (r[1] > 30) r[1] -= 60, ++wrapped;
+    if (r[1] < -30) r[1] += 60, ++wrapped;
+    const double ve[3] = {v[sid].x + w[sid].y * r[2] - w[sid].z * r[1], v[sid].y + w[sid].z * r[0] - w[sid].x * r[2],
+                          v[sid].z + w[sid].x * r[1] - w[sid].y * r[0]};
+    for (int way = 0; way < 2; ++way) {
+      k.s.kin = way == 0 ? kin.data() : nullptr;
+      float vx, vy, vz, rx, ry, rz;
+      k.solid_velocity(sid, cv, vx, vy, vz, rx, ry, rz);
+      const float rr[3] = {rx, ry, rz}, vv[3] = {vx, vy, vz};
+      for (int a = 0; a < 3; ++a) {
+        // the lever: within 2^-25 (h) plus half a float ulp of its magnitude (the sum's rounding)
+        const double er = std::fabs(rr[a] - r[a]) / (std::ldexp(1.0, -25) + std::ldexp(1.0, -24) * std::fabs(r[a]));
+        // the velocity: its terms' magnitudes times a few float roundings (vp's and w's, the lever's, the products')
+        const double scale = std::fabs(v[sid][a]) + 2 * 12.5 * 1e-3 * 1.8;
+        const double ev = std::fabs(vv[a] - ve[a]) / (4 * std::ldexp(1.0, -24) * scale);
+        (way == 0 ? worst_r : worst_old_r) = std::max(way == 0 ? worst_r : worst_old_r, er);
+        (way == 0 ? worst_v : worst_old_v) = std::max(way == 0 ? worst_v : worst_old_v, ev);
+      }
+    }
+  }
+  EXPECT_GT(wrapped, 1000);  // the wrap is exercised
+  EXPECT_LE(worst_r, 1.0) << "packed lever";
+  EXPECT_LE(worst_v, 1.0) << "packed velocity";
+  EXPECT_LE(worst_old_r, 1.0) << "double lever rounded";
+  EXPECT_LE(worst_old_v, 1.0) << "double velocity rounded";
+  std::printf("packed: lever %.3f, velocity %.3f of their bounds; double rounded: %.3f, %.3f; %d wrapped\n", worst_r,
+              worst_v, worst_old_r, worst_old_v, wrapped);
 }
 
 // The covered cells' coordinates by double-precision reciprocals (psm.hpp cell_coords) against the block's own by

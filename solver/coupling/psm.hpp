@@ -1031,9 +1031,9 @@ CAISSON_UNROLL
         if (s.kin) {
           Kin4 a, b, c;
           load_kin(sid, a, b, c);
-          rx = min_image_r((float(cv.x + g.ox) - c.x) + a.w, s.nx, s.periodic[0]);
-          ry = min_image_r((float(cv.y + g.oy) - c.y) + b.w, s.ny, s.periodic[1]);
-          rz = min_image_r((float(cv.z + g.oz) - c.z) + c.w, s.nz, s.periodic[2]);
+          rx = lever_r(float(cv.x + g.ox) - c.x, a.w, s.nx, s.periodic[0]);
+          ry = lever_r(float(cv.y + g.oy) - c.y, b.w, s.ny, s.periodic[1]);
+          rz = lever_r(float(cv.z + g.oz) - c.z, c.w, s.nz, s.periodic[2]);
           wx = b.x, wy = b.y, wz = b.z;
           vx = a.x + wy * rz - wz * ry;
           vy = a.y + wz * rx - wx * rz;
@@ -1071,10 +1071,13 @@ CAISSON_UNROLL
     c = Kin4{k.b[0], k.b[1], k.b[2], k.hz};
 #endif
   }
-  CAISSON_HD static float min_image_r(float d, int len, int periodic) {
+  // The packed lever along one axis: di = i - b (an integer, exact) plus h, by minimum image along a periodic axis
+  // (the period added to the integer part, so that the lever is still rounded once)
+  CAISSON_HD static float lever_r(float di, float h, int len, int periodic) {
+    const float d = di + h;
     if (!periodic) return d;
-    const float h = 0.5f * float(len);
-    return d > h ? d - float(len) : (d < -h ? d + float(len) : d);
+    const float hl = 0.5f * float(len);
+    return d > hl ? (di - float(len)) + h : (d < -hl ? (di + float(len)) + h : d);
   }
 
   // r = x_cell - x_p of sphere sid (minimum image along periodic axes)
