@@ -827,11 +827,14 @@ class FluidSolverT final : public FluidSolver {
     const char* e = std::getenv("CAISSON_PSM_EARLY_SLOT");
     return e && e[0] ? e[0] == '1' : Exec::backend == Backend::Cuda;
   }();
-  // In float: CAISSON_PSM_KIN=0 gives the collision the spheres' double positions and velocities (their lever and
-  // velocity at a cell found in double and rounded) instead of their packed float kinematics (SolidKin, the default).
+  // In float: CAISSON_PSM_KIN=1 gives the collision the spheres' kinematics packed in float (SolidKin: a covered
+  // cell's lever and solid velocity by float arithmetic from three 16-byte words a sphere) instead of their double
+  // positions and velocities (the lever and velocity found in double and rounded; the default). Off until measured on
+  // a GPU (session 29 could start no device machine); on the 2-core CPU no difference (C3 at 4.4 cells, fluid part
+  // 13.1-13.4 ms with it, 13.1-13.8 without, alternated).
   bool psm_kin_ = [] {
     const char* e = std::getenv("CAISSON_PSM_KIN");
-    return !(e && e[0] == '0');
+    return e && e[0] == '1';
   }();
   // GPU, C3's kernel with the defaults' variant and cap: CAISSON_PSM_PARITY=2 (the default) compiles each step's
   // parity into its kernel (the AA pattern's loads and stores of that parity only, no choice between the two), 1 the
