@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <memory>
 #include <random>
 #include <vector>
 #include <gtest/gtest.h>
@@ -13,6 +14,7 @@
 #include "fluid/lattice.hpp"
 #include "fluid/fluid_solver.hpp"
 #include "validate/cases.hpp"
+#include "scoped_env.hpp"
 
 using namespace caisson;
 
@@ -506,6 +508,52 @@ TEST(Coupling, PackedKinematicsGiveTheLeverAndVelocity) {
   EXPECT_LE(worst_old_v, 1.0) << "double velocity rounded";
   std::printf("packed: lever %.3f, velocity %.3f of their bounds; double rounded: %.3f, %.3f; %d wrapped\n", worst_r,
               worst_v, worst_old_r, worst_old_v, wrapped);
+}
+
+// The packed kinematics in the coupled step (CAISSON_PSM_KIN=1: packed a step by the solver, read by the collision)
+// against the default double way, in float: coupled_box's moving and spinning spheres (one across the periodic
+// wrap in x) and its box, the Noble-Torczynski operator with LES, 8 steps. The same populations to float round-off
+// (RowPathEqualsScalarPath's tolerance) and the same forces and torques to 1e-4 of the largest, and some populations
+// not bit for bit the same (the packed way ran: its lever is rounded another way).
+TEST(Coupling, PackedKinematicsInTheStep) {
+  std::unique_ptr<FluidSolver> a, b;
+  {
+    ScopedEnv kin({{"CAISSON_PSM_KIN", "1"}});
+    a = coupled_box(1, Precision::Float, "0", "0");
+  }
+  {
+    ScopedEnv kin({{"CAISSON_PSM_KIN", nullptr}});
+    b = coupled_box(1, Precision::Float, "0", "0");
+  }
+  a->run(8);
+  b->run(8);
+  const auto fa = a->populations(), fb = b->populations();
+  ASSERT_EQ(fa.size(), fb.size());
+  const index_t n = fa.size() / 27;
+  double worst = 0;
+  size_t differ = 0;
+  for (size_t k = 0; k < fa.size(); ++k) {
+    worst = std::max(worst, std::fabs(fa[k] - fb[k]) / (D3Q27::w(int(k / n)) + std::fabs(fb[k])));
+    differ += fa[k] != fb[k];
+  }
+  const SolidForces sa = a->solid_forces(), sb = b->solid_forces();
+  double fmax = 0, tmax = 0, fdiff = 0, tdiff = 0;
+  for (size_t k = 0; k < sa.force.size(); ++k)
+    for (int d = 0; d < 3; ++d) {
+      fmax = std::max(fmax, std::fabs(sb.force[k][d]));
+      tmax = std::max(tmax, std::fabs(sb.torque[k][d]));
+      fdiff = std::max(fdiff, std::fabs(sa.force[k][d] - sb.force[k][d]));
+      tdiff = std::max(tdiff, std::fabs(sa.torque[k][d] - sb.torque[k][d]));
+    }
+  std::printf("packed kinematics in the step: %zu of %zu populations differ, largest relative difference %.3e; "
+              "forces %.3e, torques %.3e of the largest\n",
+              differ, fa.size(), worst, fdiff / fmax, tdiff / tmax);
+  EXPECT_GT(differ, 0u);
+  EXPECT_LE(worst, 2e-6);
+  EXPECT_GT(fmax, 0.0);
+  EXPECT_GT(tmax, 0.0);
+  EXPECT_LE(fdiff, 1e-4 * fmax);
+  EXPECT_LE(tdiff, 1e-4 * tmax);
 }
 
 // The covered cells' coordinates by double-precision reciprocals (psm.hpp cell_coords) against the block's own by
