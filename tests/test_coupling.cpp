@@ -342,6 +342,36 @@ TEST(Coupling, SlotsGivenAreTheSlotsComputed) {
   }
 }
 
+namespace {
+// Two coupled solvers' populations and solid forces compared: the largest relative difference of a population (to
+// its weight plus its size), how many populations differ at all, and the largest force and torque components of b
+// with the largest differences (relative to the largest: a component may be near zero).
+struct SolverDifference {
+  double worst = 0, fmax = 0, tmax = 0, fdiff = 0, tdiff = 0;
+  size_t differ = 0, populations = 0;
+};
+SolverDifference solver_difference(const FluidSolver& a, const FluidSolver& b) {
+  SolverDifference d;
+  const auto fa = a.populations(), fb = b.populations();
+  EXPECT_EQ(fa.size(), fb.size());
+  d.populations = fb.size();
+  const index_t n = fb.size() / 27;
+  for (size_t k = 0; k < std::min(fa.size(), fb.size()); ++k) {
+    d.worst = std::max(d.worst, std::fabs(fa[k] - fb[k]) / (D3Q27::w(int(k / n)) + std::fabs(fb[k])));
+    d.differ += fa[k] != fb[k];
+  }
+  const SolidForces sa = a.solid_forces(), sb = b.solid_forces();
+  for (size_t k = 0; k < sa.force.size(); ++k)
+    for (int c = 0; c < 3; ++c) {
+      d.fmax = std::max(d.fmax, std::fabs(sb.force[k][c]));
+      d.tmax = std::max(d.tmax, std::fabs(sb.torque[k][c]));
+      d.fdiff = std::max(d.fdiff, std::fabs(sa.force[k][c] - sb.force[k][c]));
+      d.tdiff = std::max(d.tdiff, std::fabs(sa.torque[k][c] - sb.torque[k][c]));
+    }
+  return d;
+}
+}  // namespace
+
 // The CPU's coupled step by rows (the cells no solid covers in vector chunks, cpu_rows.hpp; the default) against the
 // scalar functor on every cell (CAISSON_CPU_SCALAR=1): the same populations and solid forces to round-off, for each
 // operator, in double and float, after even and odd steps. (Not bit for bit: GCC contracts different multiply-adds
@@ -356,32 +386,15 @@ TEST(Coupling, RowPathEqualsScalarPath) {
         a->run(upto - done);
         b->run(upto - done);
         done = upto;
-        const auto fa = a->populations(), fb = b->populations();
-        ASSERT_EQ(fa.size(), fb.size());
-        const index_t n = fa.size() / 27;
-        double worst = 0;
-        size_t differ = 0;
-        for (size_t k = 0; k < fa.size(); ++k) {
-          worst = std::max(worst, std::fabs(fa[k] - fb[k]) / (D3Q27::w(int(k / n)) + std::fabs(fb[k])));
-          differ += fa[k] != fb[k];
-        }
-        // the forces relative to the largest component (a component may be near zero)
-        const SolidForces sa = a->solid_forces(), sb = b->solid_forces();
-        double fmax = 0, tmax = 0, fdiff = 0, tdiff = 0;
-        for (size_t k = 0; k < sa.force.size(); ++k)
-          for (int d = 0; d < 3; ++d) {
-            fmax = std::max(fmax, std::fabs(sb.force[k][d]));
-            tmax = std::max(tmax, std::fabs(sb.torque[k][d]));
-            fdiff = std::max(fdiff, std::fabs(sa.force[k][d] - sb.force[k][d]));
-            tdiff = std::max(tdiff, std::fabs(sa.torque[k][d] - sb.torque[k][d]));
-          }
+        const SolverDifference d = solver_difference(*a, *b);
         std::printf("  %s operator %d t=%lld: %zu of %zu populations differ, largest relative difference %.3e; "
                     "forces %.3e, torques %.3e of the largest\n",
-                    to_string(p).c_str(), op, upto, differ, fa.size(), worst, fdiff / fmax, tdiff / tmax);
-        EXPECT_LE(worst, tol) << to_string(p) << " operator " << op;
-        EXPECT_GT(fmax, 0.0);
-        EXPECT_LE(fdiff, (p == Precision::Double ? 1e-10 : 1e-4) * fmax) << to_string(p) << " operator " << op;
-        EXPECT_LE(tdiff, (p == Precision::Double ? 1e-10 : 1e-4) * tmax) << to_string(p) << " operator " << op;
+                    to_string(p).c_str(), op, upto, d.differ, d.populations, d.worst, d.fdiff / d.fmax,
+                    d.tdiff / d.tmax);
+        EXPECT_LE(d.worst, tol) << to_string(p) << " operator " << op;
+        EXPECT_GT(d.fmax, 0.0);
+        EXPECT_LE(d.fdiff, (p == Precision::Double ? 1e-10 : 1e-4) * d.fmax) << to_string(p) << " operator " << op;
+        EXPECT_LE(d.tdiff, (p == Precision::Double ? 1e-10 : 1e-4) * d.tmax) << to_string(p) << " operator " << op;
       }
       EXPECT_GT(a->mapping_stats().covered_cells, 500);
     }
@@ -527,33 +540,16 @@ TEST(Coupling, PackedKinematicsInTheStep) {
   }
   a->run(8);
   b->run(8);
-  const auto fa = a->populations(), fb = b->populations();
-  ASSERT_EQ(fa.size(), fb.size());
-  const index_t n = fa.size() / 27;
-  double worst = 0;
-  size_t differ = 0;
-  for (size_t k = 0; k < fa.size(); ++k) {
-    worst = std::max(worst, std::fabs(fa[k] - fb[k]) / (D3Q27::w(int(k / n)) + std::fabs(fb[k])));
-    differ += fa[k] != fb[k];
-  }
-  const SolidForces sa = a->solid_forces(), sb = b->solid_forces();
-  double fmax = 0, tmax = 0, fdiff = 0, tdiff = 0;
-  for (size_t k = 0; k < sa.force.size(); ++k)
-    for (int d = 0; d < 3; ++d) {
-      fmax = std::max(fmax, std::fabs(sb.force[k][d]));
-      tmax = std::max(tmax, std::fabs(sb.torque[k][d]));
-      fdiff = std::max(fdiff, std::fabs(sa.force[k][d] - sb.force[k][d]));
-      tdiff = std::max(tdiff, std::fabs(sa.torque[k][d] - sb.torque[k][d]));
-    }
+  const SolverDifference d = solver_difference(*a, *b);
   std::printf("packed kinematics in the step: %zu of %zu populations differ, largest relative difference %.3e; "
               "forces %.3e, torques %.3e of the largest\n",
-              differ, fa.size(), worst, fdiff / fmax, tdiff / tmax);
-  EXPECT_GT(differ, 0u);
-  EXPECT_LE(worst, 2e-6);
-  EXPECT_GT(fmax, 0.0);
-  EXPECT_GT(tmax, 0.0);
-  EXPECT_LE(fdiff, 1e-4 * fmax);
-  EXPECT_LE(tdiff, 1e-4 * tmax);
+              d.differ, d.populations, d.worst, d.fdiff / d.fmax, d.tdiff / d.tmax);
+  EXPECT_GT(d.differ, 0u);
+  EXPECT_LE(d.worst, 2e-6);
+  EXPECT_GT(d.fmax, 0.0);
+  EXPECT_GT(d.tmax, 0.0);
+  EXPECT_LE(d.fdiff, 1e-4 * d.fmax);
+  EXPECT_LE(d.tdiff, 1e-4 * d.tmax);
 }
 
 // The covered cells' coordinates by double-precision reciprocals (psm.hpp cell_coords) against the block's own by
