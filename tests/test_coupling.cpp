@@ -482,7 +482,7 @@ TEST(Coupling, PackedKinematicsGiveTheLeverAndVelocity) {
   k.g.nx = 100, k.g.ny = 60, k.g.nz = 150, k.g.ox = 30, k.g.oy = 0, k.g.oz = 40;
   k.s.nspheres = N, k.s.x = x.data(), k.s.v = v.data(), k.s.w = w.data();
   k.s.nx = 140, k.s.ny = 60, k.s.nz = 200, k.s.periodic[1] = 1;
-  double worst_r = 0, worst_v = 0, worst_old_r = 0, worst_old_v = 0;
+  double worst_r[2] = {0, 0}, worst_v[2] = {0, 0};  // [0] the packed way, [1] the double way rounded
   int wrapped = 0;
   for (int t = 0; t < 200000; ++t) {
     const int sid = int(rng() % N);
@@ -509,18 +509,18 @@ TEST(Coupling, PackedKinematicsGiveTheLeverAndVelocity) {
         // the velocity: its terms' magnitudes times a few float roundings (vp's and w's, the lever's, the products')
         const double scale = std::fabs(v[sid][a]) + 2 * 12.5 * 1e-3 * 1.8;
         const double ev = std::fabs(vv[a] - ve[a]) / (4 * std::ldexp(1.0, -24) * scale);
-        (way == 0 ? worst_r : worst_old_r) = std::max(way == 0 ? worst_r : worst_old_r, er);
-        (way == 0 ? worst_v : worst_old_v) = std::max(way == 0 ? worst_v : worst_old_v, ev);
+        worst_r[way] = std::max(worst_r[way], er);
+        worst_v[way] = std::max(worst_v[way], ev);
       }
     }
   }
   EXPECT_GT(wrapped, 1000);  // the wrap is exercised
-  EXPECT_LE(worst_r, 1.0) << "packed lever";
-  EXPECT_LE(worst_v, 1.0) << "packed velocity";
-  EXPECT_LE(worst_old_r, 1.0) << "double lever rounded";
-  EXPECT_LE(worst_old_v, 1.0) << "double velocity rounded";
-  std::printf("packed: lever %.3f, velocity %.3f of their bounds; double rounded: %.3f, %.3f; %d wrapped\n", worst_r,
-              worst_v, worst_old_r, worst_old_v, wrapped);
+  EXPECT_LE(worst_r[0], 1.0) << "packed lever";
+  EXPECT_LE(worst_v[0], 1.0) << "packed velocity";
+  EXPECT_LE(worst_r[1], 1.0) << "double lever rounded";
+  EXPECT_LE(worst_v[1], 1.0) << "double velocity rounded";
+  std::printf("packed: lever %.3f, velocity %.3f of their bounds; double rounded: %.3f, %.3f; %d wrapped\n",
+              worst_r[0], worst_v[0], worst_r[1], worst_v[1], wrapped);
 }
 
 // The packed kinematics in the coupled step (CAISSON_PSM_KIN=1: packed a step by the solver, read by the collision)

@@ -440,7 +440,7 @@ class FluidSolverT final : public FluidSolver {
     solids_.x = sx_.data(); solids_.v = sv_.data(); solids_.w = sw_.data(); solids_.r = sr_.data();
     if constexpr (std::is_same_v<R, float>) {  // the spheres' kinematics in float for the collision (SolidKin)
       if (ns > 0 && psm_kin_) {
-        if (kin_.size() != ns) kin_.resize(ns);
+        kin_.resize(ns);  // (a no-op at the same size)
         Exec::for_each(ns, PackSolidKin{sx_.data(), sv_.data(), sw_.data(), kin_.data()});
         solids_.kin = kin_.data();
       }
